@@ -1,0 +1,226 @@
+"""Joint-module parameters: motor, reducer, friction and current loop (SI units).
+
+Each dataclass validates itself, so a module that is physically impossible (negative
+inductance, zero ratio, efficiency above 1) cannot be built.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from cobot_uk import validation as v
+from cobot_uk.errors import InvalidParameterError, ScenarioError
+
+MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
+DEFAULT_MODULES_FILE = MODELS_DIR / "joint_modules.toml"
+
+
+@dataclass(frozen=True)
+class MotorParams:
+    """Surface-mounted PMSM, dq frame (paper eqs. 1-4 with L_d = L_q = L)."""
+
+    R: float  # phase resistance [ohm]
+    L: float  # d- and q-axis inductance [H]
+    pole_pairs: int  # n_p [-]
+    k_t: float  # torque constant 1.5 n_p Psi_f [N m / A]
+    J_rotor: float  # rotor inertia, motor side [kg m^2]
+    B_rotor: float  # rotor viscous damping, motor side [N m s / rad]
+    V_bus: float  # DC bus voltage [V]
+    i_max: float  # current limit [A]
+
+    def __post_init__(self) -> None:
+        v.positive("motor.R", self.R)
+        v.positive("motor.L", self.L)
+        v.positive_int("motor.pole_pairs", self.pole_pairs)
+        v.positive("motor.k_t", self.k_t)
+        v.positive("motor.J_rotor", self.J_rotor)
+        v.nonnegative("motor.B_rotor", self.B_rotor)
+        v.positive("motor.V_bus", self.V_bus)
+        v.positive("motor.i_max", self.i_max)
+
+    @property
+    def psi_f(self) -> float:
+        """Permanent-magnet flux linkage Psi_f = k_t / (1.5 n_p) [Wb] (eq. 4)."""
+        return self.k_t / (1.5 * self.pole_pairs)
+
+    @property
+    def v_max(self) -> float:
+        """Largest dq voltage vector magnitude, V_bus / sqrt(3) (space-vector modulation) [V]."""
+        return self.V_bus / math.sqrt(3.0)
+
+
+@dataclass(frozen=True)
+class ReducerParams:
+    """Harmonic drive (eqs. 6-7, read as upsilon = ratio N, varsigma = efficiency eta)."""
+
+    ratio: float  # N [-]
+    efficiency: float  # eta in (0, 1]
+    J_input: float  # wave-generator inertia, motor side [kg m^2]
+    peak_torque: float  # repeated peak output torque [N m]
+
+    def __post_init__(self) -> None:
+        v.positive("reducer.ratio", self.ratio)
+        v.in_range("reducer.efficiency", self.efficiency, 0.0, 1.0, low_open=True)
+        v.nonnegative("reducer.J_input", self.J_input)
+        v.positive("reducer.peak_torque", self.peak_torque)
+
+
+@dataclass(frozen=True)
+class FrictionParams:
+    """Joint-side friction coefficients (eqs. 8-10)."""
+
+    f_c: float  # Coulomb [N m]
+    f_s: float  # static [N m]
+    f_v: float  # viscous [N m s / rad]
+    qdot_s: float  # Stribeck velocity [rad / s]
+    l: float = 0.1  # eq. 10 coefficient on f_c in s [-]  # noqa: E741
+    k: float = 1.0  # eq. 10 coefficient on sgn(qddot) in v [-]
+    b: float = 0.5  # eq. 10 coefficient on sgn(qdot) in v [-]
+    smoothing: float = 1e-3  # velocity below which sgn(qdot) is replaced by tanh [rad / s]
+
+    def __post_init__(self) -> None:
+        v.nonnegative("friction.f_c", self.f_c)
+        v.nonnegative("friction.f_s", self.f_s)
+        v.nonnegative("friction.f_v", self.f_v)
+        v.positive("friction.qdot_s", self.qdot_s)
+        v.real("friction.l", self.l)
+        v.real("friction.k", self.k)
+        v.real("friction.b", self.b)
+        v.nonnegative("friction.smoothing", self.smoothing)
+
+
+@dataclass(frozen=True)
+class CurrentLoopParams:
+    """Field-oriented current control: PI loops on i_d and i_q."""
+
+    bandwidth_hz: float = 1000.0  # closed-loop bandwidth of each PI loop [Hz]
+    rate_hz: float = 10000.0  # sampling rate of the current loop [Hz]
+
+    def __post_init__(self) -> None:
+        v.positive("current_loop.bandwidth_hz", self.bandwidth_hz)
+        v.positive("current_loop.rate_hz", self.rate_hz)
+        if self.bandwidth_hz > self.rate_hz / 5.0:
+            raise InvalidParameterError(
+                f"current_loop.bandwidth_hz must be <= rate_hz / 5 = {self.rate_hz / 5.0:g} Hz "
+                f"for a sampled PI loop, got {self.bandwidth_hz:g}"
+            )
+
+
+@dataclass(frozen=True)
+class JointModuleParams:
+    """One joint module: PMSM under FOC, harmonic drive, friction."""
+
+    name: str
+    motor: MotorParams
+    reducer: ReducerParams
+    friction: FrictionParams
+    current_loop: CurrentLoopParams = field(default_factory=CurrentLoopParams)
+    description: str = ""
+
+    @property
+    def reflected_inertia(self) -> float:
+        """Rotor + wave-generator inertia seen at the joint, N^2 (J_m + J_hd) [kg m^2]."""
+        return self.reducer.ratio**2 * (self.motor.J_rotor + self.reducer.J_input)
+
+    @property
+    def reflected_damping(self) -> float:
+        """Rotor damping seen at the joint, N^2 B [N m s / rad]."""
+        return self.reducer.ratio**2 * self.motor.B_rotor
+
+    @property
+    def joint_torque_constant(self) -> float:
+        """Joint torque per ampere of q-axis current, eta N k_t [N m / A]."""
+        return self.reducer.efficiency * self.reducer.ratio * self.motor.k_t
+
+    @property
+    def torque_limit(self) -> float:
+        """Largest joint torque the module delivers: current limit and reducer peak [N m]."""
+        return min(self.joint_torque_constant * self.motor.i_max, self.reducer.peak_torque)
+
+    def with_deviation(
+        self,
+        *,
+        k_t_scale: float = 1.0,
+        inertia_scale: float = 1.0,
+        friction_scale: float = 1.0,
+    ) -> JointModuleParams:
+        """A copy with the motor constant, rotor inertia and friction scaled (the plant's truth)."""
+        for name, s in (
+            ("k_t_scale", k_t_scale),
+            ("inertia_scale", inertia_scale),
+            ("friction_scale", friction_scale),
+        ):
+            v.positive(name, s)
+        f = self.friction
+        return replace(
+            self,
+            motor=replace(
+                self.motor,
+                k_t=self.motor.k_t * k_t_scale,
+                J_rotor=self.motor.J_rotor * inertia_scale,
+            ),
+            reducer=replace(self.reducer, J_input=self.reducer.J_input * inertia_scale),
+            friction=replace(
+                f,
+                f_c=f.f_c * friction_scale,
+                f_s=f.f_s * friction_scale,
+                f_v=f.f_v * friction_scale,
+            ),
+        )
+
+
+def _build(cls: type, where: str, data: Any) -> Any:
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{where} must be a table, got {type(data).__name__}")
+    names = [f.name for f in fields(cls)]
+    v.check_keys(where, data, names)
+    try:
+        return cls(**data)
+    except TypeError as exc:
+        raise ScenarioError(f"{where}: {exc}") from exc
+
+
+def module_from_mapping(name: str, data: dict[str, Any]) -> JointModuleParams:
+    """Build a :class:`JointModuleParams` from a TOML table ``[modules.NAME]``."""
+    where = f"modules.{name}"
+    v.check_keys(where, data, ["description", "motor", "reducer", "friction", "current_loop"])
+    for part in ("motor", "reducer", "friction"):
+        if part not in data:
+            raise ScenarioError(f"{where} is missing the table {part!r}")
+    return JointModuleParams(
+        name=name,
+        motor=_build(MotorParams, f"{where}.motor", data["motor"]),
+        reducer=_build(ReducerParams, f"{where}.reducer", data["reducer"]),
+        friction=_build(FrictionParams, f"{where}.friction", data["friction"]),
+        current_loop=_build(
+            CurrentLoopParams, f"{where}.current_loop", data.get("current_loop", {})
+        ),
+        description=str(data.get("description", "")),
+    )
+
+
+def load_modules(path: str | Path = DEFAULT_MODULES_FILE) -> dict[str, JointModuleParams]:
+    """Read every module of a joint-module data file."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            raw = tomllib.load(fh)
+    except FileNotFoundError as exc:
+        raise ScenarioError(f"joint-module file not found: {path}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from exc
+    v.check_keys(str(path), raw, ["modules"])
+    return {name: module_from_mapping(name, table) for name, table in raw["modules"].items()}
+
+
+def load_module(name: str, path: str | Path = DEFAULT_MODULES_FILE) -> JointModuleParams:
+    from cobot_uk.errors import UnknownNameError
+
+    modules = load_modules(path)
+    if name not in modules:
+        raise UnknownNameError("joint module", name, list(modules))
+    return modules[name]

@@ -1,0 +1,122 @@
+"""Tracking metrics of a run, as a typed value and in the ``metrics.json`` schema.
+
+Definitions (joint tasks, errors in degrees, over all joints and control steps):
+
+* ``rms_error``: root mean square of ``q_ref - q``;
+* ``max_error``: largest ``|q_ref - q|``;
+* ``steady_error``: largest ``|q_ref - q|`` over the last 25 % of the run;
+* ``rms_current_A``: root mean square of the q-axis current;
+* ``current_tv_A_per_s``: total variation of the q-axis current, ``sum_k |i_k+1 - i_k|``,
+  per second of run, averaged over joints (a chattering measure);
+* step tasks also get ``rise_time_s`` (10 % to 90 % of the step, slowest joint),
+  ``settling_time_s`` (last time the error leaves a 2 % band, slowest joint) and
+  ``overshoot_pct`` (largest overshoot beyond the target, % of the step).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from cobot_uk.simulation.result import RunResult
+
+
+@dataclass(frozen=True)
+class StepMetrics:
+    rise_time_s: float
+    settling_time_s: float
+    overshoot_pct: float
+
+
+@dataclass(frozen=True)
+class TrackingMetrics:
+    rms_error: float
+    max_error: float
+    steady_error: float
+    rms_current_A: float
+    current_tv_A_per_s: float
+    per_joint_rms_error: tuple[float, ...]
+    per_joint_max_error: tuple[float, ...]
+    completed: bool = True
+    duration_s: float = 0.0
+    step: StepMetrics | None = None
+    extra: dict[str, float] = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        step = d.pop("step")
+        if step is not None:
+            d.update(step)
+        d.update(d.pop("extra"))
+        return d
+
+
+def _finite(x: float) -> float:
+    return float(x) if math.isfinite(x) else float("nan")
+
+
+def step_metrics(result: RunResult, start: np.ndarray, target: np.ndarray) -> StepMetrics:
+    """Rise time, settling time (2 % band) and overshoot of a step from ``start`` to ``target``."""
+    t, q = result.time, result.q
+    span = target - start
+    rise, settle, over = [], [], []
+    for j in range(q.shape[1]):
+        if abs(span[j]) < 1e-12:
+            continue
+        frac = (q[:, j] - start[j]) / span[j]  # 0 at start, 1 at target
+        i10 = np.flatnonzero(frac >= 0.1)
+        i90 = np.flatnonzero(frac >= 0.9)
+        rise.append(t[i90[0]] - t[i10[0]] if len(i10) and len(i90) else math.inf)
+        outside = np.flatnonzero(np.abs(1.0 - frac) > 0.02)
+        if len(outside) == 0:
+            settle.append(0.0)
+        elif outside[-1] == len(t) - 1:
+            settle.append(math.inf)
+        else:
+            settle.append(t[outside[-1] + 1])
+        over.append(max(0.0, float(frac.max()) - 1.0) * 100.0)
+    return StepMetrics(
+        rise_time_s=max(rise) if rise else 0.0,
+        settling_time_s=max(settle) if settle else 0.0,
+        overshoot_pct=max(over) if over else 0.0,
+    )
+
+
+def tracking_metrics(
+    result: RunResult,
+    *,
+    unit: str = "deg",
+    step: tuple[np.ndarray, np.ndarray] | None = None,
+) -> TrackingMetrics:
+    """Metrics of a joint-space run; ``step=(start, target)`` adds the step metrics."""
+    scale = 180.0 / math.pi if unit == "deg" else 1.0
+    e = result.error * scale
+    n_steps = len(e)
+    tail = e[math.floor(0.75 * n_steps) :] if n_steps else e
+    duration = n_steps * result.dt
+    cur = result.current
+    tv = np.abs(np.diff(cur, axis=0)).sum(axis=0) / duration if n_steps > 1 else np.zeros(1)
+    return TrackingMetrics(
+        rms_error=_finite(np.sqrt(np.mean(e**2))) if n_steps else float("nan"),
+        max_error=_finite(np.abs(e).max()) if n_steps else float("nan"),
+        steady_error=_finite(np.abs(tail).max()) if n_steps else float("nan"),
+        rms_current_A=_finite(np.sqrt(np.mean(cur**2))) if n_steps else float("nan"),
+        current_tv_A_per_s=_finite(float(np.mean(tv))),
+        per_joint_rms_error=tuple(float(x) for x in np.sqrt(np.mean(e**2, axis=0))),
+        per_joint_max_error=tuple(float(x) for x in np.abs(e).max(axis=0)),
+        completed=result.completed,
+        duration_s=float(duration),
+        step=step_metrics(result, *step) if step is not None and n_steps else None,
+    )
+
+
+def metrics_document(
+    robot: str, task: str, metrics: dict[str, TrackingMetrics], unit: str = "deg", **extra
+) -> dict:
+    """The ``metrics.json`` schema: ``{"robot", "task", "unit", "controllers": {NAME: {...}}}``."""
+    doc = {"robot": robot, "task": task, "unit": unit}
+    doc.update(extra)
+    doc["controllers"] = {name: m.to_dict() for name, m in metrics.items()}
+    return doc

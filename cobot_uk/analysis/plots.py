@@ -1,0 +1,96 @@
+"""PNG plots of runs: tracking, tracking error and q-axis current, one panel per joint."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from cobot_uk.simulation.result import RunResult
+
+
+def _panels(n: int, title: str):
+    cols = 1 if n == 1 else 2
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(8 if n == 1 else 12, 3.6 if n == 1 else 2.4 * rows), squeeze=False
+    )
+    fig.suptitle(title)
+    flat = axes.ravel()
+    for ax in flat[n:]:
+        ax.set_visible(False)
+    return fig, flat[:n]
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_tracking(results: Sequence[RunResult], path: str | Path, title: str = "Tracking") -> Path:
+    n = len(results[0].joint_names)
+    fig, axes = _panels(n, title)
+    ref = results[0]
+    for j, ax in enumerate(axes):
+        if len(ref.q_ref):
+            ax.plot(ref.time, np.rad2deg(ref.q_ref[:, j]), "k--", lw=1.4, label="reference")
+        for r in results:
+            ax.plot(r.time, np.rad2deg(r.q[:, j]), lw=1.0, label=r.controller)
+        ax.set_ylabel(f"{ref.joint_names[j]} [deg]")
+        ax.set_xlabel("time [s]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, ncol=2)
+    return _save(fig, Path(path))
+
+
+def plot_error(
+    results: Sequence[RunResult], path: str | Path, title: str = "Tracking error"
+) -> Path:
+    n = len(results[0].joint_names)
+    fig, axes = _panels(n, title)
+    for j, ax in enumerate(axes):
+        for r in results:
+            if len(r.q_ref):
+                ax.plot(r.time, np.rad2deg(r.error[:, j]), lw=1.0, label=r.controller)
+        ax.set_ylabel(f"{results[0].joint_names[j]} error [deg]")
+        ax.set_xlabel("time [s]")
+        ax.grid(alpha=0.3)
+        # zoom on the tail, where the controllers differ, unless the whole run is small
+        tails = [np.rad2deg(r.error[len(r.time) // 4 :, j]) for r in results if len(r.q_ref)]
+        if tails:
+            lim = max(float(np.abs(t).max()) for t in tails if len(t)) * 1.2 + 1e-6
+            ax.set_ylim(-lim, lim)
+    axes[0].legend(fontsize=8, ncol=2)
+    return _save(fig, Path(path))
+
+
+def plot_current(
+    results: Sequence[RunResult], path: str | Path, title: str = "q-axis current"
+) -> Path:
+    n = len(results[0].joint_names)
+    fig, axes = _panels(n, title)
+    for j, ax in enumerate(axes):
+        for r in results:
+            ax.plot(r.time, r.current[:, j], lw=0.8, label=r.controller)
+        ax.set_ylabel(f"{results[0].joint_names[j]} i_q [A]")
+        ax.set_xlabel("time [s]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, ncol=2)
+    return _save(fig, Path(path))
+
+
+def plot_all(results: Sequence[RunResult], out_dir: str | Path, prefix: str = "") -> list[Path]:
+    """Tracking, error and current PNGs in ``out_dir``."""
+    out_dir = Path(out_dir)
+    return [
+        plot_tracking(results, out_dir / f"{prefix}tracking.png"),
+        plot_error(results, out_dir / f"{prefix}error.png"),
+        plot_current(results, out_dir / f"{prefix}current.png"),
+    ]

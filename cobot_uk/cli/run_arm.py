@@ -1,0 +1,224 @@
+"""``run_arm.py``: simulate a joint-module robot under several controllers and compare them.
+
+Parse, load, build, run, write: the work is done by the library; this module only wires it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from cobot_uk.analysis.metrics import metrics_document, tracking_metrics
+from cobot_uk.cli.progress import ProgressBar
+from cobot_uk.controllers import CONTROLLERS, controller_class
+from cobot_uk.errors import CobotUKError, ScenarioError, SimulationDivergedError
+from cobot_uk.robots import ROBOTS
+from cobot_uk.scenario import Scenario, build_simulation, load_scenario
+from cobot_uk.scenario.defaults import default_scenario
+from cobot_uk.scenario.schema import TASK_KINDS
+
+DEFAULT_CONTROLLERS = "uk-arc,pid,smc,asmc,ctc"
+DEFAULT_ROBOT = "joint_module"
+
+
+def _finite(flag: str, *, nonnegative: bool = False, positive: bool = False):
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag} must be a number, got {text!r}") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{flag} must be finite, got {text!r}")
+        if nonnegative and value < 0:
+            raise argparse.ArgumentTypeError(f"{flag} must be >= 0, got {text!r}")
+        if positive and value <= 0:
+            raise argparse.ArgumentTypeError(f"{flag} must be > 0, got {text!r}")
+        return value
+
+    return parse
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="run_arm.py",
+        description="Simulate a joint-module robot in MuJoCo under the UK adaptive robust "
+        "controller and baselines; print and write metrics, logs and plots.",
+    )
+    p.add_argument("--robot", choices=sorted(ROBOTS), help=f"robot (default {DEFAULT_ROBOT})")
+    p.add_argument("--task", choices=TASK_KINDS, help="joint-space task (default sine)")
+    p.add_argument("--scenario", type=Path, help="scenario TOML file (see scenarios/)")
+    p.add_argument(
+        "--controller",
+        default=DEFAULT_CONTROLLERS,
+        help=f"comma-separated controllers (default {DEFAULT_CONTROLLERS}); "
+        f"available: {', '.join(CONTROLLERS)}",
+    )
+    p.add_argument(
+        "--payload",
+        type=_finite("--payload", nonnegative=True),
+        metavar="KG",
+        help="true payload at the flange / link tip, unknown to the controllers",
+    )
+    p.add_argument(
+        "--amplitude",
+        type=_finite("--amplitude"),
+        metavar="DEG",
+        help="sine amplitude (every joint)",
+    )
+    p.add_argument(
+        "--period", type=_finite("--period", positive=True), metavar="S", help="sine period"
+    )
+    p.add_argument(
+        "--initial-offset",
+        type=_finite("--initial-offset"),
+        metavar="DEG",
+        help="initial incompatibility q(0) - q_d(0) (every joint)",
+    )
+    p.add_argument("--duration", type=_finite("--duration", positive=True), metavar="S")
+    p.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="output folder (default: a fresh folder under runs/)",
+    )
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    return p  # fmt: skip
+
+
+def resolve_scenario(args: argparse.Namespace) -> Scenario:
+    if args.scenario is not None:
+        scenario = load_scenario(args.scenario)
+        if args.robot is not None and args.robot != scenario.robot.name:
+            raise ScenarioError(
+                f"--robot {args.robot} contradicts the scenario's robot "
+                f"{scenario.robot.name!r}; drop one of them"
+            )
+        if args.task is not None and args.task != scenario.task.kind:
+            raise ScenarioError(
+                f"--task {args.task} contradicts the scenario's task {scenario.task.kind!r}; "
+                "drop one of them"
+            )
+    else:
+        scenario = default_scenario(args.robot or DEFAULT_ROBOT, args.task or "sine")
+    task, plant = scenario.task, scenario.plant
+    if args.amplitude is not None:
+        task = replace(task, amplitude_deg=args.amplitude)
+    if args.period is not None:
+        task = replace(task, period_s=args.period)
+    if args.initial_offset is not None:
+        task = replace(task, initial_offset_deg=args.initial_offset)
+    if args.duration is not None:
+        task = replace(task, duration_s=args.duration)
+    if args.payload is not None:
+        plant = replace(plant, payload_kg=args.payload)
+    return replace(scenario, task=task, plant=plant)
+
+
+def fresh_folder(base: Path, stem: str) -> Path:
+    path = base / f"{stem}-{time.strftime('%Y%m%d-%H%M%S')}"
+    k = 1
+    while path.exists():
+        k += 1
+        path = base / f"{stem}-{time.strftime('%Y%m%d-%H%M%S')}-{k}"
+    return path
+
+
+def print_table(doc: dict, stream=sys.stdout) -> None:
+    unit = doc["unit"]
+    cols = [
+        ("rms_error", f"rms err [{unit}]"),
+        ("max_error", f"max err [{unit}]"),
+        ("steady_error", f"steady [{unit}]"),
+        ("rms_current_A", "rms i_q [A]"),
+        ("current_tv_A_per_s", "TV i_q [A/s]"),
+    ]
+    head = f"{'controller':10s} " + " ".join(f"{label:>14s}" for _, label in cols)
+    print(f"\n{doc['robot']} / {doc['task']}  ({doc['scenario']})", file=stream)
+    print(head, file=stream)
+    print("-" * len(head), file=stream)
+    for name, m in doc["controllers"].items():
+        vals = " ".join(f"{m[key]:14.4g}" for key, _ in cols)
+        flag = "" if m["completed"] else "  DIVERGED"
+        print(f"{name:10s} {vals}{flag}", file=stream)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        scenario = resolve_scenario(args)
+        names = [c.strip() for c in args.controller.split(",") if c.strip()]
+        if not names:
+            raise ScenarioError("--controller needs at least one controller name")
+        for name in names:
+            controller_class(name)
+        out = args.out or fresh_folder(Path("runs"), f"{scenario.robot.name}-{scenario.task.kind}")
+        (out / "logs").mkdir(parents=True, exist_ok=True)
+        results, metrics, failures = [], {}, []
+        for name in names:
+            sim = build_simulation(scenario, name)
+            try:
+                result = sim.run(scenario.task.duration_s, progress=ProgressBar(name))
+            except SimulationDivergedError as exc:
+                result = exc.result
+                failures.append(str(exc))
+                print(f"\n{name}: {exc}", file=sys.stderr)
+            result.save_csv(out / "logs" / f"{name}.csv")
+            results.append(result)
+            step = None
+            if scenario.task.kind in ("step", "p2p"):
+                q0 = sim.q0
+                step = (q0, sim.task.trajectory.evaluate(scenario.task.duration_s).q.copy())
+            metrics[name] = tracking_metrics(result, step=step)
+        doc = metrics_document(
+            scenario.robot.name,
+            scenario.task.kind,
+            metrics,
+            scenario=scenario.name,
+            duration_s=scenario.task.duration_s,
+            dt=scenario.simulation.dt,
+        )
+        for name in names:
+            gains = build_simulation(scenario, name).controller.gains.as_dict()
+            doc["controllers"][name]["gains"] = gains
+        (out / "metrics.json").write_text(json.dumps(doc, indent=2, default=_json_default))
+        (out / "scenario.json").write_text(
+            json.dumps(scenario.to_dict(), indent=2, default=_json_default)
+        )
+        if not args.no_plots:
+            from cobot_uk.analysis.plots import plot_all
+
+            plot_all(results, out)
+        print_table(doc)
+        print(f"\nresults written to {out}/")
+        if failures:
+            print(f"error: {len(failures)} run(s) diverged; their logs are kept", file=sys.stderr)
+            return 1
+        return 0
+    except CobotUKError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _json_default(obj):
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    if isinstance(obj, tuple):
+        return list(obj)
+    if hasattr(obj, "__dataclass_fields__"):
+        from dataclasses import asdict
+
+        return asdict(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

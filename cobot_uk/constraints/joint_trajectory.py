@@ -1,0 +1,41 @@
+"""Joint trajectory tracking as a servo constraint."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cobot_uk import validation as v
+from cobot_uk.constraints.base import Constraint, ConstraintTerms
+from cobot_uk.dynamics.model import RobotState
+from cobot_uk.errors import InvalidParameterError
+from cobot_uk.trajectories.base import Trajectory, TrajectoryPoint
+
+
+class JointTrajectoryConstraint(Constraint):
+    """Follow ``q_d(t)``: ``A = I``, ``b = qdot_d - kappa (q - q_d)``, ``c = db/dt``.
+
+    So ``c = qddot_d - kappa (qdot - qdot_d)`` and ``rho = (qdot - qdot_d) + kappa (q - q_d)``;
+    on the manifold ``rho = 0`` the error decays as ``exp(-kappa t)``.
+    """
+
+    identity_A = True
+
+    def __init__(self, trajectory: Trajectory, kappa: float | np.ndarray):
+        self.trajectory = trajectory
+        self.n = self.m = trajectory.n
+        self.kappa = np.broadcast_to(v.vector("kappa", kappa), (self.n,)).copy()
+        if np.any(self.kappa <= 0):
+            raise InvalidParameterError(f"kappa must be > 0, got {self.kappa}")
+        self._A = np.eye(self.n)
+        self._A.setflags(write=False)
+        self._b = np.zeros(self.n)
+        self._c = np.zeros(self.n)
+
+    def evaluate(self, state: RobotState, t: float) -> ConstraintTerms:
+        ref = self.trajectory.evaluate(t)
+        self._b[:] = ref.qdot - self.kappa * (state.q - ref.q)
+        self._c[:] = ref.qddot - self.kappa * (state.qdot - ref.qdot)
+        return ConstraintTerms(self._A, self._b, self._c)
+
+    def joint_reference(self, t: float) -> TrajectoryPoint:
+        return self.trajectory.evaluate(t)

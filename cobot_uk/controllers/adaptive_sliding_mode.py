@@ -1,0 +1,61 @@
+"""Adaptive sliding-mode control: the switching gain adapts (Plestan et al., 2010 form).
+
+As :mod:`sliding_mode`, with a per-joint gain ``K_i`` that grows while the joint is outside a
+vicinity ``mu`` of the surface and shrinks inside it:
+``dK_i/dt = gamma |s_i| sgn(|s_i| - mu)``, ``K_i >= K_min``. (F. Plestan, Y. Shtessel,
+V. Bregeault, A. Poznyak, "New methodologies for adaptive sliding mode control", Int. J.
+Control 83(9), 2010.) Gains rule: ``lam = omega``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cobot_uk.controllers.base import ControllerContext, Gain, check_gain, per_joint
+from cobot_uk.controllers.sliding_mode import SlidingModeController, SMCGains
+
+
+@dataclass(frozen=True)
+class ASMCGains(SMCGains):
+    K: Gain = 1.0  # initial switching gain [rad/s^2]
+    gamma: Gain = 200.0  # adaptation rate [rad/s^2 per (rad/s) per s]
+    mu: Gain = 0.01  # vicinity of the surface [rad/s]
+    K_min: Gain = 0.1  # lower bound of the gain [rad/s^2]
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_gain("gamma", self.gamma, positive=False)
+        check_gain("mu", self.mu)
+        check_gain("K_min", self.K_min, positive=False)
+
+
+class AdaptiveSlidingModeController(SlidingModeController):
+    name = "asmc"
+    Gains = ASMCGains
+
+    def __init__(self, context: ControllerContext, gains=None):
+        super().__init__(context, gains)
+        g = self.gains
+        self.K0 = self.K.copy()
+        self.gamma = per_joint("gamma", g.gamma, self.n)
+        self.mu = per_joint("mu", g.mu, self.n, positive=True)
+        self.K_min = per_joint("K_min", g.K_min, self.n)
+        self.K_hat = np.maximum(self.K0, self.K_min)
+
+    def reset(self) -> None:
+        self.K_hat[:] = np.maximum(self.K0, self.K_min)
+
+    def switching_gain(self, s: np.ndarray) -> np.ndarray:
+        K = self.K_hat.copy()
+        a = np.abs(s)
+        self.K_hat += self.dt * self.gamma * a * np.sign(a - self.mu)
+        np.maximum(self.K_hat, self.K_min, out=self.K_hat)
+        return K
+
+    def diagnostics(self) -> dict[str, np.ndarray]:
+        return {"s": self.s, "K": self.K_hat}
+
+    def diagnostic_sizes(self, task) -> dict[str, int]:
+        return {"s": self.n, "K": self.n}

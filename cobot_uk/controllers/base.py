@@ -1,0 +1,135 @@
+"""What every controller shares: its context, its gains, its interface.
+
+A controller turns the nominal-model state, the time and the task (a servo constraint) into the
+joint torque it commands [N m], keeping its own state (integrators, adaptive gains) behind
+:meth:`Controller.reset`. Every controller's command goes through the same joint-module actuator.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any, ClassVar
+
+import numpy as np
+
+from cobot_uk import validation as v
+from cobot_uk.constraints.base import Constraint
+from cobot_uk.dynamics.model import RobotState
+from cobot_uk.errors import InvalidParameterError, ScenarioError
+from cobot_uk.trajectories.base import TrajectoryPoint
+
+Gain = float | tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class ControllerContext:
+    """What a controller may know besides its gains.
+
+    ``inertia`` is the diagonal of the nominal inertia matrix at the initial posture
+    [kg m^2], used by the gain rule of torque-space controllers (PID).
+    """
+
+    n: int
+    dt: float  # control period [s]
+    torque_limit: np.ndarray  # per joint [N m]
+    inertia: np.ndarray  # per joint [kg m^2]
+
+    def __post_init__(self) -> None:
+        v.positive_int("n", self.n)
+        v.positive("dt", self.dt)
+        object.__setattr__(
+            self, "torque_limit", v.vector("torque_limit", self.torque_limit, self.n)
+        )
+        object.__setattr__(self, "inertia", v.vector("inertia", self.inertia, self.n))
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Base of every controller's gains: frozen, validated, built from a mapping.
+
+    A gain may be a number or one number per joint (a list), unless noted.
+    """
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any] | None, where: str = "gains") -> Gains:
+        data = dict(data or {})
+        v.check_keys(where, data, [f.name for f in fields(cls)])
+        data = {k: tuple(x) if isinstance(x, list) else x for k, x in data.items()}
+        try:
+            return cls(**data)
+        except InvalidParameterError as exc:
+            raise ScenarioError(f"{where}: {exc}") from exc
+
+    def as_dict(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def per_joint(name: str, value: Gain, n: int, *, positive: bool = False) -> np.ndarray:
+    """A gain as an array of shape (n,), checked finite (and > 0 if ``positive``)."""
+    arr = v.vector(name, value)
+    if arr.size == 1:
+        arr = np.full(n, arr[0])
+    elif arr.size != n:
+        raise InvalidParameterError(f"{name} must be a number or {n} numbers, got {arr.size}")
+    if positive and np.any(arr <= 0):
+        raise InvalidParameterError(f"{name} must be > 0, got {arr}")
+    if not positive and np.any(arr < 0):
+        raise InvalidParameterError(f"{name} must be >= 0, got {arr}")
+    return arr
+
+
+def check_gain(name: str, value: Gain, *, positive: bool = True) -> None:
+    """Validate a gain field at construction (number or list of numbers)."""
+    arr = v.vector(name, value)
+    if positive and np.any(arr <= 0):
+        raise InvalidParameterError(f"{name} must be > 0, got {value!r}")
+    if not positive and np.any(arr < 0):
+        raise InvalidParameterError(f"{name} must be >= 0, got {value!r}")
+
+
+class Controller(ABC):
+    """Joint-torque controller; subclasses set ``name`` and ``Gains``."""
+
+    name: ClassVar[str]
+    Gains: ClassVar[type[Gains]]
+
+    def __init__(self, context: ControllerContext, gains: Gains | Mapping[str, Any] | None = None):
+        if not isinstance(gains, Gains):
+            gains = self.Gains.from_mapping(gains, where=f"controllers.{self.name}")
+        elif not isinstance(gains, self.Gains):
+            raise InvalidParameterError(
+                f"controller {self.name!r} needs {self.Gains.__name__}, got {type(gains).__name__}"
+            )
+        self.context = context
+        self.gains = gains
+        self.n = context.n
+        self.dt = context.dt
+        self._tau = np.zeros(self.n)
+
+    def reset(self) -> None:  # noqa: B027 - stateless controllers need no reset
+        """Forget integrator / adaptive state (called before every run)."""
+
+    @abstractmethod
+    def compute(self, state: RobotState, t: float, task: Constraint) -> np.ndarray:
+        """Joint torque command [N m], shape (n,) (a buffer reused by the next call)."""
+
+    def diagnostics(self) -> dict[str, np.ndarray]:
+        """Internal signals worth logging (e.g. ``rho``, ``iota``); arrays are copied by the log."""
+        return {}
+
+    def diagnostic_sizes(self, task: Constraint) -> dict[str, int]:
+        """Shape of each diagnostic for ``task`` (so the log can be allocated up front)."""
+        return {}
+
+
+def joint_reference(controller: Controller, task: Constraint, t: float) -> TrajectoryPoint:
+    """The task's joint reference, or a clear error for controllers that need one."""
+    ref = task.joint_reference(t)
+    if ref is None:
+        raise InvalidParameterError(
+            f"controller {controller.name!r} tracks joint references, but the task "
+            f"{type(task).__name__} gives none; use a 'uk-*' controller for task-space constraints"
+        )
+    return ref

@@ -1,0 +1,77 @@
+"""Sliding-mode control: nominal equivalent control plus a switching term.
+
+Sliding variable ``s = (qdot_d - qdot) + lam (q_d - q)``;
+``tau = Mbar (qddot_d + lam (qdot_d - qdot) + K sgn(s)) + Cbar qdot + Gbar + Fbar``
+(equivalent control on the nominal model, switching gain ``K`` in acceleration units so one
+value fits every joint). ``boundary_layer = 0`` (the default) is the textbook discontinuous
+sign; a positive value replaces ``sgn(s)`` by ``sat(s / boundary_layer)``.
+Gains rule: ``lam = omega``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cobot_uk.constraints.base import Constraint
+from cobot_uk.controllers.base import (
+    Controller,
+    ControllerContext,
+    Gain,
+    Gains,
+    check_gain,
+    joint_reference,
+    per_joint,
+)
+from cobot_uk.dynamics.model import RobotState
+
+
+@dataclass(frozen=True)
+class SMCGains(Gains):
+    bandwidth: Gain = 20.0  # lam = omega [1/s]
+    K: Gain = 10.0  # switching gain [rad/s^2]
+    boundary_layer: Gain = 0.0  # [rad/s]; 0 = sign function
+
+    def __post_init__(self) -> None:
+        check_gain("bandwidth", self.bandwidth)
+        check_gain("K", self.K, positive=False)
+        check_gain("boundary_layer", self.boundary_layer, positive=False)
+
+
+def switching(s: np.ndarray, width: np.ndarray) -> np.ndarray:
+    """``sgn(s)`` where ``width == 0``, ``sat(s / width)`` elsewhere."""
+    safe = np.where(width > 0, width, 1.0)
+    return np.where(width > 0, np.clip(s / safe, -1.0, 1.0), np.sign(s))
+
+
+class SlidingModeController(Controller):
+    name = "smc"
+    Gains = SMCGains
+
+    def __init__(self, context: ControllerContext, gains=None):
+        super().__init__(context, gains)
+        g = self.gains
+        self.lam = per_joint("bandwidth", g.bandwidth, self.n, positive=True)
+        self.K = per_joint("K", g.K, self.n)
+        self.width = per_joint("boundary_layer", g.boundary_layer, self.n)
+        self.s = np.zeros(self.n)
+
+    def switching_gain(self, s: np.ndarray) -> np.ndarray:
+        return self.K
+
+    def compute(self, state: RobotState, t: float, task: Constraint) -> np.ndarray:
+        ref = joint_reference(self, task, t)
+        ed = ref.qdot - state.qdot
+        self.s[:] = ed + self.lam * (ref.q - state.q)
+        acc = (
+            ref.qddot + self.lam * ed + self.switching_gain(self.s) * switching(self.s, self.width)
+        )
+        self._tau[:] = state.M @ acc + state.h + state.F
+        return self._tau
+
+    def diagnostics(self) -> dict[str, np.ndarray]:
+        return {"s": self.s}
+
+    def diagnostic_sizes(self, task: Constraint) -> dict[str, int]:
+        return {"s": self.n}

@@ -1,0 +1,24 @@
+"""Robots by name: each builder returns a :class:`RobotDescription`."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from cobot_uk.errors import UnknownNameError
+from cobot_uk.robots.description import RobotDescription, check_within_limits
+from cobot_uk.robots.joint_module import joint_module_robot
+
+ROBOTS: dict[str, Callable[..., RobotDescription]] = {
+    "joint_module": joint_module_robot,
+}
+
+
+def load_robot(name: str, **options: Any) -> RobotDescription:
+    """Build the robot registered as ``name`` (options are passed to its builder)."""
+    if name not in ROBOTS:
+        raise UnknownNameError("robot", name, list(ROBOTS))
+    return ROBOTS[name](**options)
+
+
+__all__ = ["ROBOTS", "RobotDescription", "check_within_limits", "load_robot"]

@@ -1,0 +1,148 @@
+"""Edits of URDF text shared by every robot: payloads, inertial deviations, fixed joints.
+
+Pinocchio and MuJoCo are both built from the text these functions return, so a change made here
+reaches both models identically.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from collections.abc import Iterable, Mapping
+
+import numpy as np
+
+from cobot_uk import validation as v
+from cobot_uk.errors import ModelError
+
+MUJOCO_COMPILER = '<compiler discardvisual="false" fusestatic="false" balanceinertia="false"/>'
+
+
+def _parse(urdf: str) -> ET.Element:
+    try:
+        return ET.fromstring(urdf)
+    except ET.ParseError as exc:
+        raise ModelError(f"URDF is not valid XML: {exc}") from exc
+
+
+def _dump(root: ET.Element) -> str:
+    return ET.tostring(root, encoding="unicode")
+
+
+def link_names(urdf: str) -> list[str]:
+    return [link.get("name") for link in _parse(urdf).iter("link")]
+
+
+def movable_joints(urdf: str) -> list[str]:
+    """Names of the revolute/continuous/prismatic joints, in document order."""
+    kinds = {"revolute", "continuous", "prismatic"}
+    return [j.get("name") for j in _parse(urdf).iter("joint") if j.get("type") in kinds]
+
+
+def ensure_mujoco_compiler(urdf: str) -> str:
+    """Add MuJoCo's ``<mujoco><compiler .../></mujoco>`` extension if absent."""
+    root = _parse(urdf)
+    if root.find("mujoco") is None:
+        root.insert(0, ET.fromstring(f"<mujoco>{MUJOCO_COMPILER}</mujoco>"))
+    return _dump(root)
+
+
+def fix_joints(urdf: str, names: Iterable[str]) -> str:
+    """Turn the named joints into fixed joints (e.g. a gripper's fingers)."""
+    names = set(names)
+    root = _parse(urdf)
+    found = set()
+    for joint in root.iter("joint"):
+        if joint.get("name") in names:
+            joint.set("type", "fixed")
+            for tag in ("limit", "axis", "dynamics", "mimic", "safety_controller"):
+                for child in joint.findall(tag):
+                    joint.remove(child)
+            found.add(joint.get("name"))
+    missing = names - found
+    if missing:
+        raise ModelError(f"cannot fix joints {sorted(missing)}: not in the URDF")
+    return _dump(root)
+
+
+def scale_inertials(
+    urdf: str, mass_scale: float | Mapping[str, float] = 1.0, inertia_scale: float | None = None
+) -> str:
+    """Scale every link's mass (and rotational inertia) by a factor (or a factor per link).
+
+    ``inertia_scale`` defaults to ``mass_scale`` (a uniform density change). The centre of mass
+    is kept.
+    """
+    root = _parse(urdf)
+    for link in root.iter("link"):
+        name = link.get("name")
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        ms = mass_scale.get(name, 1.0) if isinstance(mass_scale, Mapping) else mass_scale
+        isc = ms if inertia_scale is None else inertia_scale
+        v.positive(f"mass scale of link {name!r}", ms)
+        v.positive(f"inertia scale of link {name!r}", isc)
+        mass = inertial.find("mass")
+        if mass is not None:
+            mass.set("value", repr(float(mass.get("value")) * ms))
+        inertia = inertial.find("inertia")
+        if inertia is not None:
+            for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
+                if inertia.get(key) is not None:
+                    inertia.set(key, repr(float(inertia.get(key)) * isc))
+    return _dump(root)
+
+
+def add_payload(
+    urdf: str,
+    parent_link: str,
+    mass: float,
+    xyz: Iterable[float] = (0.0, 0.0, 0.0),
+    radius: float = 0.03,
+    name: str = "payload",
+) -> str:
+    """Attach a solid sphere of ``mass`` [kg] and ``radius`` [m] to ``parent_link`` at ``xyz``.
+
+    A zero mass returns the URDF unchanged.
+    """
+    mass = v.nonnegative("payload mass", mass)
+    if mass == 0.0:
+        return urdf
+    xyz = v.vector("payload offset", list(xyz), 3)
+    radius = v.positive("payload radius", radius)
+    root = _parse(urdf)
+    if parent_link not in {link.get("name") for link in root.iter("link")}:
+        raise ModelError(f"cannot attach a payload to link {parent_link!r}: not in the URDF")
+    i = 0.4 * mass * radius**2
+    pos = " ".join(repr(float(x)) for x in xyz)
+    root.append(
+        ET.fromstring(
+            f'<link name="{name}"><inertial><origin xyz="0 0 0" rpy="0 0 0"/>'
+            f'<mass value="{mass!r}"/><inertia ixx="{i!r}" ixy="0" ixz="0" iyy="{i!r}" iyz="0" '
+            f'izz="{i!r}"/></inertial><visual><geometry><sphere radius="{radius!r}"/></geometry>'
+            f"</visual></link>"
+        )
+    )
+    root.append(
+        ET.fromstring(
+            f'<joint name="{name}_joint" type="fixed"><parent link="{parent_link}"/>'
+            f'<child link="{name}"/><origin xyz="{pos}" rpy="0 0 0"/></joint>'
+        )
+    )
+    return _dump(root)
+
+
+def joint_limits(urdf: str, names: Iterable[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper position limits of the named joints (``-inf``/``inf`` if none)."""
+    root = _parse(urdf)
+    by_name = {j.get("name"): j for j in root.iter("joint")}
+    lower, upper = [], []
+    for name in names:
+        limit = by_name[name].find("limit")
+        if limit is None or by_name[name].get("type") == "continuous":
+            lower.append(-np.inf)
+            upper.append(np.inf)
+        else:
+            lower.append(float(limit.get("lower", "-inf")))
+            upper.append(float(limit.get("upper", "inf")))
+    return np.array(lower), np.array(upper)

@@ -1,0 +1,140 @@
+"""From a scenario to a ready-to-run closed loop: truth, nominal model, task, controller."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from cobot_uk.actuators.friction import make_friction
+from cobot_uk.actuators.joint_module import JointModuleActuator
+from cobot_uk.constraints.joint_trajectory import JointTrajectoryConstraint
+from cobot_uk.controllers import ControllerContext, make_controller
+from cobot_uk.dynamics.model import NominalModel
+from cobot_uk.errors import InvalidParameterError
+from cobot_uk.robots import RobotDescription, check_within_limits, load_robot
+from cobot_uk.robots import urdf as urdf_tools
+from cobot_uk.scenario.schema import Scenario, TaskSpec
+from cobot_uk.simulation.plant import MujocoPlant, build_mujoco
+from cobot_uk.simulation.runner import Simulation
+from cobot_uk.trajectories import MinimumJerkTrajectory, SineTrajectory, StepTrajectory
+from cobot_uk.trajectories.base import Trajectory
+
+
+def _per_joint_deg(name: str, value, n: int) -> np.ndarray:
+    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    if arr.size == 1:
+        arr = np.full(n, arr[0])
+    if arr.shape != (n,):
+        raise InvalidParameterError(f"{name} must be a number or {n} numbers, got {arr.size}")
+    return np.deg2rad(arr)
+
+
+def make_trajectory(task: TaskSpec, robot: RobotDescription) -> Trajectory:
+    """The joint reference of a task, about the robot's home posture."""
+    n, home = robot.n, robot.home
+    if task.kind == "sine":
+        amp = _per_joint_deg("task.amplitude_deg", task.amplitude_deg, n)
+        period = np.broadcast_to(np.asarray(task.period_s, dtype=float), (n,))
+        traj = SineTrajectory(home, amp, period)
+        check_within_limits(robot, home + np.abs(amp), "sine peak (home + amplitude)")
+        check_within_limits(robot, home - np.abs(amp), "sine trough (home - amplitude)")
+        return traj
+    step = _per_joint_deg("task.step_deg", task.step_deg, n)
+    check_within_limits(robot, home + step, "step target (home + step)")
+    if task.kind == "step":
+        return StepTrajectory(home, home + step)
+    return MinimumJerkTrajectory(home, home + step, task.move_s)
+
+
+def initial_state(task: TaskSpec, robot: RobotDescription, traj: Trajectory) -> np.ndarray:
+    offset = _per_joint_deg("task.initial_offset_deg", task.initial_offset_deg, robot.n)
+    q0 = traj.evaluate(0.0).q.copy() + offset
+    if task.kind == "step":  # the step starts from home: q_d(0) is already the target
+        q0 = robot.home + offset
+    check_within_limits(robot, q0, "initial (reference at t=0 + initial offset)")
+    return q0
+
+
+def truth_urdf(scenario: Scenario, robot: RobotDescription) -> str:
+    urdf = urdf_tools.scale_inertials(robot.urdf, scenario.plant.mass_scale)
+    return urdf_tools.add_payload(
+        urdf, robot.flange_link, scenario.plant.payload_kg, robot.payload_offset
+    )
+
+
+def nominal_urdf(scenario: Scenario, robot: RobotDescription) -> str:
+    return urdf_tools.add_payload(
+        robot.urdf, robot.flange_link, scenario.nominal.payload_kg, robot.payload_offset
+    )
+
+
+def build_simulation(
+    scenario: Scenario,
+    controller: str,
+    gains: Mapping[str, Any] | None = None,
+    robot: RobotDescription | None = None,
+) -> Simulation:
+    """A :class:`Simulation` of ``controller`` on ``scenario`` (gains: the scenario's unless
+    given)."""
+    robot = robot or load_robot(scenario.robot.name, **scenario.robot.options)
+    plant_spec, nominal_spec, sim = scenario.plant, scenario.nominal, scenario.simulation
+    true_modules = [
+        m.with_deviation(
+            k_t_scale=plant_spec.k_t_scale,
+            inertia_scale=plant_spec.rotor_inertia_scale,
+            friction_scale=plant_spec.friction_scale,
+        )
+        for m in robot.modules
+    ]
+    mj_model = build_mujoco(
+        truth_urdf(scenario, robot),
+        robot.joint_names,
+        [m.reflected_inertia for m in true_modules],
+        [m.reflected_damping for m in true_modules],
+        sim.dt / sim.plant_substeps,
+        mesh_dir=robot.mesh_dirs[0] if robot.mesh_dirs else None,
+    )
+    kwargs = (
+        {"velocity_reversal": plant_spec.velocity_reversal}
+        if plant_spec.friction == "stribeck"
+        else {}
+    )
+    plant = MujocoPlant(
+        mj_model,
+        robot.joint_names,
+        make_friction(plant_spec.friction, [m.friction for m in true_modules], **kwargs),
+        plant_spec.disturbance,
+        substeps=sim.plant_substeps,
+    )
+    actuator = JointModuleActuator(true_modules, sim.dt, drive_modules=robot.modules)
+    nominal_modules = [
+        m.with_deviation(friction_scale=nominal_spec.friction_scale) for m in robot.modules
+    ]
+    model = NominalModel(
+        nominal_urdf(scenario, robot),
+        robot.joint_names,
+        robot.reflected_inertia,
+        robot.reflected_damping,
+        make_friction(nominal_spec.friction, [m.friction for m in nominal_modules]),
+    )
+    traj = make_trajectory(scenario.task, robot)
+    task = JointTrajectoryConstraint(traj, scenario.task.kappa)
+    q0 = initial_state(scenario.task, robot, traj)
+    inertia = np.diag(model.update(q0, np.zeros(robot.n)).M).copy()
+    context = ControllerContext(robot.n, sim.dt, robot.torque_limit, inertia)
+    chosen = gains if gains is not None else scenario.controllers.get(controller)
+    ctrl = make_controller(controller, context, chosen)
+    return Simulation(
+        robot_name=robot.name,
+        joint_names=robot.joint_names,
+        plant=plant,
+        actuator=actuator,
+        model=model,
+        controller=ctrl,
+        task=task,
+        q0=q0,
+        dt=sim.dt,
+        max_speed=sim.max_speed,
+    )

@@ -1,0 +1,210 @@
+"""Scenario files as data: TOML parsed into validated, frozen dataclasses.
+
+A scenario names the robot, the task, the plant's truth (what really happens) and the
+controllers' nominal model (what they are told) separately, plus the gains of each controller.
+Unknown keys are rejected with the list of valid ones; every value is checked and a bad one
+is reported with its field name.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cobot_uk import validation as v
+from cobot_uk.errors import CobotUKError, InvalidParameterError, ScenarioError
+from cobot_uk.simulation.disturbance import Disturbance
+
+TASK_KINDS = ("sine", "step", "p2p")
+FRICTION_KINDS = ("coulomb_viscous", "stribeck")
+
+Number = float | tuple[float, ...]
+
+
+def _number_or_list(name: str, value: Any, *, positive: bool = False) -> Number:
+    if isinstance(value, (list, tuple)):
+        arr = v.vector(name, list(value))
+        if positive and np.any(arr <= 0):
+            raise InvalidParameterError(f"{name} must be > 0, got {list(value)}")
+        return tuple(float(x) for x in arr)
+    return v.positive(name, value) if positive else v.real(name, value)
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    name: str = "joint_module"
+    options: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str):
+            raise InvalidParameterError(f"robot.name must be a string, got {self.name!r}")
+        if not isinstance(self.options, dict):
+            raise InvalidParameterError("robot.options must be a table")
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """Joint-space task; angles in degrees, relative to the robot's home posture."""
+
+    kind: str = "sine"
+    amplitude_deg: Number = 60.0  # sine amplitude (per joint or all)
+    period_s: Number = 4.0  # sine period
+    step_deg: Number = 60.0  # step size (step) / displacement (p2p)
+    move_s: float = 2.0  # p2p duration of the minimum-jerk move
+    initial_offset_deg: Number = 0.0  # q(0) - q_d(0): initial incompatibility
+    duration_s: float = 10.0
+    kappa: float = 20.0  # constraint convergence rate in b = qdot_d - kappa (q - q_d) [1/s]
+
+    def __post_init__(self) -> None:
+        if self.kind not in TASK_KINDS:
+            raise InvalidParameterError(
+                f"task.kind must be one of {', '.join(TASK_KINDS)}, got {self.kind!r}"
+            )
+        object.__setattr__(
+            self, "amplitude_deg", _number_or_list("task.amplitude_deg", self.amplitude_deg)
+        )
+        object.__setattr__(
+            self, "period_s", _number_or_list("task.period_s", self.period_s, positive=True)
+        )
+        object.__setattr__(self, "step_deg", _number_or_list("task.step_deg", self.step_deg))
+        offset = _number_or_list("task.initial_offset_deg", self.initial_offset_deg)
+        object.__setattr__(self, "initial_offset_deg", offset)
+        v.positive("task.move_s", self.move_s)
+        v.positive("task.duration_s", self.duration_s)
+        v.positive("task.kappa", self.kappa)
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    """The truth simulated by MuJoCo (unknown to the controllers)."""
+
+    payload_kg: float = 0.0
+    mass_scale: float = 1.0  # every link's mass and inertia times this
+    friction: str = "stribeck"
+    friction_scale: float = 1.0
+    velocity_reversal: bool = True  # eq. 10 term of the Stribeck model
+    k_t_scale: float = 1.0  # true motor torque constant / nominal
+    rotor_inertia_scale: float = 1.0  # true rotor inertia / nominal
+    disturbance: Disturbance = field(default_factory=Disturbance)
+
+    def __post_init__(self) -> None:
+        v.nonnegative("plant.payload_kg", self.payload_kg)
+        v.positive("plant.mass_scale", self.mass_scale)
+        if self.friction not in FRICTION_KINDS:
+            raise InvalidParameterError(
+                f"plant.friction must be one of {', '.join(FRICTION_KINDS)}, got {self.friction!r}"
+            )
+        v.positive("plant.friction_scale", self.friction_scale)
+        if not isinstance(self.velocity_reversal, bool):
+            raise InvalidParameterError(
+                f"plant.velocity_reversal must be true or false, got {self.velocity_reversal!r}"
+            )
+        v.positive("plant.k_t_scale", self.k_t_scale)
+        v.positive("plant.rotor_inertia_scale", self.rotor_inertia_scale)
+
+
+@dataclass(frozen=True)
+class NominalSpec:
+    """The model the controllers are given."""
+
+    payload_kg: float = 0.0
+    friction: str = "coulomb_viscous"
+    friction_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        v.nonnegative("nominal.payload_kg", self.payload_kg)
+        if self.friction not in FRICTION_KINDS:
+            raise InvalidParameterError(
+                f"nominal.friction must be one of {', '.join(FRICTION_KINDS)}, "
+                f"got {self.friction!r}"
+            )
+        v.positive("nominal.friction_scale", self.friction_scale)
+
+
+@dataclass(frozen=True)
+class SimulationSpec:
+    dt: float = 1e-3  # control period [s]
+    plant_substeps: int = 1  # MuJoCo steps per control period
+    max_speed: float = 50.0  # joint speed taken as divergence [rad/s]
+
+    def __post_init__(self) -> None:
+        v.in_range("simulation.dt", self.dt, 0.0, 0.01, low_open=True)
+        v.positive_int("simulation.plant_substeps", self.plant_substeps)
+        v.positive("simulation.max_speed", self.max_speed)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str = "unnamed"
+    description: str = ""
+    robot: RobotSpec = field(default_factory=RobotSpec)
+    task: TaskSpec = field(default_factory=TaskSpec)
+    plant: PlantSpec = field(default_factory=PlantSpec)
+    nominal: NominalSpec = field(default_factory=NominalSpec)
+    simulation: SimulationSpec = field(default_factory=SimulationSpec)
+    controllers: dict[str, dict[str, Any]] = field(default_factory=dict)
+    gains_note: str = ""  # how the gains were obtained
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def _section(cls: type, data: Any, where: str) -> Any:
+    if not isinstance(data, dict):
+        raise ScenarioError(f"[{where}] must be a table, got {type(data).__name__}")
+    v.check_keys(f"[{where}]", data, [f.name for f in fields(cls)])
+    data = {k: tuple(x) if isinstance(x, list) else x for k, x in data.items()}
+    return cls(**data)
+
+
+def scenario_from_mapping(data: dict[str, Any], where: str = "scenario") -> Scenario:
+    """Build a :class:`Scenario` from parsed TOML (or any nested mapping)."""
+    from cobot_uk.controllers import controller_class
+
+    top = ["name", "description", "robot", "task", "plant", "nominal", "simulation",
+           "controllers", "gains_note"]  # fmt: skip
+    try:
+        v.check_keys(where, data, top)
+        plant = dict(data.get("plant", {}))
+        if "disturbance" in plant:
+            plant["disturbance"] = _section(Disturbance, plant["disturbance"], "plant.disturbance")
+        controllers = data.get("controllers", {})
+        if not isinstance(controllers, dict):
+            raise ScenarioError("[controllers] must be a table of tables")
+        for name, gains in controllers.items():
+            cls = controller_class(name)
+            cls.Gains.from_mapping(gains, where=f"controllers.{name}")  # validate now
+        return Scenario(
+            name=str(data.get("name", "unnamed")),
+            description=str(data.get("description", "")),
+            robot=_section(RobotSpec, data.get("robot", {}), "robot"),
+            task=_section(TaskSpec, data.get("task", {}), "task"),
+            plant=_section(PlantSpec, plant, "plant"),
+            nominal=_section(NominalSpec, data.get("nominal", {}), "nominal"),
+            simulation=_section(SimulationSpec, data.get("simulation", {}), "simulation"),
+            controllers={k: dict(g) for k, g in controllers.items()},
+            gains_note=str(data.get("gains_note", "")),
+        )
+    except ScenarioError as exc:
+        raise ScenarioError(f"{where}: {exc}") from exc
+    except CobotUKError as exc:
+        raise ScenarioError(f"{where}: {exc}") from exc
+    except TypeError as exc:
+        raise ScenarioError(f"{where}: {exc}") from exc
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read a scenario TOML file."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError as exc:
+        raise ScenarioError(f"scenario file not found: {path}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from exc
+    return scenario_from_mapping(data, where=str(path))

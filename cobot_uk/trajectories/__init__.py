@@ -1,0 +1,14 @@
+"""Joint-space reference trajectories."""
+
+from cobot_uk.trajectories.base import Trajectory, TrajectoryPoint
+from cobot_uk.trajectories.minimum_jerk import MinimumJerkTrajectory
+from cobot_uk.trajectories.sine import SineTrajectory
+from cobot_uk.trajectories.step import StepTrajectory
+
+__all__ = [
+    "MinimumJerkTrajectory",
+    "SineTrajectory",
+    "StepTrajectory",
+    "Trajectory",
+    "TrajectoryPoint",
+]

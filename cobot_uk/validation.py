@@ -1,0 +1,76 @@
+"""Small checks shared by the parameter dataclasses; each names the offending field."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+import numpy as np
+
+from cobot_uk.errors import InvalidParameterError, ScenarioError
+
+
+def real(name: str, value: Any) -> float:
+    """Return ``value`` as a finite float, or raise naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise InvalidParameterError(f"{name} must be a real number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise InvalidParameterError(f"{name} must be finite, got {value!r}")
+    return value
+
+
+def positive(name: str, value: Any) -> float:
+    value = real(name, value)
+    if value <= 0.0:
+        raise InvalidParameterError(f"{name} must be > 0, got {value!r}")
+    return value
+
+
+def nonnegative(name: str, value: Any) -> float:
+    value = real(name, value)
+    if value < 0.0:
+        raise InvalidParameterError(f"{name} must be >= 0, got {value!r}")
+    return value
+
+
+def in_range(name: str, value: Any, low: float, high: float, *, low_open: bool = False) -> float:
+    value = real(name, value)
+    bad_low = value <= low if low_open else value < low
+    if bad_low or value > high:
+        bracket = "(" if low_open else "["
+        raise InvalidParameterError(f"{name} must be in {bracket}{low}, {high}], got {value!r}")
+    return value
+
+
+def positive_int(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
+        raise InvalidParameterError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
+
+
+def vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
+    """Return ``value`` as a finite 1-D float array (of length ``size`` if given)."""
+    try:
+        arr = np.array(value, dtype=float, ndmin=1)
+    except (TypeError, ValueError) as exc:
+        raise InvalidParameterError(f"{name} must be a vector of numbers, got {value!r}") from exc
+    if arr.ndim != 1:
+        raise InvalidParameterError(f"{name} must be 1-D, got shape {arr.shape}")
+    if size is not None and arr.shape != (size,):
+        raise InvalidParameterError(f"{name} must have shape ({size},), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InvalidParameterError(f"{name} must be finite, got {arr}")
+    return arr
+
+
+def check_keys(where: str, data: Mapping[str, Any], allowed: Iterable[str]) -> None:
+    """Reject keys of ``data`` that are not in ``allowed``, listing the valid ones."""
+    allowed = sorted(allowed)
+    unknown = sorted(set(data) - set(allowed))
+    if unknown:
+        raise ScenarioError(
+            f"unknown key(s) {', '.join(repr(k) for k in unknown)} in {where}; "
+            f"allowed: {', '.join(allowed)}"
+        )

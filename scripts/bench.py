@@ -1,0 +1,89 @@
+#!/usr/bin/env python
+"""Cost per control step of cobot_uk's pieces, in microseconds, and real-time factors.
+
+    python scripts/bench.py [--robot joint_module] [--controller uk-arc,pid,...] [--steps N]
+
+Prints, per robot: the nominal-model update (Pinocchio), each controller's step, the actuator
+step (FOC current loop at 10 kHz + PMSM), the plant step (friction + mj_step), the full closed
+loop per step, and the wall time and real-time factor of a 10 s run at 1 kHz. Timings are the
+median of repeated batches (time.perf_counter).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from cobot_uk.controllers import CONTROLLERS
+from cobot_uk.robots import ROBOTS
+from cobot_uk.scenario import build_simulation
+from cobot_uk.scenario.defaults import default_scenario
+
+
+def per_call_us(fn, steps: int, repeats: int = 5) -> float:
+    fn()
+    batches = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            fn()
+        batches.append((time.perf_counter() - t0) / steps * 1e6)
+    return statistics.median(batches)
+
+
+def bench_robot(robot: str, controllers: list[str], steps: int) -> None:
+    scenario = default_scenario(robot, "sine")
+    sim = build_simulation(scenario, "uk-arc")
+    sim.run(0.01)  # compile numba kernels, warm caches
+    plant, model, act = sim.plant, sim.model, sim.actuator
+    q = plant.q.copy()
+    qd = np.full(sim.model.n, 0.3)
+    state = model.update(q, qd, 0.1)
+    print(f"\n== {robot} (n = {model.n}), median of 5 batches of {steps} calls ==")
+    t_model = per_call_us(lambda: model.update(q, qd, 0.1), steps)
+    print(f"{'nominal model update (Pinocchio)':44s} {t_model:8.2f} us")
+    tau = np.full(model.n, 5.0)
+    t_act = per_call_us(lambda: act.step(tau, qd), steps)
+    print(f"{'actuator step (FOC 10 kHz + PMSM)':44s} {t_act:8.2f} us")
+    t_plant = per_call_us(lambda: plant.step(np.zeros(model.n)), steps)
+    plant.reset(sim.q0)
+    print(f"{'plant step (friction + mj_step)':44s} {t_plant:8.2f} us")
+    rows = []
+    for name in controllers:
+        s = build_simulation(scenario, name)
+        s.run(0.01)
+        ctrl = s.controller
+        state = s.model.update(q, qd, 0.1)
+        t_ctrl = per_call_us(lambda c=ctrl, st=state, tk=s.task: c.compute(st, 0.1, tk), steps)
+        t0 = time.perf_counter()
+        s.run(10.0)
+        wall = time.perf_counter() - t0
+        rows.append((name, t_ctrl, wall * 1e6 / 10000, wall))
+    base = next((r[1] for r in rows if r[0] == "pid"), rows[0][1])
+    print(f"\n{'controller':10s} {'step [us]':>10s} {'vs pid':>8s} {'loop [us/step]':>15s} "
+          f"{'10 s run [s]':>13s} {'real-time x':>12s}")  # fmt: skip
+    for name, t_ctrl, loop, wall in rows:
+        print(f"{name:10s} {t_ctrl:10.2f} {t_ctrl / base:8.2f} {loop:15.1f} {wall:13.3f} "
+              f"{10.0 / wall:12.1f}")  # fmt: skip
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--robot", default="joint_module", help=f"comma list of {', '.join(ROBOTS)}")
+    p.add_argument("--controller", default=",".join(CONTROLLERS))
+    p.add_argument("--steps", type=int, default=2000)
+    a = p.parse_args(argv)
+    for robot in a.robot.split(","):
+        bench_robot(robot, a.controller.split(","), a.steps)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

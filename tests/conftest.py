@@ -1,0 +1,47 @@
+"""Shared fixtures: the reference joint module, the single-joint bench, tiny inline arms."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cobot_uk.actuators import load_module
+from cobot_uk.robots import load_robot
+
+
+@pytest.fixture(scope="session")
+def module():
+    return load_module("tbm6025_csf17")
+
+
+@pytest.fixture(scope="session")
+def joint_robot():
+    return load_robot("joint_module")
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(12345)
+
+
+def three_link_urdf() -> str:
+    """A 3-DoF spatial arm (tiny inline model for edge cases of the general constraint path)."""
+    links = []
+    joints = []
+    axes = ["0 0 1", "0 1 0", "0 1 0"]
+    parent = "base"
+    for i in range(3):
+        name = f"l{i + 1}"
+        links.append(
+            f'<link name="{name}"><inertial><origin xyz="0.1 0 0.05" rpy="0 0 0"/>'
+            f'<mass value="{1.0 + 0.3 * i}"/><inertia ixx="0.01" ixy="0.001" ixz="0" iyy="0.02" '
+            f'iyz="0.002" izz="0.015"/></inertial></link>'
+        )
+        origin = "0 0 0.1" if i == 0 else "0.25 0 0"
+        joints.append(
+            f'<joint name="j{i + 1}" type="revolute"><parent link="{parent}"/>'
+            f'<child link="{name}"/><origin xyz="{origin}" rpy="0 0 0"/><axis xyz="{axes[i]}"/>'
+            f'<limit lower="-3" upper="3" effort="50" velocity="3"/></joint>'
+        )
+        parent = name
+    return '<robot name="three_link"><link name="base"/>' + "".join(links + joints) + "</robot>"
