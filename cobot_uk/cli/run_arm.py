@@ -130,7 +130,8 @@ def fresh_folder(base: Path, stem: str) -> Path:
     return path
 
 
-def print_table(doc: dict, stream=sys.stdout) -> None:
+def print_table(doc: dict, stream=None) -> None:
+    stream = stream or sys.stdout
     unit = doc["unit"]
     cols = [
         ("rms_error", f"rms err [{unit}]"),

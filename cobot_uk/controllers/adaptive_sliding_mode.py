@@ -20,8 +20,8 @@ from cobot_uk.controllers.sliding_mode import SlidingModeController, SMCGains
 @dataclass(frozen=True)
 class ASMCGains(SMCGains):
     K: Gain = 1.0  # initial switching gain [rad/s^2]
-    gamma: Gain = 200.0  # adaptation rate [rad/s^2 per (rad/s) per s]
-    mu: Gain = 0.01  # vicinity of the surface [rad/s]
+    gamma: Gain = 20.0  # adaptation rate [rad/s^2 per (rad/s) per s]
+    mu: Gain = 0.05  # vicinity of the surface [rad/s]; must exceed the discrete chattering K dt
     K_min: Gain = 0.1  # lower bound of the gain [rad/s^2]
 
     def __post_init__(self) -> None:

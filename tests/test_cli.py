@@ -1,0 +1,103 @@
+"""run_arm.py end to end: files written, schema, and bad input stopping with one clear error."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from cobot_uk.cli.run_arm import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_writes_metrics_logs_and_plots(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["--robot", "joint_module", "--task", "sine", "--controller", "uk-arc,pid",
+                 "--duration", "0.4", "--payload", "1.0", "--initial-offset", "5",
+                 "--out", str(out)])  # fmt: skip
+    assert code == 0
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["robot"] == "joint_module" and doc["task"] == "sine" and doc["unit"] == "deg"
+    assert set(doc["controllers"]) == {"uk-arc", "pid"}
+    for m in doc["controllers"].values():
+        for key in (
+            "rms_error",
+            "max_error",
+            "steady_error",
+            "rms_current_A",
+            "current_tv_A_per_s",
+        ):
+            assert isinstance(m[key], float)
+        assert m["max_error"] >= 5.0 - 1e-9  # the initial offset
+    header = (out / "logs" / "uk-arc.csv").read_text().splitlines()[0].split(",")
+    for col in ("time", "q_ref[joint1]", "q[joint1]", "qdot[joint1]", "tau[joint1]",
+                "current[joint1]", "rho[0]", "iota[0]"):  # fmt: skip
+        assert col in header
+    for png in ("tracking.png", "error.png", "current.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    scenario = json.loads((out / "scenario.json").read_text())
+    assert scenario["plant"]["payload_kg"] == 1.0
+    assert "uk-arc" in capsys.readouterr().out
+
+
+def test_step_task_reports_step_metrics(tmp_path):
+    out = tmp_path / "run"
+    assert main(["--task", "step", "--controller", "ctc", "--duration", "1.0", "--no-plots",
+                 "--out", str(out)]) == 0  # fmt: skip
+    m = json.loads((out / "metrics.json").read_text())["controllers"]["ctc"]
+    assert {"rise_time_s", "settling_time_s", "overshoot_pct"} <= set(m)
+    assert not (out / "tracking.png").exists()
+
+
+def test_scenario_file_runs(tmp_path):
+    out = tmp_path / "run"
+    code = main(["--scenario", str(ROOT / "scenarios" / "joint_module_step.toml"),
+                 "--controller", "pid", "--duration", "0.2", "--no-plots",
+                 "--out", str(out)])  # fmt: skip
+    assert code == 0
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--payload", "-1"], "--payload must be >= 0"),
+        (["--payload", "nan"], "--payload must be finite"),
+        (["--duration", "0"], "--duration must be > 0"),
+        (["--period", "abc"], "--period must be a number"),
+        (["--robot", "kuka"], "invalid choice: 'kuka'"),
+        (["--task", "circle"], "invalid choice: 'circle'"),
+    ],
+)
+def test_bad_flags_exit_2_naming_the_flag(args, message, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(args)
+    assert info.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--controller", "pdi"], "unknown controller 'pdi'; available: "),
+        (["--amplitude", "250"], "outside the joint limits"),
+        (["--scenario", "nope.toml"], "scenario file not found"),
+        (
+            ["--scenario", str(ROOT / "scenarios" / "joint_module_sine.toml"), "--task", "step"],
+            "--task step contradicts the scenario's task 'sine'",
+        ),
+    ],
+)
+def test_bad_values_exit_2_with_one_error(args, message, tmp_path, capsys):
+    assert main([*args, "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("error:") == 1
+
+
+def test_script_entry_point_help():
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "run_arm.py"), "--help"],
+        capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    assert "--controller" in proc.stdout
