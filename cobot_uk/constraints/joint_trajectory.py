@@ -33,9 +33,14 @@ class JointTrajectoryConstraint(Constraint):
 
     def evaluate(self, state: RobotState, t: float) -> ConstraintTerms:
         ref = self.trajectory.evaluate(t)
-        self._b[:] = ref.qdot - self.kappa * (state.q - ref.q)
-        self._c[:] = ref.qddot - self.kappa * (state.qdot - ref.qdot)
-        return ConstraintTerms(self._A, self._b, self._c)
+        b, c = self._b, self._c
+        np.subtract(ref.q, state.q, out=b)  # b = qdot_d - kappa (q - q_d)
+        b *= self.kappa
+        b += ref.qdot
+        np.subtract(ref.qdot, state.qdot, out=c)  # c = qddot_d - kappa (qdot - qdot_d)
+        c *= self.kappa
+        c += ref.qddot
+        return ConstraintTerms(self._A, b, c)
 
     def joint_reference(self, t: float) -> TrajectoryPoint:
         return self.trajectory.evaluate(t)

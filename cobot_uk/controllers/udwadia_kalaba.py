@@ -79,11 +79,9 @@ class UdwadiaKalabaController(Controller):
         self.Pinv = 1.0 / g.P
         self._decay = math.exp(-g.eta2 * self.dt)
         self._pitilde = np.ones(self.n_bound)
+        self._orders = np.arange(self.n_bound, dtype=float)
         self._rho = np.zeros(0)
         self._last = {"Pi": 0.0, "gamma": 0.0}
-        self.p1 = np.zeros(self.n)
-        self.p2 = np.zeros(self.n)
-        self.p3 = np.zeros(self.n)
 
     def reset(self) -> None:
         self.iota[:] = self.iota0
@@ -91,7 +89,7 @@ class UdwadiaKalabaController(Controller):
     def bounding_function(self, state: RobotState) -> np.ndarray:
         """Pitilde(q, qdot, t) = [1, ||qdot||, ..., ||qdot||^order] (eq. 31)."""
         speed = math.sqrt(float(state.qdot @ state.qdot))
-        np.power(speed, np.arange(self.n_bound), out=self._pitilde)
+        np.power(speed, self._orders, out=self._pitilde)
         return self._pitilde
 
     def constraint_force(
@@ -134,10 +132,8 @@ class UdwadiaKalabaController(Controller):
         rho = A @ state.qdot - b
         self._rho = rho
         identity = task.identity_A
-        p1 = self.constraint_force(state, A, c, identity)
-        self.p1[:] = p1
         tau = self._tau
-        tau[:] = p1
+        tau[:] = self.constraint_force(state, A, c, identity)
         g = self.gains
         pitilde = self.bounding_function(state)
         rho_norm = math.sqrt(float(rho @ rho))
@@ -155,8 +151,6 @@ class UdwadiaKalabaController(Controller):
                 forcing = g.eta1 * rho_norm / g.eta2
                 self.iota *= self._decay
                 self.iota += forcing * (1.0 - self._decay) * pitilde
-            self.p2[:] = -scale_p2 * direction
-            self.p3[:] = -scale_p3 * direction
             tau -= (scale_p2 + scale_p3) * direction
         return tau
 

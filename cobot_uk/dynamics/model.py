@@ -119,7 +119,8 @@ class NominalModel:
         else:
             s.M[:] = M[np.ix_(self.idx, self.idx)]
             s.h[:] = h[self.idx]
-        s.M[self._lower] = s.M.T[self._lower]  # crba fills the upper triangle
+        if self.n > 1:
+            s.M[self._lower] = s.M.T[self._lower]  # crba fills the upper triangle
         self.friction.evaluate(s.qdot, None, s.F, self._slope)
         s.F += self.damping * s.qdot
         chol, info = lapack.dpotrf(s.M, lower=1, clean=1)

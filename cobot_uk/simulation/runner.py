@@ -81,15 +81,15 @@ class Simulation:
         actuator.reset()
         ctrl.reset()
         every = max(1, steps // 100)
+        diag = log.diagnostics
+        max_speed = self.max_speed
         for k in range(steps):
             t = k * self.dt
             q, qdot = plant.q, plant.qdot
             log.q[k] = q
             log.qdot[k] = qdot
-            if (
-                not math.isfinite(float(q.sum() + qdot.sum()))
-                or np.abs(qdot).max() > self.max_speed
-            ):
+            # a NaN speed fails the comparison too
+            if not (math.isfinite(float(q.sum())) and np.abs(qdot).max() <= max_speed):
                 raise self._diverged(log, k, t, "joint state", q, qdot)
             state = model.update(q, qdot, t)
             tau_cmd = ctrl.compute(state, t, task)
@@ -109,8 +109,9 @@ class Simulation:
             log.voltage[k] = out.u_q
             log.voltage_saturated[k] = out.voltage_saturated
             log.friction[k] = plant.friction_torque
-            for name, value in ctrl.diagnostics().items():
-                log.diagnostics[name][k] = value
+            if diag:
+                for name, value in ctrl.diagnostics().items():
+                    diag[name][k] = value
             if progress is not None and k % every == 0:
                 progress(k / steps)
         if progress is not None:

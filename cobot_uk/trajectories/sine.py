@@ -25,10 +25,18 @@ class SineTrajectory(Trajectory):
             raise InvalidParameterError(f"period must be > 0, got {self.period}")
         self.phase = np.broadcast_to(v.vector("phase", phase), (n,)).copy()
         self.omega = 2.0 * math.pi / self.period
+        self._amp_v = self.amplitude * self.omega
+        self._amp_a = -self.amplitude * self.omega**2
+        self._arg = np.zeros(n)
+        self._s = np.zeros(n)
 
     def _fill(self, t, q, qd, qdd):
-        arg = self.omega * t + self.phase
-        s, c = np.sin(arg), np.cos(arg)
-        q[:] = self.center + self.amplitude * s
-        qd[:] = self.amplitude * self.omega * c
-        qdd[:] = -self.amplitude * self.omega**2 * s
+        arg, s = self._arg, self._s
+        np.multiply(self.omega, t, out=arg)
+        arg += self.phase
+        np.sin(arg, out=s)
+        np.cos(arg, out=qd)
+        qd *= self._amp_v
+        np.multiply(self._amp_a, s, out=qdd)
+        np.multiply(self.amplitude, s, out=q)
+        q += self.center
