@@ -97,3 +97,9 @@ def test_per_joint_gain_of_wrong_length():
     ctx = ControllerContext(2, 1e-3, [50.0, 50.0], [0.5, 2.0])
     with pytest.raises(InvalidParameterError, match="bandwidth must be a number or 2 numbers"):
         make_controller("ctc", ctx, {"bandwidth": [1.0, 2.0, 3.0]})
+
+
+def test_ctc_explicit_gains_override_the_rule():
+    ctx = ControllerContext(1, 1e-3, [50.0], [0.5])
+    ctc = make_controller("ctc", ctx, {"bandwidth": 10.0, "kd": 3.0})
+    assert ctc.kp[0] == 100.0 and ctc.kd[0] == 3.0

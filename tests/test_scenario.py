@@ -75,3 +75,13 @@ def test_default_scenarios_exist_for_each_task():
         assert default_scenario("joint_module", task).task.kind == task
     with pytest.raises(UnknownNameError, match="unknown task 'circle'"):
         default_scenario("joint_module", "circle")
+
+
+def test_kappa_per_controller_for_constraint_followers_only():
+    scenario = scenario_from_mapping({"controllers": {"uk-arc": {"kappa": 7.0, "eta": 9.0}}})
+    sim = build_simulation(scenario, "uk-arc")
+    assert sim.task.kappa[0] == 7.0 and sim.controller.gains.eta == 9.0
+    assert sim.effective_gains()["kappa"] == 7.0
+    assert build_simulation(scenario, "pid").task.kappa[0] == scenario.task.kappa
+    with pytest.raises(ScenarioError, match="'kappa' is the servo-constraint rate"):
+        scenario_from_mapping({"controllers": {"pid": {"kappa": 7.0}}})

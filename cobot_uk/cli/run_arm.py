@@ -161,9 +161,10 @@ def main(argv: list[str] | None = None) -> int:
             controller_class(name)
         out = args.out or fresh_folder(Path("runs"), f"{scenario.robot.name}-{scenario.task.kind}")
         (out / "logs").mkdir(parents=True, exist_ok=True)
-        results, metrics, failures = [], {}, []
+        results, metrics, failures, gains = [], {}, [], {}
         for name in names:
             sim = build_simulation(scenario, name)
+            gains[name] = sim.effective_gains()
             try:
                 result = sim.run(scenario.task.duration_s, progress=ProgressBar(name))
             except SimulationDivergedError as exc:
@@ -186,8 +187,7 @@ def main(argv: list[str] | None = None) -> int:
             dt=scenario.simulation.dt,
         )
         for name in names:
-            gains = build_simulation(scenario, name).controller.gains.as_dict()
-            doc["controllers"][name]["gains"] = gains
+            doc["controllers"][name]["gains"] = gains[name]
         (out / "metrics.json").write_text(json.dumps(doc, indent=2, default=_json_default))
         (out / "scenario.json").write_text(
             json.dumps(scenario.to_dict(), indent=2, default=_json_default)

@@ -94,6 +94,8 @@ class Controller(ABC):
 
     name: ClassVar[str]
     Gains: ClassVar[type[Gains]]
+    # True for controllers that follow the servo constraint itself (its kappa matters to them)
+    follows_constraint: ClassVar[bool] = False
 
     def __init__(self, context: ControllerContext, gains: Gains | Mapping[str, Any] | None = None):
         if not isinstance(gains, Gains):

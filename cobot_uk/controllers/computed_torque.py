@@ -1,7 +1,8 @@
 """Computed-torque control: nominal inverse dynamics plus PD.
 
 ``tau = Mbar (qddot_d + kd (qdot_d - qdot) + kp (q_d - q)) + Cbar qdot + Gbar + Fbar``.
-Gains rule: error dynamics with a double pole at ``-omega``, ``kp = omega^2``, ``kd = 2 omega``.
+Gains rule: error dynamics with a double pole at ``-omega``, ``kp = omega^2``, ``kd = 2 omega``;
+explicit ``kp`` [1/s^2] / ``kd`` [1/s] override it.
 """
 
 from __future__ import annotations
@@ -26,9 +27,14 @@ from cobot_uk.dynamics.model import RobotState
 @dataclass(frozen=True)
 class CTCGains(Gains):
     bandwidth: Gain = 20.0  # omega [rad/s]
+    kp: Gain | None = None  # [1/s^2]
+    kd: Gain | None = None  # [1/s]
 
     def __post_init__(self) -> None:
         check_gain("bandwidth", self.bandwidth)
+        for name in ("kp", "kd"):
+            if getattr(self, name) is not None:
+                check_gain(name, getattr(self, name), positive=False)
 
 
 class ComputedTorqueController(Controller):
@@ -37,8 +43,10 @@ class ComputedTorqueController(Controller):
 
     def __init__(self, context: ControllerContext, gains=None):
         super().__init__(context, gains)
-        w = per_joint("bandwidth", self.gains.bandwidth, self.n, positive=True)
-        self.kp, self.kd = w**2, 2.0 * w
+        g, n = self.gains, self.n
+        w = per_joint("bandwidth", g.bandwidth, n, positive=True)
+        self.kp = per_joint("kp", g.kp, n) if g.kp is not None else w**2
+        self.kd = per_joint("kd", g.kd, n) if g.kd is not None else 2.0 * w
 
     def compute(self, state: RobotState, t: float, task: Constraint) -> np.ndarray:
         ref = joint_reference(self, task, t)

@@ -67,6 +67,7 @@ class UdwadiaKalabaController(Controller):
 
     name = "uk-arc"
     Gains = UKGains
+    follows_constraint = True
     use_p2 = True
     use_p3 = True
 

@@ -7,12 +7,13 @@ from typing import Any
 
 import numpy as np
 
+from cobot_uk import validation as v
 from cobot_uk.actuators.friction import make_friction
 from cobot_uk.actuators.joint_module import JointModuleActuator
 from cobot_uk.constraints.joint_trajectory import JointTrajectoryConstraint
-from cobot_uk.controllers import ControllerContext, make_controller
+from cobot_uk.controllers import ControllerContext, controller_class, make_controller
 from cobot_uk.dynamics.model import NominalModel
-from cobot_uk.errors import InvalidParameterError
+from cobot_uk.errors import InvalidParameterError, ScenarioError
 from cobot_uk.robots import RobotDescription, check_within_limits, load_robot
 from cobot_uk.robots import urdf as urdf_tools
 from cobot_uk.scenario.schema import Scenario, TaskSpec
@@ -55,6 +56,22 @@ def initial_state(task: TaskSpec, robot: RobotDescription, traj: Trajectory) -> 
         q0 = robot.home + offset
     check_within_limits(robot, q0, "initial (reference at t=0 + initial offset)")
     return q0
+
+
+def split_kappa(controller: str, gains: dict[str, Any], default: float) -> float:
+    """Remove and return a controller's own ``kappa`` (the joint-tracking constraint rate).
+
+    Only controllers that follow the constraint itself (the ``uk-*`` family) may set it;
+    for the others it would have no effect, so it is an error.
+    """
+    if "kappa" not in gains:
+        return default
+    if not controller_class(controller).follows_constraint:
+        raise ScenarioError(
+            f"controllers.{controller}: 'kappa' is the servo-constraint rate, used only by "
+            "controllers that follow the constraint (uk-arc, uk-p1, uk-p1p2)"
+        )
+    return v.positive(f"controllers.{controller}.kappa", gains.pop("kappa"))
 
 
 def truth_urdf(scenario: Scenario, robot: RobotDescription) -> str:
@@ -119,12 +136,13 @@ def build_simulation(
         robot.reflected_damping,
         make_friction(nominal_spec.friction, [m.friction for m in nominal_modules]),
     )
+    chosen = dict(gains if gains is not None else scenario.controllers.get(controller, {}))
+    kappa = split_kappa(controller, chosen, scenario.task.kappa)
     traj = make_trajectory(scenario.task, robot)
-    task = JointTrajectoryConstraint(traj, scenario.task.kappa)
+    task = JointTrajectoryConstraint(traj, kappa)
     q0 = initial_state(scenario.task, robot, traj)
     inertia = np.diag(model.update(q0, np.zeros(robot.n)).M).copy()
     context = ControllerContext(robot.n, sim.dt, robot.torque_limit, inertia)
-    chosen = gains if gains is not None else scenario.controllers.get(controller)
     ctrl = make_controller(controller, context, chosen)
     return Simulation(
         robot_name=robot.name,

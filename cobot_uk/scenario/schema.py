@@ -176,8 +176,14 @@ def scenario_from_mapping(data: dict[str, Any], where: str = "scenario") -> Scen
         if not isinstance(controllers, dict):
             raise ScenarioError("[controllers] must be a table of tables")
         for name, gains in controllers.items():
+            from cobot_uk.scenario.build import split_kappa
+
             cls = controller_class(name)
-            cls.Gains.from_mapping(gains, where=f"controllers.{name}")  # validate now
+            if not isinstance(gains, dict):
+                raise ScenarioError(f"[controllers.{name}] must be a table")
+            rest = dict(gains)
+            split_kappa(name, rest, 1.0)
+            cls.Gains.from_mapping(rest, where=f"controllers.{name}")  # validate now
         return Scenario(
             name=str(data.get("name", "unnamed")),
             description=str(data.get("description", "")),

@@ -57,6 +57,14 @@ class Simulation:
                 f"the control period dt = {self.dt:g}"
             )
 
+    def effective_gains(self) -> dict:
+        """The controller's gains, with the constraint rate ``kappa`` for ``uk-*`` controllers."""
+        gains = self.controller.gains.as_dict()
+        if self.controller.follows_constraint and hasattr(self.task, "kappa"):
+            kappa = self.task.kappa
+            gains["kappa"] = float(kappa[0]) if np.all(kappa == kappa[0]) else kappa.tolist()
+        return gains
+
     def run(self, duration: float, progress: Callable[[float], None] | None = None) -> RunResult:
         duration = v.positive("duration", duration)
         steps = round(duration / self.dt)
