@@ -111,6 +111,20 @@ class CurrentLoopParams:
 
 
 @dataclass(frozen=True)
+class EncoderParams:
+    """Position sensing: a motor-side encoder, velocity by filtered differencing."""
+
+    bits: int = 17  # counts per motor revolution = 2^bits
+    velocity_filter_hz: float = 500.0  # first-order low-pass on the differenced position [Hz]
+
+    def __post_init__(self) -> None:
+        v.positive_int("encoder.bits", self.bits)
+        if self.bits > 40:
+            raise InvalidParameterError(f"encoder.bits must be <= 40, got {self.bits}")
+        v.positive("encoder.velocity_filter_hz", self.velocity_filter_hz)
+
+
+@dataclass(frozen=True)
 class JointModuleParams:
     """One joint module: PMSM under FOC, harmonic drive, friction."""
 
@@ -119,6 +133,7 @@ class JointModuleParams:
     reducer: ReducerParams
     friction: FrictionParams
     current_loop: CurrentLoopParams = field(default_factory=CurrentLoopParams)
+    encoder: EncoderParams = field(default_factory=EncoderParams)
     description: str = ""
 
     @property
@@ -187,7 +202,9 @@ def _build(cls: type, where: str, data: Any) -> Any:
 def module_from_mapping(name: str, data: dict[str, Any]) -> JointModuleParams:
     """Build a :class:`JointModuleParams` from a TOML table ``[modules.NAME]``."""
     where = f"modules.{name}"
-    v.check_keys(where, data, ["description", "motor", "reducer", "friction", "current_loop"])
+    v.check_keys(
+        where, data, ["description", "motor", "reducer", "friction", "current_loop", "encoder"]
+    )
     for part in ("motor", "reducer", "friction"):
         if part not in data:
             raise ScenarioError(f"{where} is missing the table {part!r}")
@@ -199,6 +216,7 @@ def module_from_mapping(name: str, data: dict[str, Any]) -> JointModuleParams:
         current_loop=_build(
             CurrentLoopParams, f"{where}.current_loop", data.get("current_loop", {})
         ),
+        encoder=_build(EncoderParams, f"{where}.encoder", data.get("encoder", {})),
         description=str(data.get("description", "")),
     )
 

@@ -17,6 +17,7 @@ from cobot_uk.errors import InvalidParameterError, ScenarioError
 from cobot_uk.robots import RobotDescription, check_within_limits, load_robot
 from cobot_uk.robots import urdf as urdf_tools
 from cobot_uk.scenario.schema import Scenario, TaskSpec
+from cobot_uk.sensors.encoder import Encoders
 from cobot_uk.simulation.plant import MujocoPlant, build_mujoco
 from cobot_uk.simulation.runner import Simulation
 from cobot_uk.trajectories import MinimumJerkTrajectory, SineTrajectory, StepTrajectory
@@ -152,6 +153,7 @@ def build_simulation(
         model=model,
         controller=ctrl,
         task=task,
+        sensors=Encoders(true_modules, sim.dt, ideal=plant_spec.ideal_sensors),
         q0=q0,
         dt=sim.dt,
         max_speed=sim.max_speed,

@@ -87,6 +87,7 @@ class PlantSpec:
     friction: str = "stribeck"
     friction_scale: float = 1.0
     velocity_reversal: bool = True  # eq. 10 term of the Stribeck model
+    ideal_sensors: bool = False  # True: controllers see the exact state (no encoder model)
     k_t_scale: float = 1.0  # true motor torque constant / nominal
     rotor_inertia_scale: float = 1.0  # true rotor inertia / nominal
     disturbance: Disturbance = field(default_factory=Disturbance)
@@ -102,6 +103,10 @@ class PlantSpec:
         if not isinstance(self.velocity_reversal, bool):
             raise InvalidParameterError(
                 f"plant.velocity_reversal must be true or false, got {self.velocity_reversal!r}"
+            )
+        if not isinstance(self.ideal_sensors, bool):
+            raise InvalidParameterError(
+                f"plant.ideal_sensors must be true or false, got {self.ideal_sensors!r}"
             )
         v.positive("plant.k_t_scale", self.k_t_scale)
         v.positive("plant.rotor_inertia_scale", self.rotor_inertia_scale)
@@ -147,7 +152,8 @@ class Scenario:
     nominal: NominalSpec = field(default_factory=NominalSpec)
     simulation: SimulationSpec = field(default_factory=SimulationSpec)
     controllers: dict[str, dict[str, Any]] = field(default_factory=dict)
-    gains_note: str = ""  # how the gains were obtained
+    gains_note: str = ""  # how the gains were obtained (hand-written scenarios)
+    tuning: dict[str, Any] = field(default_factory=dict)  # provenance written by tune_gains.py
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -166,7 +172,7 @@ def scenario_from_mapping(data: dict[str, Any], where: str = "scenario") -> Scen
     from cobot_uk.controllers import controller_class
 
     top = ["name", "description", "robot", "task", "plant", "nominal", "simulation",
-           "controllers", "gains_note"]  # fmt: skip
+           "controllers", "gains_note", "tuning"]  # fmt: skip
     try:
         v.check_keys(where, data, top)
         plant = dict(data.get("plant", {}))
@@ -184,6 +190,9 @@ def scenario_from_mapping(data: dict[str, Any], where: str = "scenario") -> Scen
             rest = dict(gains)
             split_kappa(name, rest, 1.0)
             cls.Gains.from_mapping(rest, where=f"controllers.{name}")  # validate now
+        tuning = data.get("tuning", {})
+        if not isinstance(tuning, dict):
+            raise ScenarioError("[tuning] must be a table")
         return Scenario(
             name=str(data.get("name", "unnamed")),
             description=str(data.get("description", "")),
@@ -194,6 +203,7 @@ def scenario_from_mapping(data: dict[str, Any], where: str = "scenario") -> Scen
             simulation=_section(SimulationSpec, data.get("simulation", {}), "simulation"),
             controllers={k: dict(g) for k, g in controllers.items()},
             gains_note=str(data.get("gains_note", "")),
+            tuning=dict(tuning),
         )
     except ScenarioError as exc:
         raise ScenarioError(f"{where}: {exc}") from exc

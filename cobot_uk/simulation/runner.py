@@ -13,6 +13,7 @@ from cobot_uk.constraints.base import Constraint
 from cobot_uk.controllers.base import Controller
 from cobot_uk.dynamics.model import NominalModel
 from cobot_uk.errors import SimulationDivergedError
+from cobot_uk.sensors.encoder import Encoders
 from cobot_uk.simulation.plant import MujocoPlant
 from cobot_uk.simulation.result import RunResult
 
@@ -35,6 +36,7 @@ class Simulation:
         model: NominalModel,
         controller: Controller,
         task: Constraint,
+        sensors: Encoders | None = None,
         q0: np.ndarray,
         qdot0: np.ndarray | None = None,
         dt: float = 1e-3,
@@ -47,6 +49,7 @@ class Simulation:
         self.model = model
         self.controller = controller
         self.task = task
+        self.sensors = sensors
         self.q0 = v.vector("q0", q0, len(self.joint_names))
         self.qdot0 = np.zeros_like(self.q0) if qdot0 is None else v.vector("qdot0", qdot0)
         self.dt = v.positive("dt", dt)
@@ -86,6 +89,9 @@ class Simulation:
             has_reference=has_ref,
         )
         plant.reset(self.q0, self.qdot0)
+        sensors = self.sensors
+        if sensors is not None:
+            sensors.reset(self.q0, self.qdot0)
         actuator.reset()
         ctrl.reset()
         every = max(1, steps // 100)
@@ -99,12 +105,16 @@ class Simulation:
             # a NaN speed fails the comparison too
             if not (math.isfinite(float(q.sum())) and np.abs(qdot).max() <= max_speed):
                 raise self._diverged(log, k, t, "joint state", q, qdot)
-            state = model.update(q, qdot, t)
+            if sensors is not None:
+                q_meas, qdot_meas = sensors.measure(q, qdot)
+            else:
+                q_meas, qdot_meas = q, qdot
+            state = model.update(q_meas, qdot_meas, t)
             tau_cmd = ctrl.compute(state, t, task)
             if not math.isfinite(float(tau_cmd.sum())):
                 log.tau_cmd[k] = tau_cmd
                 raise self._diverged(log, k, t, "torque command", tau_cmd, None)
-            out = actuator.step(tau_cmd, qdot)
+            out = actuator.step(tau_cmd, qdot)  # the motor turns at the true speed
             plant.step(out.tau)
             if has_ref:
                 ref = task.joint_reference(t)

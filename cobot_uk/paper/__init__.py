@@ -1,0 +1,1 @@
+"""Reproduction of the paper on the single joint module: claims and figures."""

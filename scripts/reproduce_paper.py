@@ -1,0 +1,12 @@
+#!/usr/bin/env python
+"""Reproduce the paper's single-joint comparison: figures, metrics and a verdict per claim."""
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from cobot_uk.cli.reproduce_paper import main
+
+if __name__ == "__main__":
+    raise SystemExit(main())
