@@ -28,3 +28,15 @@ def test_progress_is_reported_per_job():
 def test_unknown_engine():
     with pytest.raises(InvalidParameterError, match="engine must be one of serial, process, ray"):
         run_campaign(_jobs(), engine="dask")
+
+
+@pytest.mark.slow
+def test_ray_engine_matches_serial():
+    pytest.importorskip(
+        "ray", reason="Ray is the optional engine: pip install 'cobot_uk[distributed]'"
+    )
+    serial = run_campaign(_jobs(), engine="serial")
+    remote = run_campaign(_jobs(), engine="ray", workers=2)
+    assert [r.job.controller for r in remote] == ["pid", "uk-arc", "ctc"]
+    for a, b in zip(serial, remote, strict=True):
+        np.testing.assert_array_equal(a.result.q, b.result.q)
