@@ -25,7 +25,7 @@ from cobot_uk.scenario.defaults import default_scenario
 from cobot_uk.scenario.schema import TASK_KINDS
 
 DEFAULT_CONTROLLERS = "uk-arc,pid,smc,asmc,ctc"
-DEFAULT_ROBOT = "joint_module"
+DEFAULT_ROBOT = "panda"
 
 
 def _finite(flag: str, *, nonnegative: bool = False, positive: bool = False):
@@ -43,6 +43,16 @@ def _finite(flag: str, *, nonnegative: bool = False, positive: bool = False):
         return value
 
     return parse
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--seed must be an integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"--seed must be >= 0, got {text!r}")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -82,6 +92,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="initial incompatibility q(0) - q_d(0) (every joint)",
     )
     p.add_argument("--duration", type=_finite("--duration", positive=True), metavar="S")
+    p.add_argument("--seed", type=_seed, metavar="N",
+                   help="seed of the true link-mass deviations (plant.mass_spread)")  # fmt: skip
     p.add_argument(
         "--out",
         type=Path,
@@ -118,6 +130,8 @@ def resolve_scenario(args: argparse.Namespace) -> Scenario:
         task = replace(task, duration_s=args.duration)
     if args.payload is not None:
         plant = replace(plant, payload_kg=args.payload)
+    if args.seed is not None:
+        plant = replace(plant, seed=args.seed)
     return replace(scenario, task=task, plant=plant)
 
 

@@ -6,11 +6,14 @@ from collections.abc import Callable
 from typing import Any
 
 from cobot_uk.errors import UnknownNameError
+from cobot_uk.robots.arms import panda, ur5
 from cobot_uk.robots.description import RobotDescription, check_within_limits
 from cobot_uk.robots.joint_module import joint_module_robot
 
 ROBOTS: dict[str, Callable[..., RobotDescription]] = {
     "joint_module": joint_module_robot,
+    "panda": panda,
+    "ur5": ur5,
 }
 
 

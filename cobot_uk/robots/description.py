@@ -27,6 +27,7 @@ class RobotDescription:
     flange_link: str  # link that carries the payload / end effector
     payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # in the flange link [m]
     mesh_dirs: tuple[str, ...] = field(default_factory=tuple)
+    ee_frame: str = ""  # end-effector frame for viewing (default: the flange link)
     lower: np.ndarray = field(init=False)
     upper: np.ndarray = field(init=False)
 
@@ -44,6 +45,8 @@ class RobotDescription:
         if home.shape != (n,):
             raise InvalidParameterError(f"home must have shape ({n},), got {home.shape}")
         object.__setattr__(self, "home", home)
+        if not self.ee_frame:
+            object.__setattr__(self, "ee_frame", self.flange_link)
         lower, upper = urdf_tools.joint_limits(self.urdf, self.joint_names)
         object.__setattr__(self, "lower", lower)
         object.__setattr__(self, "upper", upper)

@@ -14,7 +14,9 @@ import numpy as np
 from cobot_uk import validation as v
 from cobot_uk.errors import ModelError
 
-MUJOCO_COMPILER = '<compiler discardvisual="false" fusestatic="false" balanceinertia="false"/>'
+# MuJoCo keeps only collision geometry (it cannot read the visual .dae meshes; meshcat shows
+# those); every link stays a body so its inertia is exactly the URDF's.
+MUJOCO_COMPILER = '<compiler discardvisual="true" fusestatic="false" balanceinertia="false"/>'
 
 
 def _parse(urdf: str) -> ET.Element:
@@ -29,13 +31,20 @@ def _dump(root: ET.Element) -> str:
 
 
 def link_names(urdf: str) -> list[str]:
-    return [link.get("name") for link in _parse(urdf).iter("link")]
+    return [link.get("name") for link in _parse(urdf).findall("link")]
+
+
+def inertial_links(urdf: str) -> list[str]:
+    """Names of the links that carry an ``<inertial>``, in document order."""
+    return [
+        lk.get("name") for lk in _parse(urdf).findall("link") if lk.find("inertial") is not None
+    ]
 
 
 def movable_joints(urdf: str) -> list[str]:
     """Names of the revolute/continuous/prismatic joints, in document order."""
     kinds = {"revolute", "continuous", "prismatic"}
-    return [j.get("name") for j in _parse(urdf).iter("joint") if j.get("type") in kinds]
+    return [j.get("name") for j in _parse(urdf).findall("joint") if j.get("type") in kinds]
 
 
 def ensure_mujoco_compiler(urdf: str) -> str:
@@ -51,7 +60,7 @@ def fix_joints(urdf: str, names: Iterable[str]) -> str:
     names = set(names)
     root = _parse(urdf)
     found = set()
-    for joint in root.iter("joint"):
+    for joint in root.findall("joint"):
         if joint.get("name") in names:
             joint.set("type", "fixed")
             for tag in ("limit", "axis", "dynamics", "mimic", "safety_controller"):
@@ -73,7 +82,7 @@ def scale_inertials(
     is kept.
     """
     root = _parse(urdf)
-    for link in root.iter("link"):
+    for link in root.findall("link"):
         name = link.get("name")
         inertial = link.find("inertial")
         if inertial is None:
@@ -84,12 +93,12 @@ def scale_inertials(
         v.positive(f"inertia scale of link {name!r}", isc)
         mass = inertial.find("mass")
         if mass is not None:
-            mass.set("value", repr(float(mass.get("value")) * ms))
+            mass.set("value", repr(float(mass.get("value")) * float(ms)))
         inertia = inertial.find("inertia")
         if inertia is not None:
             for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
                 if inertia.get(key) is not None:
-                    inertia.set(key, repr(float(inertia.get(key)) * isc))
+                    inertia.set(key, repr(float(inertia.get(key)) * float(isc)))
     return _dump(root)
 
 
@@ -111,7 +120,7 @@ def add_payload(
     xyz = v.vector("payload offset", list(xyz), 3)
     radius = v.positive("payload radius", radius)
     root = _parse(urdf)
-    if parent_link not in {link.get("name") for link in root.iter("link")}:
+    if parent_link not in {link.get("name") for link in root.findall("link")}:
         raise ModelError(f"cannot attach a payload to link {parent_link!r}: not in the URDF")
     i = 0.4 * mass * radius**2
     pos = " ".join(repr(float(x)) for x in xyz)
@@ -132,10 +141,22 @@ def add_payload(
     return _dump(root)
 
 
+def joint_efforts(urdf: str, names: Iterable[str]) -> list[float]:
+    """The ``effort`` limits [N m] of the named joints."""
+    by_name = {j.get("name"): j for j in _parse(urdf).findall("joint")}
+    out = []
+    for name in names:
+        limit = by_name[name].find("limit") if name in by_name else None
+        if limit is None or limit.get("effort") is None:
+            raise ModelError(f"joint {name!r} has no effort limit in the URDF")
+        out.append(float(limit.get("effort")))
+    return out
+
+
 def joint_limits(urdf: str, names: Iterable[str]) -> tuple[np.ndarray, np.ndarray]:
     """Lower and upper position limits of the named joints (``-inf``/``inf`` if none)."""
     root = _parse(urdf)
-    by_name = {j.get("name"): j for j in root.iter("joint")}
+    by_name = {j.get("name"): j for j in root.findall("joint")}
     lower, upper = [], []
     for name in names:
         limit = by_name[name].find("limit")

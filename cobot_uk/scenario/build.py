@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -13,7 +14,7 @@ from cobot_uk.actuators.joint_module import JointModuleActuator
 from cobot_uk.constraints.joint_trajectory import JointTrajectoryConstraint
 from cobot_uk.controllers import ControllerContext, controller_class, make_controller
 from cobot_uk.dynamics.model import NominalModel
-from cobot_uk.errors import InvalidParameterError, ScenarioError
+from cobot_uk.errors import InvalidParameterError, ScenarioError, UnknownNameError
 from cobot_uk.robots import RobotDescription, check_within_limits, load_robot
 from cobot_uk.robots import urdf as urdf_tools
 from cobot_uk.scenario.schema import Scenario, TaskSpec
@@ -75,8 +76,35 @@ def split_kappa(controller: str, gains: dict[str, Any], default: float) -> float
     return v.positive(f"controllers.{controller}.kappa", gains.pop("kappa"))
 
 
+def resolve_robot(scenario: Scenario) -> RobotDescription:
+    """The scenario's robot, with its home posture and end-effector frame overrides checked."""
+    spec = scenario.robot
+    robot = load_robot(spec.name, **spec.options)
+    if spec.home is not None:
+        if len(spec.home) != robot.n:
+            raise InvalidParameterError(
+                f"robot.home must have {robot.n} entries for {robot.name!r}, got {len(spec.home)}"
+            )
+        robot = replace(robot, home=np.array(spec.home))  # re-checked against the limits
+    if spec.frame is not None:
+        frames = urdf_tools.link_names(robot.urdf)
+        if spec.frame not in frames:
+            raise UnknownNameError("frame", spec.frame, frames)
+        robot = replace(robot, ee_frame=spec.frame)
+    return robot
+
+
+def link_mass_scales(scenario: Scenario, robot: RobotDescription) -> dict[str, float]:
+    """Per-link mass/inertia factors of the truth: ``mass_scale (1 + U(-spread, spread))``."""
+    plant = scenario.plant
+    rng = np.random.default_rng(plant.seed)
+    links = urdf_tools.inertial_links(robot.urdf)
+    draws = rng.uniform(-plant.mass_spread, plant.mass_spread, len(links))
+    return {link: plant.mass_scale * (1.0 + d) for link, d in zip(links, draws, strict=True)}
+
+
 def truth_urdf(scenario: Scenario, robot: RobotDescription) -> str:
-    urdf = urdf_tools.scale_inertials(robot.urdf, scenario.plant.mass_scale)
+    urdf = urdf_tools.scale_inertials(robot.urdf, link_mass_scales(scenario, robot))
     return urdf_tools.add_payload(
         urdf, robot.flange_link, scenario.plant.payload_kg, robot.payload_offset
     )
@@ -96,7 +124,7 @@ def build_simulation(
 ) -> Simulation:
     """A :class:`Simulation` of ``controller`` on ``scenario`` (gains: the scenario's unless
     given)."""
-    robot = robot or load_robot(scenario.robot.name, **scenario.robot.options)
+    robot = robot or resolve_robot(scenario)
     plant_spec, nominal_spec, sim = scenario.plant, scenario.nominal, scenario.simulation
     true_modules = [
         m.with_deviation(

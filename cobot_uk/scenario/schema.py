@@ -38,10 +38,16 @@ def _number_or_list(name: str, value: Any, *, positive: bool = False) -> Number:
 class RobotSpec:
     name: str = "joint_module"
     options: dict[str, Any] = field(default_factory=dict)
+    home: tuple[float, ...] | None = None  # overrides the robot's home posture [rad]
+    frame: str | None = None  # end-effector frame drawn by the viewer (default: the flange)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str):
             raise InvalidParameterError(f"robot.name must be a string, got {self.name!r}")
+        if self.home is not None:
+            object.__setattr__(self, "home", tuple(v.vector("robot.home", list(self.home))))
+        if self.frame is not None and not isinstance(self.frame, str):
+            raise InvalidParameterError(f"robot.frame must be a string, got {self.frame!r}")
         if not isinstance(self.options, dict):
             raise InvalidParameterError("robot.options must be a table")
 
@@ -84,6 +90,8 @@ class PlantSpec:
 
     payload_kg: float = 0.0
     mass_scale: float = 1.0  # every link's mass and inertia times this
+    mass_spread: float = 0.0  # and each link's times 1 + U(-spread, spread), drawn from seed
+    seed: int = 0
     friction: str = "stribeck"
     friction_scale: float = 1.0
     velocity_reversal: bool = True  # eq. 10 term of the Stribeck model
@@ -95,6 +103,9 @@ class PlantSpec:
     def __post_init__(self) -> None:
         v.nonnegative("plant.payload_kg", self.payload_kg)
         v.positive("plant.mass_scale", self.mass_scale)
+        v.in_range("plant.mass_spread", self.mass_spread, 0.0, 0.9)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise InvalidParameterError(f"plant.seed must be an integer >= 0, got {self.seed!r}")
         if self.friction not in FRICTION_KINDS:
             raise InvalidParameterError(
                 f"plant.friction must be one of {', '.join(FRICTION_KINDS)}, got {self.friction!r}"
