@@ -21,6 +21,7 @@ from cobot_uk.controllers import CONTROLLERS, controller_class
 from cobot_uk.errors import CobotUKError, ScenarioError, SimulationDivergedError
 from cobot_uk.robots import ROBOTS
 from cobot_uk.scenario import Scenario, build_simulation, load_scenario
+from cobot_uk.scenario.build import resolve_robot
 from cobot_uk.scenario.defaults import default_scenario
 from cobot_uk.scenario.schema import TASK_KINDS
 
@@ -101,6 +102,16 @@ def build_parser() -> argparse.ArgumentParser:
         help="output folder (default: a fresh folder under runs/)",
     )
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument(
+        "--no-animation",
+        action="store_true",
+        help="skip the HTML animation (animation.html, of the first controller)",
+    )
+    p.add_argument(
+        "--viz",
+        action="store_true",
+        help="stream each run to a live meshcat viewer at real time (prints its URL)",
+    )
     return p  # fmt: skip
 
 
@@ -174,10 +185,20 @@ def main(argv: list[str] | None = None) -> int:
         for name in names:
             controller_class(name)
         out = args.out or fresh_folder(Path("runs"), f"{scenario.robot.name}-{scenario.task.kind}")
+        robot = resolve_robot(scenario)
+        live = None
+        if args.viz:
+            from cobot_uk.viewer.live import open_viewer
+            from cobot_uk.viewer.scene import RobotScene
+
+            live = (open_viewer(), RobotScene(robot))
+            live[1].draw(live[0])
+            live[1].set_camera(live[0])
+            print("meshcat viewer (open it now to watch the runs):", live[0].url(), flush=True)
         (out / "logs").mkdir(parents=True, exist_ok=True)
         results, metrics, failures, gains = [], {}, [], {}
         for name in names:
-            sim = build_simulation(scenario, name)
+            sim = build_simulation(scenario, name, robot=robot)
             gains[name] = sim.effective_gains()
             try:
                 result = sim.run(scenario.task.duration_s, progress=ProgressBar(name))
@@ -187,6 +208,11 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"\n{name}: {exc}", file=sys.stderr)
             result.save_csv(out / "logs" / f"{name}.csv")
             results.append(result)
+            if live is not None:
+                from cobot_uk.viewer.live import stream
+
+                print(f"streaming {name} to the viewer at real time ...", flush=True)
+                stream(live[0], live[1], result)
             step = None
             if scenario.task.kind in ("step", "p2p"):
                 q0 = sim.q0
@@ -210,6 +236,10 @@ def main(argv: list[str] | None = None) -> int:
             from cobot_uk.analysis.plots import plot_all
 
             plot_all(results, out)
+        if not args.no_animation:
+            from cobot_uk.viewer import save_animation
+
+            save_animation(robot, results[0], out / "animation.html")
         print_table(doc)
         print(f"\nresults written to {out}/")
         if failures:

@@ -1,0 +1,31 @@
+"""Viewing runs in meshcat: live (a local server) or as a self-contained HTML animation."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from cobot_uk.robots.description import RobotDescription
+from cobot_uk.simulation.result import RunResult
+from cobot_uk.viewer.export import StaticRecorder, recorder_visualizer
+from cobot_uk.viewer.scene import RobotScene
+
+
+def save_animation(
+    robot: RobotDescription, result: RunResult, path: str | Path, fps: int = 30, loops: int = 3
+) -> Path:
+    """Write ``result`` as one HTML file (meshes, end-effector paths, animation)."""
+    scene = RobotScene(robot)
+    vis, recorder = recorder_visualizer()
+    scene.draw(vis)
+    scene.set_camera(vis)
+    scene.pose(vis, result.q[0])
+    scene.draw_paths(vis, result.q_ref if len(result.q_ref) else None, result.q)
+    vis.set_animation(
+        scene.animation(vis, result.time, result.q, fps=fps), play=True, repetitions=loops
+    )
+    path = Path(path)
+    path.write_text(recorder.html(f"cobot_uk: {robot.name} / {result.controller}"))
+    return path
+
+
+__all__ = ["RobotScene", "StaticRecorder", "recorder_visualizer", "save_animation"]
