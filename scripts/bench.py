@@ -5,8 +5,8 @@
 
 Prints, per robot: the nominal-model update (Pinocchio), each controller's step, the actuator
 step (FOC current loop at 10 kHz + PMSM), the plant step (friction + mj_step), the full closed
-loop per step, and the wall time and real-time factor of a 10 s run at 1 kHz. Timings are the
-median of repeated batches (time.perf_counter).
+loop per step, and the wall time and real-time factor of a 10 s run at 1 kHz (median of three
+runs). Step timings are the median of repeated batches (time.perf_counter).
 """
 
 from __future__ import annotations
@@ -62,9 +62,12 @@ def bench_robot(robot: str, controllers: list[str], steps: int) -> None:
         ctrl = s.controller
         state = s.model.update(q, qd, 0.1)
         t_ctrl = per_call_us(lambda c=ctrl, st=state, tk=s.task: c.compute(st, 0.1, tk), steps)
-        t0 = time.perf_counter()
-        s.run(10.0)
-        wall = time.perf_counter() - t0
+        walls = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            s.run(10.0)
+            walls.append(time.perf_counter() - t0)
+        wall = statistics.median(walls)
         rows.append((name, t_ctrl, wall * 1e6 / 10000, wall))
     base = next((r[1] for r in rows if r[0] == "pid"), rows[0][1])
     print(f"\n{'controller':10s} {'step [us]':>10s} {'vs pid':>8s} {'loop [us/step]':>15s} "

@@ -101,3 +101,25 @@ def test_script_entry_point_help():
         capture_output=True, text=True, check=True,
     )  # fmt: skip
     assert "--controller" in proc.stdout
+
+
+def test_main_job_defaults_to_the_panda_with_uk_and_baselines(tmp_path, capsys):
+    """`run_arm.py --task sine` (shortened): Panda, UK + the four baselines, animation."""
+    out = tmp_path / "run"
+    assert main(["--task", "sine", "--duration", "0.3", "--seed", "4", "--out", str(out)]) == 0
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["robot"] == "panda"
+    assert list(doc["controllers"]) == ["uk-arc", "pid", "smc", "asmc", "ctc"]
+    assert len(doc["controllers"]["uk-arc"]["per_joint_rms_error"]) == 7
+    html = (out / "animation.html").read_text()
+    assert "MeshCat.Viewer" in html and len(html) > 1_000_000  # meshes embedded
+    assert json.loads((out / "scenario.json").read_text())["plant"]["seed"] == 4
+    assert {"panda_joint7"} <= {c.split("[")[1].rstrip("]") for c in
+                                (out / "logs" / "pid.csv").read_text().splitlines()[0].split(",")
+                                if "[" in c}  # fmt: skip
+
+
+def test_seed_must_be_a_nonnegative_integer(capsys):
+    with pytest.raises(SystemExit):
+        main(["--seed", "-1"])
+    assert "--seed must be >= 0" in capsys.readouterr().err
