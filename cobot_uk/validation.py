@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import math
+import tomllib
 from collections.abc import Iterable, Mapping
+from dataclasses import fields
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -74,3 +77,27 @@ def check_keys(where: str, data: Mapping[str, Any], allowed: Iterable[str]) -> N
             f"unknown key(s) {', '.join(repr(k) for k in unknown)} in {where}; "
             f"allowed: {', '.join(allowed)}"
         )
+
+
+def from_table(cls: type, data: Any, where: str) -> Any:
+    """Build the dataclass ``cls`` from a TOML table, rejecting unknown keys (lists -> tuples)."""
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{where} must be a table, got {type(data).__name__}")
+    check_keys(where, data, [f.name for f in fields(cls)])
+    data = {k: tuple(x) if isinstance(x, list) else x for k, x in data.items()}
+    try:
+        return cls(**data)
+    except TypeError as exc:
+        raise ScenarioError(f"{where}: {exc}") from exc
+
+
+def read_toml(path: str | Path, what: str) -> dict[str, Any]:
+    """Parse a TOML file; a missing or malformed file is a :class:`ScenarioError`."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError as exc:
+        raise ScenarioError(f"{what} file not found: {path}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from exc

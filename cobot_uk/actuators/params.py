@@ -7,8 +7,7 @@ inductance, zero ratio, efficiency above 1) cannot be built.
 from __future__ import annotations
 
 import math
-import tomllib
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -188,17 +187,6 @@ class JointModuleParams:
         )
 
 
-def _build(cls: type, where: str, data: Any) -> Any:
-    if not isinstance(data, dict):
-        raise ScenarioError(f"{where} must be a table, got {type(data).__name__}")
-    names = [f.name for f in fields(cls)]
-    v.check_keys(where, data, names)
-    try:
-        return cls(**data)
-    except TypeError as exc:
-        raise ScenarioError(f"{where}: {exc}") from exc
-
-
 def module_from_mapping(name: str, data: dict[str, Any]) -> JointModuleParams:
     """Build a :class:`JointModuleParams` from a TOML table ``[modules.NAME]``."""
     where = f"modules.{name}"
@@ -210,27 +198,20 @@ def module_from_mapping(name: str, data: dict[str, Any]) -> JointModuleParams:
             raise ScenarioError(f"{where} is missing the table {part!r}")
     return JointModuleParams(
         name=name,
-        motor=_build(MotorParams, f"{where}.motor", data["motor"]),
-        reducer=_build(ReducerParams, f"{where}.reducer", data["reducer"]),
-        friction=_build(FrictionParams, f"{where}.friction", data["friction"]),
-        current_loop=_build(
-            CurrentLoopParams, f"{where}.current_loop", data.get("current_loop", {})
+        motor=v.from_table(MotorParams, data["motor"], f"{where}.motor"),
+        reducer=v.from_table(ReducerParams, data["reducer"], f"{where}.reducer"),
+        friction=v.from_table(FrictionParams, data["friction"], f"{where}.friction"),
+        current_loop=v.from_table(
+            CurrentLoopParams, data.get("current_loop", {}), f"{where}.current_loop"
         ),
-        encoder=_build(EncoderParams, f"{where}.encoder", data.get("encoder", {})),
+        encoder=v.from_table(EncoderParams, data.get("encoder", {}), f"{where}.encoder"),
         description=str(data.get("description", "")),
     )
 
 
 def load_modules(path: str | Path = DEFAULT_MODULES_FILE) -> dict[str, JointModuleParams]:
     """Read every module of a joint-module data file."""
-    path = Path(path)
-    try:
-        with path.open("rb") as fh:
-            raw = tomllib.load(fh)
-    except FileNotFoundError as exc:
-        raise ScenarioError(f"joint-module file not found: {path}") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from exc
+    raw = v.read_toml(path, "joint-module")
     v.check_keys(str(path), raw, ["modules"])
     return {name: module_from_mapping(name, table) for name, table in raw["modules"].items()}
 

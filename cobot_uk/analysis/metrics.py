@@ -120,3 +120,18 @@ def metrics_document(
     doc.update(extra)
     doc["controllers"] = {name: m.to_dict() for name, m in metrics.items()}
     return doc
+
+
+def json_default(obj):
+    """``json.dumps(default=...)`` for numpy values, tuples and dataclasses in results."""
+    from dataclasses import asdict, is_dataclass
+
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer, np.bool_)):
+        return obj.item()
+    if isinstance(obj, tuple):
+        return list(obj)
+    if is_dataclass(obj):
+        return asdict(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")

@@ -13,9 +13,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
-
-from cobot_uk.analysis.metrics import metrics_document, tracking_metrics
+from cobot_uk.analysis.metrics import json_default, metrics_document, tracking_metrics
 from cobot_uk.cli.progress import ProgressBar
 from cobot_uk.controllers import CONTROLLERS, controller_class
 from cobot_uk.errors import CobotUKError, ScenarioError, SimulationDivergedError
@@ -228,9 +226,9 @@ def main(argv: list[str] | None = None) -> int:
         )
         for name in names:
             doc["controllers"][name]["gains"] = gains[name]
-        (out / "metrics.json").write_text(json.dumps(doc, indent=2, default=_json_default))
+        (out / "metrics.json").write_text(json.dumps(doc, indent=2, default=json_default))
         (out / "scenario.json").write_text(
-            json.dumps(scenario.to_dict(), indent=2, default=_json_default)
+            json.dumps(scenario.to_dict(), indent=2, default=json_default)
         )
         if not args.no_plots:
             from cobot_uk.analysis.plots import plot_all
@@ -249,20 +247,6 @@ def main(argv: list[str] | None = None) -> int:
     except CobotUKError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-
-
-def _json_default(obj):
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, (np.floating, np.integer)):
-        return obj.item()
-    if isinstance(obj, tuple):
-        return list(obj)
-    if hasattr(obj, "__dataclass_fields__"):
-        from dataclasses import asdict
-
-        return asdict(obj)
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
 if __name__ == "__main__":

@@ -9,7 +9,12 @@ from pathlib import Path
 
 import numpy as np
 
-from cobot_uk.analysis.metrics import TrackingMetrics, metrics_document, tracking_metrics
+from cobot_uk.analysis.metrics import (
+    TrackingMetrics,
+    json_default,
+    metrics_document,
+    tracking_metrics,
+)
 from cobot_uk.controllers import CONTROLLERS
 from cobot_uk.experiments.campaign import Job, JobResult, run_campaign
 from cobot_uk.paper import figures
@@ -90,7 +95,7 @@ def write_outputs(rep: Reproduction, out: Path) -> list[Path]:
         for c, r in rep.results[name].items():
             r.save_npz(out / "logs" / f"{name}__{c}.npz")
     path = out / "metrics.json"
-    path.write_text(json.dumps(doc, indent=2, default=_json))
+    path.write_text(json.dumps(doc, indent=2, default=json_default))
     written.append(path)
     if rep.claims:
         path = out / "claims.json"
@@ -110,11 +115,3 @@ def write_outputs(rep: Reproduction, out: Path) -> list[Path]:
             ),
         ]
     return written
-
-
-def _json(obj):
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, (np.floating, np.integer)):
-        return obj.item()
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")

@@ -8,8 +8,7 @@ is reported with its field name.
 
 from __future__ import annotations
 
-import tomllib
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -171,11 +170,7 @@ class Scenario:
 
 
 def _section(cls: type, data: Any, where: str) -> Any:
-    if not isinstance(data, dict):
-        raise ScenarioError(f"[{where}] must be a table, got {type(data).__name__}")
-    v.check_keys(f"[{where}]", data, [f.name for f in fields(cls)])
-    data = {k: tuple(x) if isinstance(x, list) else x for k, x in data.items()}
-    return cls(**data)
+    return v.from_table(cls, data, f"[{where}]")
 
 
 def scenario_from_mapping(data: dict[str, Any], where: str = "scenario") -> Scenario:
@@ -226,12 +221,4 @@ def scenario_from_mapping(data: dict[str, Any], where: str = "scenario") -> Scen
 
 def load_scenario(path: str | Path) -> Scenario:
     """Read a scenario TOML file."""
-    path = Path(path)
-    try:
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError as exc:
-        raise ScenarioError(f"scenario file not found: {path}") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from exc
-    return scenario_from_mapping(data, where=str(path))
+    return scenario_from_mapping(v.read_toml(path, "scenario"), where=str(path))
