@@ -82,7 +82,6 @@ class UdwadiaKalabaController(Controller):
         self._pitilde = np.ones(self.n_bound)
         self._orders = np.arange(self.n_bound, dtype=float)
         self._rho = np.zeros(0)
-        self._last = {"Pi": 0.0, "gamma": 0.0}
 
     def reset(self) -> None:
         self.iota[:] = self.iota0
@@ -147,7 +146,6 @@ class UdwadiaKalabaController(Controller):
                 phi_norm = rho_norm * Pi  # ||Phi||, Phi = rho Pi (eq. 33)
                 gamma = 1.0 / phi_norm if phi_norm > g.epsilon else 1.0 / g.epsilon  # eq. 32
                 scale_p3 = gamma * Pi * Pi  # p3 = -direction * gamma * Pi^2 (eq. 35)
-                self._last["Pi"], self._last["gamma"] = Pi, gamma
                 # eq. 36, exact over dt with the forcing held: iota stays > 0
                 forcing = g.eta1 * rho_norm / g.eta2
                 self.iota *= self._decay

@@ -49,7 +49,8 @@ class Simulation:
         self.model = model
         self.controller = controller
         self.task = task
-        self.sensors = sensors
+        # no sensor model given: the controllers see the exact state
+        self.sensors = sensors or Encoders(actuator.modules, dt, ideal=True)
         self.q0 = v.vector("q0", q0, len(self.joint_names))
         self.qdot0 = np.zeros_like(self.q0) if qdot0 is None else v.vector("qdot0", qdot0)
         self.dt = v.positive("dt", dt)
@@ -90,8 +91,7 @@ class Simulation:
         )
         plant.reset(self.q0, self.qdot0)
         sensors = self.sensors
-        if sensors is not None:
-            sensors.reset(self.q0, self.qdot0)
+        sensors.reset(self.q0, self.qdot0)
         actuator.reset()
         ctrl.reset()
         every = max(1, steps // 100)
@@ -105,11 +105,7 @@ class Simulation:
             # a NaN speed fails the comparison too
             if not (math.isfinite(float(q.sum())) and np.abs(qdot).max() <= max_speed):
                 raise self._diverged(log, k, t, "joint state", q, qdot)
-            if sensors is not None:
-                q_meas, qdot_meas = sensors.measure(q, qdot)
-            else:
-                q_meas, qdot_meas = q, qdot
-            state = model.update(q_meas, qdot_meas, t)
+            state = model.update(*sensors.measure(q, qdot), t)
             tau_cmd = ctrl.compute(state, t, task)
             if not math.isfinite(float(tau_cmd.sum())):
                 log.tau_cmd[k] = tau_cmd
