@@ -39,6 +39,11 @@ def test_there_are_shipped_scenarios():
         ),
         ({"plant": {"velocity_reversal": 1}}, "plant.velocity_reversal must be true or false"),
         ({"plant": {"disturbance": {"kind": "noise"}}}, "disturbance.kind must be one of"),
+        ({"plant": {"disturbance": {"phase_deg": "any"}}}, "disturbance.phase_deg must be a real"),
+        ({"plant": {"velocity_filter": "no"}}, "plant.velocity_filter must be true or false"),
+        ({"plant": {"encoder_quantisation": 0}}, "plant.encoder_quantisation must be true or"),
+        ({"nominal": {"friction": "lugre"}}, "nominal.friction must be one of viscous, "),
+        ({"nominal": {"friction_smoothing": -1e-3}}, "nominal.friction_smoothing must be >= 0"),
         ({"simulation": {"dt": 0.1}}, r"simulation.dt must be in \(0.0, 0.01\]"),
         ({"controllers": {"pdi": {}}}, "unknown controller 'pdi'; available: "),
         ({"controllers": {"pid": {"kq": 1}}}, r"unknown key\(s\) 'kq' in controllers.pid"),
@@ -85,3 +90,34 @@ def test_kappa_per_controller_for_constraint_followers_only():
     assert build_simulation(scenario, "pid").task.kappa[0] == scenario.task.kappa
     with pytest.raises(ScenarioError, match="'kappa' is the servo-constraint rate"):
         scenario_from_mapping({"controllers": {"pid": {"kappa": 7.0}}})
+
+
+def test_one_seed_draws_every_random_effect_from_its_own_stream():
+    """Encoder offsets and a 'random' disturbance phase come from plant.seed: the same seed
+    gives the same plant, another seed another one; each effect has its own stream."""
+    data = {
+        "task": {"duration_s": 0.1},
+        "plant": {"disturbance": {"kind": "sine", "amplitude": 0.5, "phase_deg": "random"}},
+    }
+
+    def plant_of(seed):
+        data["plant"]["seed"] = seed
+        sim = build_simulation(scenario_from_mapping(data), "pid")
+        return sim.sensors.offset / sim.sensors.quantum, sim.plant.disturbance.phase_deg
+
+    (off0, ph0), (off0b, ph0b), (off1, ph1) = plant_of(0), plant_of(0), plant_of(1)
+    assert off0 == off0b and ph0 == ph0b
+    assert off0 != off1 and ph0 != ph1
+    assert 0.0 <= off0[0] < 1.0 and 0.0 <= ph0 < 360.0
+    from cobot_uk.scenario.build import plant_streams
+
+    streams = plant_streams(3)
+    assert streams["links"].uniform() != streams["encoders"].uniform()
+
+
+def test_nominal_friction_kind_and_smoothing_reach_the_model():
+    sc = scenario_from_mapping({"nominal": {"friction": "viscous", "friction_smoothing": 0.02}})
+    fr = build_simulation(sc, "ctc").model.friction
+    assert fr.f_c[0] == 0.0 and fr.f_v[0] > 0.0 and fr.smoothing[0] == 0.02
+    default = build_simulation(scenario_from_mapping({}), "ctc").model.friction
+    assert default.f_c[0] > 0.0 and default.smoothing[0] == pytest.approx(1e-3)

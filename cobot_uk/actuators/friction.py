@@ -125,6 +125,15 @@ class CoulombViscousFriction(FrictionModel):
         _coulomb_viscous(qdot, self.f_c, self.f_v, self.smoothing, torque, slope)
 
 
+class ViscousFriction(CoulombViscousFriction):
+    """Eq. 8 without its Coulomb part: ``T_f = f_v qdot`` (a nominal model that leaves the
+    Coulomb friction to the controller's robustness)."""
+
+    def __init__(self, params: Sequence[FrictionParams]):
+        super().__init__(params)
+        self.f_c[:] = 0.0
+
+
 class StribeckFriction(FrictionModel):
     """Eqs. 9-10, the enhanced Stribeck model with the velocity-reversal term ``f_g``.
 
@@ -182,11 +191,16 @@ class StribeckFriction(FrictionModel):
         )
 
 
-FRICTION_MODELS = {"coulomb_viscous": CoulombViscousFriction, "stribeck": StribeckFriction}
+FRICTION_MODELS = {
+    "viscous": ViscousFriction,
+    "coulomb_viscous": CoulombViscousFriction,
+    "stribeck": StribeckFriction,
+}
 
 
 def make_friction(kind: str, params: Sequence[FrictionParams], **kwargs) -> FrictionModel:
-    """Build a friction model by name: ``coulomb_viscous`` (eq. 8) or ``stribeck`` (eqs. 9-10)."""
+    """Build a friction model by name: ``viscous``, ``coulomb_viscous`` (eq. 8) or ``stribeck``
+    (eqs. 9-10)."""
     from cobot_uk.errors import UnknownNameError
 
     if kind not in FRICTION_MODELS:

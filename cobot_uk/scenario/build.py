@@ -94,10 +94,20 @@ def resolve_robot(scenario: Scenario) -> RobotDescription:
     return robot
 
 
+STREAMS = ("links", "encoders", "disturbance")
+
+
+def plant_streams(seed: int) -> dict[str, np.random.Generator]:
+    """Independent random streams of one plant seed, one per effect drawn from it
+    (``numpy.random.SeedSequence.spawn``): changing one effect's draws leaves the others'."""
+    children = np.random.SeedSequence(seed).spawn(len(STREAMS))
+    return {name: np.random.default_rng(c) for name, c in zip(STREAMS, children, strict=True)}
+
+
 def link_mass_scales(scenario: Scenario, robot: RobotDescription) -> dict[str, float]:
     """Per-link mass/inertia factors of the truth: ``mass_scale (1 + U(-spread, spread))``."""
     plant = scenario.plant
-    rng = np.random.default_rng(plant.seed)
+    rng = plant_streams(plant.seed)["links"]
     links = urdf_tools.inertial_links(robot.urdf)
     draws = rng.uniform(-plant.mass_spread, plant.mass_spread, len(links))
     return {link: plant.mass_scale * (1.0 + d) for link, d in zip(links, draws, strict=True)}
@@ -147,17 +157,26 @@ def build_simulation(
         if plant_spec.friction == "stribeck"
         else {}
     )
+    streams = plant_streams(plant_spec.seed)
+    disturbance = plant_spec.disturbance
+    if disturbance.random_phase:
+        disturbance = replace(disturbance, phase_deg=float(streams["disturbance"].uniform(0, 360)))
     plant = MujocoPlant(
         mj_model,
         robot.joint_names,
         make_friction(plant_spec.friction, [m.friction for m in true_modules], **kwargs),
-        plant_spec.disturbance,
+        disturbance,
         substeps=sim.plant_substeps,
     )
     actuator = JointModuleActuator(true_modules, sim.dt, drive_modules=robot.modules)
     nominal_modules = [
         m.with_deviation(friction_scale=nominal_spec.friction_scale) for m in robot.modules
     ]
+    if nominal_spec.friction_smoothing is not None:
+        nominal_modules = [
+            replace(m, friction=replace(m.friction, smoothing=nominal_spec.friction_smoothing))
+            for m in nominal_modules
+        ]
     model = NominalModel(
         nominal_urdf(scenario, robot),
         robot.joint_names,
@@ -181,7 +200,14 @@ def build_simulation(
         model=model,
         controller=ctrl,
         task=task,
-        sensors=Encoders(true_modules, sim.dt, ideal=plant_spec.ideal_sensors),
+        sensors=Encoders(
+            true_modules,
+            sim.dt,
+            ideal=plant_spec.ideal_sensors,
+            quantise=plant_spec.encoder_quantisation,
+            velocity_filter=plant_spec.velocity_filter,
+            offset=streams["encoders"].uniform(0.0, 1.0, robot.n),
+        ),
         q0=q0,
         dt=sim.dt,
         max_speed=sim.max_speed,

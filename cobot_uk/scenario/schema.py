@@ -20,6 +20,7 @@ from cobot_uk.simulation.disturbance import Disturbance
 
 TASK_KINDS = ("sine", "step", "p2p")
 FRICTION_KINDS = ("coulomb_viscous", "stribeck")
+NOMINAL_FRICTION_KINDS = ("viscous", *FRICTION_KINDS)
 
 Number = float | tuple[float, ...]
 
@@ -90,11 +91,13 @@ class PlantSpec:
     payload_kg: float = 0.0
     mass_scale: float = 1.0  # every link's mass and inertia times this
     mass_spread: float = 0.0  # and each link's times 1 + U(-spread, spread), drawn from seed
-    seed: int = 0
+    seed: int = 0  # draws link deviations, encoder offsets and a random disturbance phase
     friction: str = "stribeck"
     friction_scale: float = 1.0
     velocity_reversal: bool = True  # eq. 10 term of the Stribeck model
     ideal_sensors: bool = False  # True: controllers see the exact state (no encoder model)
+    encoder_quantisation: bool = True  # False: exact positions (the velocity filter stays)
+    velocity_filter: bool = True  # False: the raw position difference is the velocity
     k_t_scale: float = 1.0  # true motor torque constant / nominal
     rotor_inertia_scale: float = 1.0  # true rotor inertia / nominal
     disturbance: Disturbance = field(default_factory=Disturbance)
@@ -110,14 +113,11 @@ class PlantSpec:
                 f"plant.friction must be one of {', '.join(FRICTION_KINDS)}, got {self.friction!r}"
             )
         v.positive("plant.friction_scale", self.friction_scale)
-        if not isinstance(self.velocity_reversal, bool):
-            raise InvalidParameterError(
-                f"plant.velocity_reversal must be true or false, got {self.velocity_reversal!r}"
-            )
-        if not isinstance(self.ideal_sensors, bool):
-            raise InvalidParameterError(
-                f"plant.ideal_sensors must be true or false, got {self.ideal_sensors!r}"
-            )
+        for name in ("velocity_reversal", "ideal_sensors", "encoder_quantisation",
+                     "velocity_filter"):  # fmt: skip
+            value = getattr(self, name)
+            if not isinstance(value, bool):
+                raise InvalidParameterError(f"plant.{name} must be true or false, got {value!r}")
         v.positive("plant.k_t_scale", self.k_t_scale)
         v.positive("plant.rotor_inertia_scale", self.rotor_inertia_scale)
 
@@ -127,17 +127,21 @@ class NominalSpec:
     """The model the controllers are given."""
 
     payload_kg: float = 0.0
-    friction: str = "coulomb_viscous"
+    friction: str = "coulomb_viscous"  # "viscous": no Coulomb compensation
     friction_scale: float = 1.0
+    # width of the tanh replacing sgn(qdot) in the Coulomb term [rad/s]; default: the module's
+    friction_smoothing: float | None = None
 
     def __post_init__(self) -> None:
         v.nonnegative("nominal.payload_kg", self.payload_kg)
-        if self.friction not in FRICTION_KINDS:
+        if self.friction not in NOMINAL_FRICTION_KINDS:
             raise InvalidParameterError(
-                f"nominal.friction must be one of {', '.join(FRICTION_KINDS)}, "
+                f"nominal.friction must be one of {', '.join(NOMINAL_FRICTION_KINDS)}, "
                 f"got {self.friction!r}"
             )
         v.positive("nominal.friction_scale", self.friction_scale)
+        if self.friction_smoothing is not None:
+            v.nonnegative("nominal.friction_smoothing", self.friction_smoothing)
 
 
 @dataclass(frozen=True)

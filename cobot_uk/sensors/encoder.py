@@ -1,10 +1,16 @@
 """What the controllers measure: quantised joint position and an estimated joint velocity.
 
 Each joint module reads its position with a motor-side encoder of ``2^bits`` counts per motor
-revolution, i.e. a joint-side quantum of ``2 pi / (2^bits N)``; the joint velocity is the
-backward difference of the measured position over the control period, low-pass filtered
-(first order, cutoff ``velocity_filter_hz``, discretised exactly). Every controller sees the
-same measurements; logs and metrics use the true state.
+revolution, i.e. a joint-side quantum of ``2 pi / (2^bits N)``; where the count boundaries lie
+relative to the joint's zero is the encoder's ``offset`` (a fraction of one count per joint,
+drawn from the scenario's seed). The joint velocity is the backward difference of the measured
+position over the control period, low-pass filtered (first order, cutoff
+``velocity_filter_hz``, discretised exactly). Every controller sees the same measurements; logs
+and metrics use the true state.
+
+Each part can be switched off alone (``quantise=False``: exact positions;
+``velocity_filter=False``: the raw difference), or all of it (``ideal=True``: the controllers
+see the true state).
 """
 
 from __future__ import annotations
@@ -16,33 +22,66 @@ import numpy as np
 
 from cobot_uk import validation as v
 from cobot_uk.actuators.params import JointModuleParams
+from cobot_uk.errors import InvalidParameterError
 
 
 class Encoders:
-    """Sensing of ``n`` joints at the control period ``dt``; ``ideal=True`` passes the truth."""
+    """Sensing of ``n`` joints at the control period ``dt``.
 
-    def __init__(self, modules: Sequence[JointModuleParams], dt: float, *, ideal: bool = False):
+    ``offset``: position of the count grid per joint, in counts, each in ``[0, 1)`` (a number
+    or ``n`` numbers; default 0).
+    """
+
+    def __init__(
+        self,
+        modules: Sequence[JointModuleParams],
+        dt: float,
+        *,
+        ideal: bool = False,
+        quantise: bool = True,
+        velocity_filter: bool = True,
+        offset: float | Sequence[float] = 0.0,
+    ):
         self.n = len(modules)
         self.dt = v.positive("dt", dt)
         self.ideal = bool(ideal)
+        self.quantise = bool(quantise)
+        self.velocity_filter = bool(velocity_filter)
         counts = np.array([2.0**m.encoder.bits for m in modules])
         ratio = np.array([m.reducer.ratio for m in modules])
         self.quantum = 2.0 * math.pi / (counts * ratio)  # joint-side resolution [rad]
+        frac = np.broadcast_to(v.vector("encoder offset", offset), (self.n,)).copy()
+        if np.any((frac < 0.0) | (frac >= 1.0)):
+            raise InvalidParameterError(f"encoder offset must be in [0, 1) counts, got {frac}")
+        self.offset = frac * self.quantum  # [rad]
         cutoff = np.array([m.encoder.velocity_filter_hz for m in modules])
         self.alpha = np.exp(-2.0 * math.pi * cutoff * self.dt)
+        if not self.velocity_filter:
+            self.alpha[:] = 0.0
         self.q = np.zeros(self.n)
         self.qdot = np.zeros(self.n)
         self._q_prev = np.zeros(self.n)
         self._diff = np.zeros(self.n)
 
+    @property
+    def velocity_resolution(self) -> np.ndarray:
+        """Smallest non-zero step of the raw velocity estimate, ``quantum / dt`` [rad/s]."""
+        return self.quantum / self.dt
+
     def reset(self, q0: np.ndarray, qdot0: np.ndarray) -> None:
-        self._quantise(q0, self._q_prev)
+        self._position(q0, self._q_prev)
         self.qdot[:] = qdot0
 
-    def _quantise(self, q: np.ndarray, out: np.ndarray) -> np.ndarray:
-        np.divide(q, self.quantum, out=out)
+    def _position(self, q: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Measured position: ``q`` rounded to the (offset) count grid, or exact."""
+        if not self.quantise:
+            out[:] = q
+            return out
+        np.add(q, self.offset, out=out)
+        np.divide(out, self.quantum, out=out)
         np.round(out, out=out)
         out *= self.quantum
+        out -= self.offset
         return out
 
     def measure(self, q: np.ndarray, qdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -51,7 +90,7 @@ class Encoders:
             self.q[:] = q
             self.qdot[:] = qdot
             return self.q, self.qdot
-        qm = self._quantise(q, self.q)
+        qm = self._position(q, self.q)
         np.subtract(qm, self._q_prev, out=self._diff)
         self._diff *= (1.0 - self.alpha) / self.dt
         self.qdot *= self.alpha

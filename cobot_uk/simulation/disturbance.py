@@ -11,18 +11,24 @@ from cobot_uk import validation as v
 from cobot_uk.errors import InvalidParameterError
 
 KINDS = ("none", "constant", "sine", "step")
+RANDOM = "random"
 
 
 @dataclass(frozen=True)
 class Disturbance:
     """Joint torque disturbance [N m]: ``none``, ``constant``, ``step`` (from ``start_s``) or
-    ``sine`` (``amplitude sin(2 pi frequency_hz t)``), applied to every joint alike or per joint
-    (``amplitude`` a number or a list of n numbers)."""
+    ``sine`` (``amplitude sin(2 pi frequency_hz (t - start_s) + phase)``), applied to every joint
+    alike or per joint (``amplitude`` a number or a list of n numbers).
+
+    ``phase_deg = "random"`` asks the scenario to draw the sine's phase from its seed (see
+    :func:`cobot_uk.scenario.build.plant_streams`); a plant is only built with a number.
+    """
 
     kind: str = "none"
     amplitude: float | tuple[float, ...] = 0.0
     frequency_hz: float = 1.0
     start_s: float = 0.0
+    phase_deg: float | str = 0.0
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -36,6 +42,12 @@ class Disturbance:
             v.real("disturbance.amplitude", amp)
         v.positive("disturbance.frequency_hz", self.frequency_hz)
         v.nonnegative("disturbance.start_s", self.start_s)
+        if self.phase_deg != RANDOM:
+            v.real("disturbance.phase_deg", self.phase_deg)
+
+    @property
+    def random_phase(self) -> bool:
+        return self.phase_deg == RANDOM
 
     def amplitudes(self, n: int) -> np.ndarray:
         amp = self.amplitude
@@ -52,5 +64,6 @@ class Disturbance:
         if self.kind == "none" or t < self.start_s:
             return 0.0
         if self.kind == "sine":
-            return math.sin(2.0 * math.pi * self.frequency_hz * (t - self.start_s))
+            phase = math.radians(self.phase_deg)
+            return math.sin(2.0 * math.pi * self.frequency_hz * (t - self.start_s) + phase)
         return 1.0

@@ -106,6 +106,11 @@ class MujocoPlant:
             raise InvalidParameterError(f"friction model has {friction.n} joints, need {self.n}")
         self.friction = friction
         self.disturbance = disturbance or Disturbance()
+        if self.disturbance.random_phase:
+            raise InvalidParameterError(
+                "disturbance.phase_deg is 'random': the scenario draws it from its seed before "
+                "a plant is built; give the plant a number"
+            )
         self._dist_amp = self.disturbance.amplitudes(self.n)
         self.substeps = v.positive_int("plant substeps", substeps)
         self.base_damping = model.dof_damping[self.dadr].copy()
