@@ -103,3 +103,36 @@ def test_ctc_explicit_gains_override_the_rule():
     ctx = ControllerContext(1, 1e-3, [50.0], [0.5])
     ctc = make_controller("ctc", ctx, {"bandwidth": 10.0, "kd": 3.0})
     assert ctc.kp[0] == 100.0 and ctc.kd[0] == 3.0
+
+
+def test_pid_derivative_filter_is_a_first_order_low_pass():
+    """derivative_filter_hz: de_k = a de_(k-1) + (1 - a) (qdot_d - qdot)_k, a = exp(-2 pi f dt),
+    started on its input; without it the derivative is the raw velocity error."""
+    from cobot_uk.constraints.base import Constraint
+    from cobot_uk.dynamics.model import RobotState
+    from cobot_uk.trajectories.base import TrajectoryPoint
+
+    class Hold(Constraint):
+        m = n = 1
+        identity_A = True
+
+        def evaluate(self, state, t):  # pragma: no cover - PID reads the reference only
+            raise AssertionError
+
+        def joint_reference(self, t):
+            return TrajectoryPoint(np.zeros(1), np.zeros(1), np.zeros(1))
+
+    ctx = ControllerContext(1, 1e-3, [1e6], [1.0])
+    filt = make_controller("pid", ctx, {"kp": 0.0, "ki": 0.0, "kd": 1.0,
+                                        "derivative_filter_hz": 20.0})  # fmt: skip
+    raw = make_controller("pid", ctx, {"kp": 0.0, "ki": 0.0, "kd": 1.0})
+    a = np.exp(-2 * np.pi * 20.0 * 1e-3)
+    state = RobotState(1)
+    speeds = np.random.default_rng(3).normal(size=50)
+    expected = -speeds[0]
+    for k, w in enumerate(speeds):
+        state.qdot[:] = w
+        if k:
+            expected = a * expected + (1 - a) * (-w)
+        assert filt.compute(state, 0.0, Hold())[0] == pytest.approx(expected, rel=1e-12)
+        assert raw.compute(state, 0.0, Hold())[0] == -w

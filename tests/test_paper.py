@@ -33,10 +33,12 @@ def test_p2_removes_the_initial_offset():
     assert np.rad2deg(np.abs(r.error[-1000:, 0])).max() < 0.5
 
 
-def test_p3_lowers_the_steady_error_under_an_unknown_load():
-    a = tracking_metrics(_run("paper_sine_load10", "uk-p1p2", 4.0))
-    b = tracking_metrics(_run("paper_sine_load10", "uk-arc", 4.0))
-    assert b.steady_error < a.steady_error
+def test_p3_lowers_the_steady_error_under_an_unknown_load_at_equal_gains():
+    """An ablation: the same kappa and eta (library defaults) with and without p3."""
+    sc = _scenario("paper_sine_load10", 4.0)
+    a = tracking_metrics(build_simulation(sc, "uk-p1p2", {}).run(4.0))
+    b = tracking_metrics(build_simulation(sc, "uk-arc", {}).run(4.0))
+    assert b.steady_error < 0.5 * a.steady_error
 
 
 def test_iota_stays_positive_and_bounded_under_load():

@@ -63,5 +63,5 @@ def test_log_records_what_the_actuator_delivered():
     r = sim.run(0.5)
     assert r.steps == 500
     assert np.all(np.abs(r.tau) <= sim.actuator.torque_limit + 1e-9)
-    assert set(r.diagnostics) == {"rho", "iota"}
+    assert set(r.diagnostics) == {"rho", "iota", "p2", "p3", "Pi"}
     np.testing.assert_allclose(r.time[1] - r.time[0], 1e-3)

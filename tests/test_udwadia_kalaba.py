@@ -171,3 +171,45 @@ def test_bad_gains(gains, message):
 def test_unknown_gain_lists_the_valid_ones():
     with pytest.raises(ScenarioError, match=r"unknown key\(s\) 'kappa'.*allowed: .*epsilon"):
         UKGains.from_mapping({"kappa": 3.0})
+
+
+def test_logged_terms_add_up_to_the_command(arm, rng):
+    """Diagnostics p2 and p3 are the terms of tau: tau - p2 - p3 is p1 alone."""
+    ctrl = make_controller("uk-arc", _context(), {"eta": 5.0, "epsilon": 1e-3, "iota0": 2.0})
+    p1 = make_controller("uk-p1", _context())
+    for _ in range(5):
+        state = arm.update(rng.uniform(-2, 2, 3), rng.uniform(-2, 2, 3))
+        con = FixedConstraint(rng.normal(size=(2, 3)), rng.normal(size=2), rng.normal(size=2))
+        iota = ctrl.iota.copy()
+        tau = ctrl.compute(state, 0.0, con).copy()
+        d = ctrl.diagnostics()
+        np.testing.assert_allclose(tau - d["p2"] - d["p3"], p1.compute(state, 0.0, con), atol=1e-9)
+        speed = np.linalg.norm(state.qdot)
+        assert d["Pi"][0] == pytest.approx(iota @ [1.0, speed, speed**2])
+        assert np.linalg.norm(d["p3"]) > 0.0 and np.linalg.norm(d["p2"]) > 0.0
+
+
+def test_boundary_layer_variant_widens_with_the_bound(arm, rng):
+    """uk-arc-bl: epsilon_eff = max(epsilon, Pi^2 / slope), so inside the layer p3 is linear in
+    rho with a gain of at most `slope`; with a huge slope it is uk-arc exactly."""
+    state = arm.update(rng.uniform(-2, 2, 3), rng.uniform(-2, 2, 3))
+    rho = 1e-4 * rng.normal(size=3)  # a small constraint error: inside the widened layer
+    con = FixedConstraint(np.eye(3), state.qdot - rho, np.zeros(3))
+    gains = {"eta": 0.0, "epsilon": 1e-6, "iota0": 3.0, "P": 1.0}
+    speed = np.linalg.norm(state.qdot)
+    Pi = 3.0 * (1 + speed + speed**2)
+    for slope in (10.0, 300.0):
+        bl = make_controller("uk-arc-bl", _context(), {**gains, "slope": slope})
+        bl.compute(state, 0.0, con)
+        p3 = bl.diagnostics()["p3"]
+        # inside: p3 = -Mbar rho Pi^2 / eps_eff = -slope Mbar rho
+        np.testing.assert_allclose(p3, -slope * state.M @ rho, rtol=1e-9)
+    paper = make_controller("uk-arc", _context(), gains)
+    paper.compute(state, 0.0, con)
+    p3_paper = paper.diagnostics()["p3"].copy()  # the paper's layer is tiny: p3 switches
+    np.testing.assert_allclose(
+        np.linalg.norm(np.linalg.solve(state.M, p3_paper)), Pi, rtol=1e-9
+    )  # magnitude Pi in the Mbar-weighted direction of rho
+    huge = make_controller("uk-arc-bl", _context(), {**gains, "slope": 1e300})
+    huge.compute(state, 0.0, con)
+    np.testing.assert_allclose(huge.diagnostics()["p3"], p3_paper, rtol=1e-12)

@@ -67,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
         "--write", type=Path, nargs="*", default=sorted(Path("scenarios").glob("paper_*.toml"))
     )
     p.add_argument("--controller", default=",".join(CONTROLLERS))
-    p.add_argument("--budget", type=int, default=120)
+    p.add_argument("--budget", type=int, default=200)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=default_workers())
     a = p.parse_args(argv)

@@ -12,6 +12,7 @@ from cobot_uk.controllers.pid import PIDController
 from cobot_uk.controllers.sliding_mode import SlidingModeController
 from cobot_uk.controllers.udwadia_kalaba import (
     UdwadiaKalabaController,
+    UKBoundaryLayerController,
     UKP1Controller,
     UKP1P2Controller,
 )
@@ -23,6 +24,7 @@ CONTROLLERS: dict[str, type[Controller]] = {
         UdwadiaKalabaController,
         UKP1Controller,
         UKP1P2Controller,
+        UKBoundaryLayerController,
         PIDController,
         SlidingModeController,
         AdaptiveSlidingModeController,

@@ -7,14 +7,22 @@ at ``-omega`` for the nominal joint inertia ``J_i`` (diagonal of Mbar at the ini
 ``ki = J omega^3``, ``kd = 3 J omega``. Explicit ``kp``/``ki``/``kd`` override the rule.
 Anti-windup: the integrator holds while the command is beyond the joint's torque limit and the
 error would push it further.
+
+Derivative filter: the velocity the controller sees is a differenced, quantised encoder
+reading, so industrial PIDs low-pass the derivative term (K. J. Astrom, T. Hagglund, *Advanced
+PID Control*, ISA 2006, sec. 3.3: a first-order filter, typically of time constant ``Td / N``
+with ``N`` from 2 to 20). ``derivative_filter_hz`` sets its cutoff (discretised exactly at the
+control period); ``None`` (the default) uses the velocity estimate as it is.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from cobot_uk import validation as v
 from cobot_uk.constraints.base import Constraint
 from cobot_uk.controllers.base import (
     Controller,
@@ -34,12 +42,15 @@ class PIDGains(Gains):
     kp: Gain | None = None  # [N m / rad]
     ki: Gain | None = None  # [N m / (rad s)]
     kd: Gain | None = None  # [N m s / rad]
+    derivative_filter_hz: float | None = None  # cutoff of the derivative's low-pass [Hz]
 
     def __post_init__(self) -> None:
         check_gain("bandwidth", self.bandwidth)
         for name in ("kp", "ki", "kd"):
             if getattr(self, name) is not None:
                 check_gain(name, getattr(self, name), positive=False)
+        if self.derivative_filter_hz is not None:
+            v.positive("derivative_filter_hz", self.derivative_filter_hz)
 
 
 class PIDController(Controller):
@@ -56,15 +67,27 @@ class PIDController(Controller):
         self.kd = per_joint("kd", g.kd, n) if g.kd is not None else 3.0 * J * w
         self.integral = np.zeros(n)
         self.limit = context.torque_limit
+        f = g.derivative_filter_hz
+        self.alpha = 0.0 if f is None else math.exp(-2.0 * math.pi * f * self.dt)
+        self.de = np.zeros(n)  # (filtered) derivative of the error [rad/s]
+        self._fresh = True
 
     def reset(self) -> None:
         self.integral[:] = 0.0
+        self._fresh = True
 
     def compute(self, state: RobotState, t: float, task: Constraint) -> np.ndarray:
         ref = joint_reference(self, task, t)
         e = ref.q - state.q
+        de = self.de
+        if self._fresh or self.alpha == 0.0:  # the filter starts on its input (no kick)
+            np.subtract(ref.qdot, state.qdot, out=de)
+            self._fresh = False
+        else:
+            de *= self.alpha
+            de += (1.0 - self.alpha) * (ref.qdot - state.qdot)
         tau = self._tau
-        tau[:] = self.kp * e + self.ki * self.integral + self.kd * (ref.qdot - state.qdot)
+        tau[:] = self.kp * e + self.ki * self.integral + self.kd * de
         # conditional integration: hold where saturated and the error drives further out
         winding = (np.abs(tau) >= self.limit) & (np.sign(e) == np.sign(tau))
         self.integral += np.where(winding, 0.0, e * self.dt)

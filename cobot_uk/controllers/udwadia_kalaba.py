@@ -15,6 +15,13 @@
   each control period with its forcing held, so every ``iota_i`` stays positive (Remark 6).
 
 The bounding function ``Pitilde`` defaults to ``[1, ||qdot||, ||qdot||^2]`` (READING.md).
+
+``uk-arc-bl`` (:class:`UKBoundaryLayerController`) is a variant, not the paper's law: its
+boundary ``epsilon`` widens with the bound, ``epsilon_eff = max(epsilon, Pi^2 / slope)``, so
+that inside the layer p3 is a linear term whose gain on ``rho`` never exceeds ``slope`` (the
+paper's layer ``||rho|| < epsilon / Pi`` shrinks as ``Pi`` grows, until measurement noise
+alone switches p3). Outside the layer it is the paper's p3, so the robust push ``Pi`` is kept.
+The reading and its effect on Theorem 2 are in ``docs/chattering.md``.
 """
 
 from __future__ import annotations
@@ -63,7 +70,11 @@ class UKGains(Gains):
 
 
 class UdwadiaKalabaController(Controller):
-    """``p1 + p2 + p3`` (``uk-arc``); subclasses switch terms off (``uk-p1``, ``uk-p1p2``)."""
+    """``p1 + p2 + p3`` (``uk-arc``); subclasses switch terms off (``uk-p1``, ``uk-p1p2``).
+
+    Diagnostics per step: ``rho`` (m), ``iota`` (bound_order + 1), ``p2`` and ``p3`` (n, joint
+    torque [N m]; p1 is ``tau_cmd - p2 - p3``) and ``Pi`` (1).
+    """
 
     name = "uk-arc"
     Gains = UKGains
@@ -82,9 +93,16 @@ class UdwadiaKalabaController(Controller):
         self._pitilde = np.ones(self.n_bound)
         self._orders = np.arange(self.n_bound, dtype=float)
         self._rho = np.zeros(0)
+        self._p2 = np.zeros(self.n)
+        self._p3 = np.zeros(self.n)
+        self._Pi = np.zeros(1)
 
     def reset(self) -> None:
         self.iota[:] = self.iota0
+
+    def boundary(self, Pi: float) -> float:
+        """The boundary of gamma (eq. 32) at the present bound ``Pi``: ``epsilon``."""
+        return self.gains.epsilon
 
     def bounding_function(self, state: RobotState) -> np.ndarray:
         """Pitilde(q, qdot, t) = [1, ||qdot||, ..., ||qdot||^order] (eq. 31)."""
@@ -143,21 +161,26 @@ class UdwadiaKalabaController(Controller):
             scale_p3 = 0.0
             if self.use_p3:
                 Pi = float(self.iota @ pitilde)  # eq. 31
+                self._Pi[0] = Pi
                 phi_norm = rho_norm * Pi  # ||Phi||, Phi = rho Pi (eq. 33)
-                gamma = 1.0 / phi_norm if phi_norm > g.epsilon else 1.0 / g.epsilon  # eq. 32
+                eps = self.boundary(Pi)
+                gamma = 1.0 / phi_norm if phi_norm > eps else 1.0 / eps  # eq. 32
                 scale_p3 = gamma * Pi * Pi  # p3 = -direction * gamma * Pi^2 (eq. 35)
                 # eq. 36, exact over dt with the forcing held: iota stays > 0
                 forcing = g.eta1 * rho_norm / g.eta2
                 self.iota *= self._decay
                 self.iota += forcing * (1.0 - self._decay) * pitilde
-            tau -= (scale_p2 + scale_p3) * direction
+            np.multiply(direction, -scale_p2, out=self._p2)
+            np.multiply(direction, -scale_p3, out=self._p3)
+            tau += self._p2
+            tau += self._p3
         return tau
 
     def diagnostics(self) -> dict[str, np.ndarray]:
-        return {"rho": self._rho, "iota": self.iota}
+        return {"rho": self._rho, "iota": self.iota, "p2": self._p2, "p3": self._p3, "Pi": self._Pi}
 
     def diagnostic_sizes(self, task: Constraint) -> dict[str, int]:
-        return {"rho": task.m, "iota": self.n_bound}
+        return {"rho": task.m, "iota": self.n_bound, "p2": self.n, "p3": self.n, "Pi": 1}
 
 
 class UKP1Controller(UdwadiaKalabaController):
@@ -173,3 +196,26 @@ class UKP1P2Controller(UdwadiaKalabaController):
 
     name = "uk-p1p2"
     use_p3 = False
+
+
+@dataclass(frozen=True)
+class UKBLGains(UKGains):
+    """Gains of ``uk-arc-bl``: those of ``uk-arc`` and the largest slope of p3 in the layer."""
+
+    slope: float = 100.0  # largest gain of p3 on rho inside the layer [1/s]
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        v.positive("slope", self.slope)
+
+
+class UKBoundaryLayerController(UdwadiaKalabaController):
+    """``uk-arc`` with a boundary layer that widens with the bound (a variant, not the paper's
+    law): ``epsilon_eff = max(epsilon, Pi^2 / slope)``."""
+
+    name = "uk-arc-bl"
+    Gains = UKBLGains
+
+    def boundary(self, Pi: float) -> float:
+        g = self.gains
+        return max(g.epsilon, Pi * Pi / g.slope)

@@ -28,10 +28,15 @@ class Job:
     controller: str
     gains: dict[str, Any] | None = None
     duration_s: float | None = None  # default: the scenario's task duration
+    label: str = ""  # how results name the run (default: the controller), e.g. an ablation
+
+    @property
+    def name(self) -> str:
+        return self.label or self.controller
 
     @property
     def key(self) -> tuple[str, str]:
-        return (self.scenario.name, self.controller)
+        return (self.scenario.name, self.name)
 
 
 @dataclass
