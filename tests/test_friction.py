@@ -98,3 +98,60 @@ def test_vectorised_over_joints(params):
 def test_unknown_friction_model(params):
     with pytest.raises(UnknownNameError, match="unknown friction model 'lugre'"):
         make_friction("lugre", params)
+
+
+def _eq_9_10(p, v, a, reversal=True):
+    """Eqs. 9-10 written out by hand (exact sign, smoothing 0)."""
+    sg = float(np.sign(v))
+    level = p.f_c + (p.f_s - p.f_c) * np.exp(-((v / p.qdot_s) ** 2))
+    t = level * sg + p.f_v * v
+    if reversal and a is not None:
+        s = sg * float(np.sign(a)) * p.f_s + p.f_c * p.l
+        w = a * p.qdot_s * (p.k * float(np.sign(a)) + p.b * sg)
+        if w > 0:
+            t -= s * np.exp(-min(v * v / w, 50.0))
+    return t
+
+
+@pytest.mark.parametrize("reversal", [True, False])
+def test_stribeck_is_eqs_9_10_by_hand(params, reversal):
+    """Every term and factor: Coulomb, static, Stribeck speed, viscous, and the reversal term's
+    s and v with their coefficients l, k, b (chosen distinct so none can stand in for another)."""
+    from dataclasses import replace
+
+    p = replace(params[0], smoothing=0.0, l=0.3, k=1.7, b=0.6)
+    model = StribeckFriction([p], velocity_reversal=reversal)
+    for v, a in itertools.product([-0.4, -0.06, -0.01, 0.0, 0.003, 0.03, 0.09, 0.7], [
+        -3.0, -0.2, 0.0, 0.5, 4.0, None,
+    ]):  # fmt: skip
+        got = model.torque(np.array([v]), None if a is None else np.array([a]))[0]
+        assert got == pytest.approx(_eq_9_10(p, v, a, reversal), rel=1e-12, abs=1e-12), (v, a)
+        if a is not None:
+            expected = _eq_9_10(p, v, None) - _eq_9_10(p, v, a)
+            assert model.reversal(np.array([v]), np.array([a]))[0] == pytest.approx(
+                expected, rel=1e-12, abs=1e-12
+            )
+
+
+def test_smoothing_replaces_the_sign_by_tanh(params):
+    from dataclasses import replace
+
+    p = replace(params[0], smoothing=0.02)
+    cv = CoulombViscousFriction([p])
+    st = StribeckFriction([p], velocity_reversal=False)
+    for v in (-0.5, -0.01, 0.0, 0.004, 0.03, 0.5):
+        th = np.tanh(v / 0.02)
+        assert cv.torque(np.array([v]))[0] == pytest.approx(p.f_v * v + p.f_c * th, abs=1e-12)
+        level = p.f_c + (p.f_s - p.f_c) * np.exp(-((v / p.qdot_s) ** 2))
+        assert st.torque(np.array([v]))[0] == pytest.approx(level * th + p.f_v * v, abs=1e-12)
+        dth = (1 - th**2) / 0.02
+        assert cv.slope(np.array([v]))[0] == pytest.approx(p.f_v + p.f_c * dth, rel=1e-12)
+    # far beyond the smoothing width the exact sign is used (and its slope is 0)
+    assert cv.torque(np.array([1.0]))[0] == p.f_v + p.f_c
+    assert cv.slope(np.array([1.0]))[0] == p.f_v
+
+
+def test_viscous_friction_has_no_coulomb_part(params):
+    model = make_friction("viscous", params)
+    assert model.torque(np.array([0.4]))[0] == pytest.approx(params[0].f_v * 0.4)
+    assert model.f_c[0] == 0.0 and params[0].f_c > 0  # the params themselves are untouched
