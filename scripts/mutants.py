@@ -11,9 +11,11 @@ writes ``summary.json`` and ``survivors.txt`` (file:line, operator, diff) into t
 
 Operators: cosmic-ray's core set, less the binary-operator replacements *to* the integer and bit
 operators (``//``, ``%``, ``<<``, ``>>``, ``|``, ``&``, ``^``: on floats and arrays they raise at
-once, so they only cost time) and the comparisons *to* ``is`` / ``is not``. The removal of a
-``@numba.njit`` decorator is skipped too: with ``NUMBA_DISABLE_JIT=1`` it is the identity
-(equivalent by construction).
+once, so they only cost time) and the comparisons *to* ``is`` / ``is not``. Two kinds of mutant
+are skipped as the identity by construction: any mutation of a ``@numba.njit(...)`` line (with
+``NUMBA_DISABLE_JIT=1`` the decorator and its options are ignored) and any mutation inside a type
+annotation (the modules use ``from __future__ import annotations``, so annotations are never
+evaluated).
 
 ``--module PATH`` (repeatable) picks modules; ``--rerun-survivors`` re-runs only the survivors of
 an earlier run in the same scratch folder against a fresh export (after tests were added: a
@@ -23,6 +25,7 @@ killed mutant stays killed when tests are only added, since each module's select
 from __future__ import annotations
 
 import argparse
+import ast
 import json
 import os
 import shlex
@@ -41,9 +44,17 @@ TARGETS: dict[str, list[str]] = {
         "tests/test_friction.py",
         "tests/test_plant_effects.py",
     ],
-    "cobot_uk/actuators/pmsm.py": ["tests/test_pmsm.py", "tests/test_joint_module.py"],
-    "cobot_uk/actuators/foc.py": ["tests/test_joint_module.py"],
-    "cobot_uk/actuators/joint_module.py": ["tests/test_joint_module.py"],
+    "cobot_uk/actuators/pmsm.py": [
+        "tests/test_pmsm.py",
+        "tests/test_actuator_loop.py",
+        "tests/test_joint_module.py",
+    ],
+    "cobot_uk/actuators/foc.py": ["tests/test_actuator_loop.py", "tests/test_joint_module.py"],
+    "cobot_uk/actuators/joint_module.py": [
+        "tests/test_actuator_loop.py",
+        "tests/test_joint_module.py",
+        "tests/test_plant_effects.py",
+    ],
     "cobot_uk/actuators/params.py": [
         "tests/test_params.py",
         "tests/test_joint_module.py",
@@ -132,25 +143,48 @@ def write_config(path: Path, module: str, tests: list[str], timeout: float) -> N
     )
 
 
-def skip_njit_decorator_removal(session: Path, work: Path) -> int:
-    """Mark the removal of ``@numba.njit`` as skipped (the identity under NUMBA_DISABLE_JIT)."""
+def annotation_spans(source: str) -> list[tuple[tuple[int, int], tuple[int, int]]]:
+    """(start, end) positions of every type annotation (never evaluated: the modules use
+    ``from __future__ import annotations``)."""
+    spans = []
+    for node in ast.walk(ast.parse(source)):
+        found = []
+        if isinstance(node, ast.arg | ast.AnnAssign) and node.annotation is not None:
+            found.append(node.annotation)
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef) and node.returns is not None:
+            found.append(node.returns)
+        spans += [((a.lineno, a.col_offset), (a.end_lineno, a.end_col_offset)) for a in found]
+    return spans
+
+
+def skip_by_construction(session: Path, work: Path) -> dict[str, int]:
+    """Mark as skipped the mutants that are the identity by construction: any mutation of a
+    ``@numba.njit(...)`` decorator line (``NUMBA_DISABLE_JIT=1`` ignores the decorator and its
+    options) and any mutation inside a type annotation (never evaluated)."""
     from cosmic_ray.work_db import use_db
     from cosmic_ray.work_item import WorkerOutcome, WorkResult
 
-    n = 0
+    counts = {"numba.njit decorator": 0, "type annotation": 0}
+    sources: dict[str, tuple[list[str], list]] = {}
     with use_db(str(session)) as db:
         for item in list(db.pending_work_items):
             m = item.mutations[0]
-            if m.operator_name != "core/RemoveDecorator":
-                continue
-            line = (work / m.module_path).read_text().splitlines()[m.start_pos[0] - 1]
-            if "numba.njit" in line:
+            if str(m.module_path) not in sources:
+                text = (work / m.module_path).read_text()
+                sources[str(m.module_path)] = (text.splitlines(), annotation_spans(text))
+            lines, spans = sources[str(m.module_path)]
+            pos = tuple(m.start_pos)
+            reason = None
+            if lines[pos[0] - 1].lstrip().startswith("@numba.njit"):
+                reason = "numba.njit decorator"
+            elif any(a <= pos < b for a, b in spans):
+                reason = "type annotation"
+            if reason:
                 db.set_result(
-                    item.job_id,
-                    WorkResult(output="numba.njit removal", worker_outcome=WorkerOutcome.SKIPPED),
+                    item.job_id, WorkResult(output=reason, worker_outcome=WorkerOutcome.SKIPPED)
                 )
-                n += 1
-    return n
+                counts[reason] += 1
+    return counts
 
 
 def results(session: Path) -> list[dict]:
@@ -215,7 +249,8 @@ def run_module(module: str, tests: list[str], work: Path, env: dict, rerun: bool
         session.unlink(missing_ok=True)
         sh([cr[0], "init", str(config), str(session)], cwd=work, env=env)
         sh([cr[1], str(session), str(config)], cwd=work, env=env, capture_output=True)
-        skip_njit_decorator_removal(session, work)
+        skipped = skip_by_construction(session, work)
+        print(f"   skipped by construction: {skipped}", flush=True)
     sh([cr[0], "exec", str(config), str(session)], cwd=work, env=env)
     rows = results(session)
     s = score(rows)

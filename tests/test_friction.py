@@ -155,3 +155,25 @@ def test_viscous_friction_has_no_coulomb_part(params):
     model = make_friction("viscous", params)
     assert model.torque(np.array([0.4]))[0] == pytest.approx(params[0].f_v * 0.4)
     assert model.f_c[0] == 0.0 and params[0].f_c > 0  # the params themselves are untouched
+
+
+def test_reversal_exponent_is_clipped_at_exp_clip(params):
+    """Far from a reversal the factor is exactly exp(-EXP_CLIP), not smaller."""
+    from cobot_uk.actuators.friction import EXP_CLIP
+
+    p = params[0]
+    model = StribeckFriction([p])
+    assert model.velocity_reversal  # the default
+    v, a = 3.0, 0.01  # qdot^2 / v = 9 / (0.01 * qdot_s * (k + b)) >> 50
+    s = p.f_s + p.f_c * p.l
+    assert EXP_CLIP == 50.0
+    assert model.reversal(np.array([v]), np.array([a]))[0] == pytest.approx(
+        s * np.exp(-50.0), rel=1e-12
+    )
+
+
+def test_friction_base_class_is_abstract(params):
+    from cobot_uk.actuators import FrictionModel
+
+    with pytest.raises(TypeError, match="abstract"):
+        FrictionModel(params)
