@@ -71,11 +71,12 @@ def test_decoupling_makes_the_loop_at_speed_the_loop_at_rest(module, speed):
 
 
 def test_integrator_is_clamped_to_the_voltage_circle():
-    v_max = 10.0
-    xi = 30.0 + 40.0j  # |xi| = 50, beyond the circle
+    v_max = 8.0
+    xi = 6.0 + 8.0j  # |xi| = 10, beyond the circle (and |u| = 10, beyond the limit)
     u, xi_next, sat = pi_voltage(0j, 0j, xi, 1.0, 1.0, v_max, 1e-4, 1.0 + 0j, 0j, 0j)
     assert sat and abs(u) == pytest.approx(v_max)
-    assert xi_next == pytest.approx(xi * v_max / 50.0, rel=1e-14)  # same direction
+    assert u == pytest.approx(xi * 0.8, rel=1e-14)  # scaled onto the circle
+    assert xi_next == pytest.approx(xi * 0.8, rel=1e-14)  # same direction, held (no e)
     # inside the circle and unsaturated: a plain PI step
     u, xi_next, sat = pi_voltage(1j, 0.5j, 1.0 + 0j, 2.0, 3.0, v_max, 1e-4, 1.0 + 0j, 0j, 0j)
     assert not sat

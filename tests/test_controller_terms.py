@@ -131,10 +131,14 @@ def test_smc_is_the_equivalent_control_plus_switching(task, rng, layer):
                                           "boundary_layer": layer})  # fmt: skip
     for k in range(10):
         t = 0.05 * k
-        state = _state(rng.uniform(-0.2, 0.2, 2), rng.uniform(-1, 1, 2))
         ref = _ref(task, t)
+        spread = 1.0 if k % 2 else 0.005  # odd steps far from the surface, even ones in the layer
+        state = _state(
+            ref.q + rng.uniform(-spread, spread, 2), ref.qdot + rng.uniform(-0.1, 0.1, 2)
+        )
         ed = ref.qdot - state.qdot
         s = ed + lam * (ref.q - state.q)
+        assert (np.abs(s).max() < 0.3) == (k % 2 == 0)
         sw = np.sign(s) if layer == 0 else np.clip(s / layer, -1, 1)
         acc = ref.qddot + lam * ed + K * sw
         np.testing.assert_allclose(smc.compute(state, t, task), state.M @ acc + state.h + state.F)
