@@ -157,3 +157,29 @@ def test_json_default_converts_numpy_and_dataclasses():
         json_default(object())
     doc = metrics_document("r", "sine", {}, unit="rad", seed=3)
     assert doc["unit"] == "rad" and doc["seed"] == 3 and doc["controllers"] == {}
+
+
+def test_a_joint_that_does_not_move_is_left_out_of_the_step_metrics():
+    t = np.arange(0, 0.5, 0.001)
+    r = _result(np.zeros((len(t), 2)), np.zeros((len(t), 2)), dt=0.001)
+    r.q[:, 1] = 0.5 * t  # joint 2 never reaches 90 % of its step; joint 1 has none
+    s = tracking_metrics(r, step=(np.zeros(2), np.array([0.0, 1.0]))).step
+    assert s.rise_time_s == np.inf and s.settling_time_s == np.inf
+
+
+def test_two_step_run_has_a_current_variation():
+    m = tracking_metrics(_result(np.zeros((2, 1)), np.array([[0.0], [0.3]]), dt=0.01))
+    assert m.current_tv_A_per_s == pytest.approx(0.3 / 0.02)
+
+
+def test_metrics_are_frozen_values_with_defaults():
+    from dataclasses import FrozenInstanceError
+
+    from cobot_uk.analysis.metrics import StepMetrics, TrackingMetrics
+
+    m = TrackingMetrics(1.0, 2.0, 3.0, 4.0, 5.0, (1.0,), (2.0,))
+    assert m.completed is True and m.duration_s == 0.0 and m.step is None and m.extra == {}
+    with pytest.raises(FrozenInstanceError):
+        m.rms_error = 0.0
+    with pytest.raises(FrozenInstanceError):
+        StepMetrics(1.0, 2.0, 3.0).overshoot_pct = 0.0
