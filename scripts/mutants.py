@@ -62,7 +62,11 @@ TARGETS: dict[str, list[str]] = {
     ],
     "cobot_uk/simulation/disturbance.py": ["tests/test_plant_effects.py"],
     "cobot_uk/simulation/plant.py": ["tests/test_plant_effects.py", "tests/test_runner.py"],
-    "cobot_uk/simulation/result.py": ["tests/test_runner.py", "tests/test_metrics.py"],
+    "cobot_uk/simulation/result.py": [
+        "tests/test_result.py",
+        "tests/test_runner.py",
+        "tests/test_metrics.py",
+    ],
     "cobot_uk/simulation/runner.py": ["tests/test_runner.py", "tests/test_plant_effects.py"],
     "cobot_uk/sensors/encoder.py": ["tests/test_sensors.py"],
     "cobot_uk/analysis/metrics.py": ["tests/test_metrics.py"],

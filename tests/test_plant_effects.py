@@ -416,3 +416,22 @@ def test_link_mass_changes_the_torque_a_closed_loop_needs():
     base = _sim(task=hold, friction="coulomb_viscous", ideal_sensors=True).run(0.3)
     heavy = _sim(task=hold, friction="coulomb_viscous", ideal_sensors=True, mass_scale=2.0).run(0.3)
     assert abs(heavy.tau[-1, 0] - base.tau[-1, 0]) > 0.2
+
+
+def test_disturbance_defaults_and_frozen():
+    from dataclasses import FrozenInstanceError
+
+    d = Disturbance()
+    assert (d.kind, d.amplitude, d.frequency_hz, d.start_s, d.phase_deg) == (
+        "none",
+        0.0,
+        1.0,
+        0.0,
+        0.0,
+    )
+    assert Disturbance(kind="sine").scale(0.25) == pytest.approx(1.0)  # 1 Hz, no phase
+    np.testing.assert_array_equal(Disturbance(kind="constant").amplitudes(2), [0.0, 0.0])
+    with pytest.raises(FrozenInstanceError):
+        d.kind = "sine"
+    with pytest.raises(InvalidParameterError, match="must have 2 entries, got 3"):
+        Disturbance(amplitude=[1.0, 2.0, 3.0]).amplitudes(2)
