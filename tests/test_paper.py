@@ -8,9 +8,12 @@ import pytest
 
 from cobot_uk.analysis.metrics import StepMetrics, TrackingMetrics, tracking_metrics
 from cobot_uk.controllers import CONTROLLERS
-from cobot_uk.paper.claims import CLAIMS, claims_markdown, evaluate_claims
+from cobot_uk.paper.claims import CLAIMS, Evidence, claims_markdown, evaluate_claims
+from cobot_uk.paper.fronts import FrontSet
 from cobot_uk.paper.reproduce import PAPER_SCENARIOS, SCENARIO_DIR
+from cobot_uk.paper.verdict import NO, TIE, YES
 from cobot_uk.scenario import build_simulation, load_scenario
+from cobot_uk.tuning.fronts import Evaluation, Front
 
 
 def _scenario(name, duration):
@@ -77,68 +80,184 @@ def _metrics(steady, tv, rise=0.2, overshoot=1.0, settle=0.3, extra=None):
     )
 
 
-def _paper_like_metrics():
+FRONT_SCALE = {"uk-arc": 1.0, "asmc": 2.0, "smc": 4.0, "pid": 8.0}
+
+
+def _front_set(scale=FRONT_SCALE):
+    """Fronts shaped like the paper's story: steady error = a / sqrt(TV), a per controller."""
+    fronts, tuned = {}, {}
+    for sc in PAPER_SCENARIOS:
+        fronts[sc], tuned[sc] = {}, {}
+        for c, a in scale.items():
+            evs = tuple(Evaluation({"k": float(t)}, (a / np.sqrt(t), a / np.sqrt(t), float(t)),
+                                   True) for t in np.geomspace(1.0, 1000.0, 12))  # fmt: skip
+            fronts[sc][c] = Front(c, sc, evs)
+            tuned[sc][c] = Evaluation({}, (a / np.sqrt(30.0), a / np.sqrt(30.0), 30.0), True)
+    return FrontSet(fronts, tuned, {"tuned_on": "paper_step"})
+
+
+def _paper_like_evidence(seeds=3, fronts=None):
     """Numbers shaped like the paper's story: every claim should be reproduced."""
     base = {
-        "uk-p1": _metrics(30.0, 5.0),
-        "uk-p1p2": _metrics(0.05, 5.0, overshoot=8.0),
+        "uk-p1@uk-arc": _metrics(40.0, 5.0),
+        "uk-p1p2@uk-arc": _metrics(0.05, 5.0, overshoot=8.0),
         "uk-arc": _metrics(0.01, 5.0, rise=0.2, overshoot=1.0, settle=0.3),
         "pid": _metrics(0.04, 20.0, rise=0.4, settle=0.8),
         "smc": _metrics(0.03, 100.0, rise=0.3, overshoot=3.0),
         "asmc": _metrics(0.02, 50.0, rise=0.15),
-        "ctc": _metrics(0.02, 5.0),
     }
     extra = {
-        "uk-arc": {"max_error_after_2s": 0.1, "rms_error_after_2s": 0.05},
-        "pid": {"max_error_after_2s": 0.5, "rms_error_after_2s": 0.2},
-        "smc": {"max_error_after_2s": 0.3, "rms_error_after_2s": 0.1},
-        "asmc": {"max_error_after_2s": 0.2, "rms_error_after_2s": 0.1, "peak_error_ratio": 1.5},
+        "uk-arc": {"max_error_after_2s": 0.1, "near_peak_error": 0.01, "off_peak_error": 0.01},
+        "asmc": {"max_error_after_2s": 0.2, "near_peak_error": 0.05, "off_peak_error": 0.02},
     }
-    out = {}
-    for sc in PAPER_SCENARIOS:
-        out[sc] = {}
-        for c, m in base.items():
-            m2 = replace(m, extra=dict(extra.get(c, {})))
-            out[sc][c] = m2
-    return out
+    metrics = {
+        sc: {c: [replace(m, extra=dict(extra.get(c, {}))) for _ in range(seeds)]
+             for c, m in base.items()}
+        for sc in PAPER_SCENARIOS
+    }  # fmt: skip
+    scenarios = {n: load_scenario(SCENARIO_DIR / f"{n}.toml") for n in PAPER_SCENARIOS}
+    return Evidence(metrics, scenarios, fronts or _front_set())
+
+
+def _verdicts(evidence):
+    return {r.id: r.verdict for r in evaluate_claims(evidence)}
 
 
 def test_claims_decide_from_the_numbers():
-    metrics = _paper_like_metrics()
-    results = evaluate_claims(metrics)
+    evidence = _paper_like_evidence()
+    results = evaluate_claims(evidence)
     assert len({r.id for r in results}) == len(CLAIMS) >= 15
-    assert all(r.reproduced for r in results), [r.id for r in results if not r.reproduced]
-    # flip one number: the claim it decides is then not reproduced, and only that one
-    metrics["paper_step"]["uk-arc"] = replace(metrics["paper_step"]["uk-arc"], steady_error=1.0)
-    failed = {r.id for r in evaluate_claims(metrics) if not r.reproduced}
-    assert "p1p2p3-smallest-steady-step" in failed
-    assert "p1p2-overshoots" not in failed
+    assert all(r.verdict == YES for r in results), [r.id for r in results if not r.reproduced]
+    # the uk-arc steady error on the step far above the others': those claims turn to "no"
+    m = evidence.metrics["paper_step"]
+    m["uk-arc"] = [replace(x, steady_error=1.0) for x in m["uk-arc"]]
+    v = _verdicts(evidence)
+    assert v["p1p2-keeps-error"] == NO and v["p1p2p3-smallest-steady-step"] == NO
+    assert v["p1p2-overshoots"] == YES and v["p1p2p3-smallest-steady-sine"] == YES
+
+
+def test_a_difference_inside_the_margin_is_not_distinguishable():
+    evidence = _paper_like_evidence()
+    m = evidence.metrics["paper_step"]
+    m["uk-p1p2@uk-arc"] = [replace(x, step=StepMetrics(0.2, 0.3, 1.05)) for x in m["uk-arc"]]
+    assert _verdicts(evidence)["p1p2-overshoots"] == TIE  # 1.05 % vs 1.0 %: inside 10 %
+    # seeds that disagree: no verdict either way
+    m["uk-p1p2@uk-arc"] = [replace(x, step=StepMetrics(0.2, 0.3, o)) for x, o in
+                           zip(m["uk-arc"], (8.0, 0.1, 8.0), strict=True)]  # fmt: skip
+    assert _verdicts(evidence)["p1p2-overshoots"] == TIE
+
+
+def test_front_claims_are_judged_at_matched_levels():
+    """SMC's front below uk-arc's: 'SMC chatters' and 'uk-arc more accurate' both turn to no."""
+    flipped = dict(FRONT_SCALE, smc=0.5)
+    v = _verdicts(_paper_like_evidence(fronts=_front_set(flipped)))
+    assert v["smc-chatters"] == NO and v["asmc-error-between"] == NO
+    assert v["current-smoother"] == NO and v["error-below-pid-under-load"] == YES
+    # within 10 % of uk-arc's front: not distinguishable
+    close = dict(FRONT_SCALE, smc=1.05)
+    assert _verdicts(_paper_like_evidence(fronts=_front_set(close)))["smc-chatters"] == TIE
+
+
+def test_claims_read_the_paper_numbers_from_the_scenarios():
+    evidence = _paper_like_evidence()
+    assert evidence.step_deg() == 60.0 and evidence.offset_deg() == 20.0
+    r = {x.id: x for x in evaluate_claims(evidence)}
+    assert "half the 60 deg step" in r["p1-fails-step"].comparisons[0].label
+    assert "by construction" in r["p1-fails-step"].note
 
 
 def test_claims_report_lists_every_claim_with_its_numbers():
-    results = evaluate_claims(_paper_like_metrics())
+    results = evaluate_claims(_paper_like_evidence())
     md = claims_markdown(results)
     assert md.count("\n| ") == len(results) + 1  # header row + one row per claim
     for r in results:
-        assert r.numbers and r.criterion and r.source
+        assert r.comparisons and r.criterion and r.source and r.judged_on
 
 
 @pytest.mark.slow
 def test_reproduce_writes_everything(tmp_path):
+    from cobot_uk.paper.ablation import ABLATIONS
     from cobot_uk.paper.reproduce import reproduce, write_outputs
 
-    rep = reproduce(engine="serial", duration_scale=0.25)
+    rep = reproduce(engine="serial", duration_scale=0.25, seeds=(0, 1))
     written = {p.name for p in write_outputs(rep, tmp_path)}
-    assert {"metrics.json", "claims.json", "claims.md", "fig3_step.png", "fig4_sine.png",
-            "fig6_comparison.png", "fig7_loads.png"} <= written  # fmt: skip
+    assert {"metrics.json", "claims.json", "claims.md", "ablation.md", "ablation.png",
+            "fig3_step.png", "fig4_sine.png", "fig6_comparison.png",
+            "fig7_loads.png"} <= written  # fmt: skip
     import json
 
     doc = json.loads((tmp_path / "metrics.json").read_text())
-    assert set(doc["scenarios"]) == set(PAPER_SCENARIOS)
+    assert set(doc["scenarios"]) == set(PAPER_SCENARIOS) and doc["seeds"] == [0, 1]
     step = doc["scenarios"]["paper_step"]["controllers"]["uk-arc"]
     assert {"rise_time_s", "settling_time_s", "overshoot_pct", "gains"} <= set(step)
+    assert len(step["seeds"]) == 2 and step["seeds"][0]["steady_error"] == step["steady_error"]
+    ablated = doc["scenarios"]["paper_step"]["controllers"]["uk-p1p2@uk-arc"]["gains"]
+    assert ablated["kappa"] == step["gains"]["kappa"] and ablated["eta"] == step["gains"]["eta"]
     claims = json.loads((tmp_path / "claims.json").read_text())
-    assert all(isinstance(c["reproduced"], bool) and c["numbers"] for c in claims)
-    assert len(list(Path(tmp_path, "logs").glob("*.npz"))) == len(PAPER_SCENARIOS) * len(
-        CONTROLLERS
-    )
+    assert all(c["verdict"] in (YES, NO, TIE) and c["comparisons"] for c in claims)
+    names = len(CONTROLLERS) + len(ABLATIONS)
+    assert len(list(Path(tmp_path, "logs").glob("*.npz"))) == len(PAPER_SCENARIOS) * names
+    assert len(rep.ablation) == len(PAPER_SCENARIOS) * 2  # uk-arc and uk-arc-bl
+
+
+def _scenarios_with_uk_gains(gains: dict):
+    """Copies of the paper scenarios where uk-arc runs with ``gains`` (others as shipped)."""
+    import tomllib
+
+    from cobot_uk.scenario import scenario_from_mapping
+
+    out = {}
+    for name in PAPER_SCENARIOS:
+        with (SCENARIO_DIR / f"{name}.toml").open("rb") as fh:
+            data = tomllib.load(fh)
+        data["controllers"]["uk-arc"] = dict(gains)
+        out[name] = scenario_from_mapping(data, where=name)
+    return out
+
+
+def _p3_claims(scenarios, seeds=(0, 1), duration=4.0):
+    """The claims that credit p3, judged on uk-arc and its ablations (no fronts needed)."""
+    from cobot_uk.experiments.campaign import Job, run_campaign
+    from cobot_uk.paper.ablation import ablation_jobs
+    from cobot_uk.paper.reproduce import extra_metrics, with_seed
+
+    jobs = []
+    for name in ("paper_step", "paper_sine"):
+        for seed in seeds:
+            sc = with_seed(scenarios[name], seed)
+            jobs.append(Job(sc, "uk-arc", duration_s=duration))
+            jobs += [j for j in ablation_jobs(sc, duration) if j.label.endswith("@uk-arc")]
+    metrics = {}
+    for jr in run_campaign(jobs, engine="serial"):
+        step = (jr.q0, jr.q_final_ref) if jr.job.scenario.task.kind == "step" else None
+        m = tracking_metrics(jr.result, step=step)
+        m.extra.update(extra_metrics(jr.result, jr.job.scenario))
+        metrics.setdefault(jr.job.scenario.name, {}).setdefault(jr.job.name, []).append(m)
+    evidence = Evidence(metrics, scenarios, None)
+    by_id = {c.id: c for c in CLAIMS}
+    out = {}
+    for cid in ("p1p2-keeps-error", "p1p2-overshoots"):
+        out[cid] = by_id[cid].evaluate(evidence).verdict
+    for cid in ("p1p2p3-smallest-steady-step", "p1p2p3-smallest-steady-sine"):
+        parts = by_id[cid].decide(evidence)[:2]  # the equal-gains parts (the rest: fronts)
+        out[cid] = [p.verdict for p in parts]
+    return out
+
+
+@pytest.mark.slow
+def test_the_harness_fails_when_p3_is_switched_off(monkeypatch):
+    """At gains where p3 acts (the library defaults), the claims that credit p3 hold; with p3
+    switched off in the controller itself, they no longer do."""
+    from cobot_uk.controllers.udwadia_kalaba import UdwadiaKalabaController
+    from cobot_uk.paper.claims import CREDITS_P3
+
+    scenarios = _scenarios_with_uk_gains({})
+    on = _p3_claims(scenarios)
+    assert on["p1p2-keeps-error"] == YES, on
+    assert on["p1p2p3-smallest-steady-step"][1] == YES, on  # uk-arc < uk-p1p2@uk-arc
+    monkeypatch.setattr(UdwadiaKalabaController, "use_p3", False)
+    off = _p3_claims(scenarios)
+    assert set(off) == set(CREDITS_P3)
+    assert off["p1p2-keeps-error"] != YES and off["p1p2-overshoots"] != YES, off
+    for cid in ("p1p2p3-smallest-steady-step", "p1p2p3-smallest-steady-sine"):
+        assert off[cid][1] == TIE, off  # identical runs: inside every margin

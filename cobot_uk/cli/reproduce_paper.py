@@ -1,7 +1,9 @@
 """``reproduce_paper.py``: the paper's comparison as one command.
 
-Runs the four paper scenarios with all seven controllers (gains from the fair rule, stored in
-the scenario files), then writes figures, metrics.json, claims.json and claims.md.
+Runs the four paper scenarios with every controller (gains from the fair rule, stored in the
+scenario files) and the UK law's ablations at equal gains, over several plant seeds, judges the
+claims (with the fronts of ``scripts/fronts.py``), then writes figures, metrics.json,
+claims.json, claims.md, ablation.md and ablation.png.
 """
 
 from __future__ import annotations
@@ -20,8 +22,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=Path("runs/paper"), help="output folder")
     p.add_argument("--engine", choices=ENGINES, default="process")
     p.add_argument("--workers", type=int, default=default_workers())
+    p.add_argument("--seeds", type=int, default=5, help="plant seeds 0..N-1 (default 5)")
+    p.add_argument("--fronts", type=Path, default=None, help="default: docs/fronts/fronts.json")
     a = p.parse_args(argv)
+    from cobot_uk.paper.fronts import FRONTS_FILE
     from cobot_uk.paper.reproduce import reproduce, write_outputs
+    from cobot_uk.paper.verdict import NO, TIE, YES
 
     t0 = time.perf_counter()
 
@@ -31,15 +37,20 @@ def main(argv: list[str] | None = None) -> int:
               f" {time.perf_counter() - t0:6.1f} s{flag}", file=sys.stderr, flush=True)  # fmt: skip
 
     try:
-        rep = reproduce(engine=a.engine, workers=a.workers, progress=progress)
+        if a.seeds < 1:
+            raise CobotUKError(f"--seeds must be >= 1, got {a.seeds}")
+        rep = reproduce(engine=a.engine, workers=a.workers, seeds=range(a.seeds),
+                        fronts=a.fronts or FRONTS_FILE, progress=progress)  # fmt: skip
         written = write_outputs(rep, a.out)
     except CobotUKError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    n_ok = sum(c.reproduced for c in rep.claims)
-    print(f"\n{n_ok} of {len(rep.claims)} claims of the paper reproduced:")
+    n = {v: sum(c.verdict == v for c in rep.claims) for v in (YES, NO, TIE)}
+    print(f"\n{n[YES]} of {len(rep.claims)} claims of the paper reproduced, {n[NO]} not, "
+          f"{n[TIE]} not distinguishable ({len(rep.seeds)} plant seeds):")  # fmt: skip
+    mark = {YES: "yes", NO: " no", TIE: " ~ "}
     for c in rep.claims:
-        print(f"  [{'yes' if c.reproduced else ' no'}] {c.claim}")
+        print(f"  [{mark[c.verdict]}] {c.claim}")
     print(f"\nwrote {', '.join(p.name for p in written)} into {a.out}/ "
           f"in {time.perf_counter() - t0:.1f} s")  # fmt: skip
     return 0

@@ -1,21 +1,85 @@
-"""The paper's claims (section 4, READING.md), one per entry, each decided by measured numbers.
+"""The paper's claims (its section 4), each decided by measured numbers with a stated margin.
 
-A claim is reproduced when its criterion holds on this project's simulation with the gains of
-the fair rule. A claim that does not hold is reported as not reproduced, with its numbers.
+Every claim is judged on one of three kinds of evidence, and says which:
+
+* **equal gains**: the claim credits a term of the law (p2, p3, the leakage law), so the
+  controller is compared with itself without that term at the same gains
+  (:mod:`cobot_uk.paper.ablation`), over the plant seeds;
+* **tuned gains**: a property of the response at the gains of the single-score rule (rise
+  time, overshoot, an error band), over the plant seeds;
+* **fronts**: "X is more accurate / smoother than Y" is judged on the accuracy-against-
+  chattering fronts (:mod:`cobot_uk.paper.fronts`): more accurate *at matched chattering* (the
+  least steady error each reaches with at most the current TV of X's, then of Y's, single-score
+  point) or smoother *at matched accuracy* (the least TV each needs for at most the steady
+  error of X's, then of Y's, single-score point). It must hold at both levels.
+
+Verdicts are "yes", "no" or "not distinguishable" (:mod:`cobot_uk.paper.verdict`); numbers
+the paper states (the step, the initial offset, the 0.2 deg band) are read from the scenario
+files or carry the paper's section. Two claims hold by construction of p1 and say so.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from cobot_uk.analysis.metrics import TrackingMetrics
+from cobot_uk.analysis.pareto import best_at
+from cobot_uk.paper.ablation import without_p3
+from cobot_uk.paper.verdict import (
+    NO,
+    RELATIVE_MARGIN,
+    TIE,
+    YES,
+    Comparison,
+    all_of,
+    decide_pair,
+    greater,
+    less,
+)
 
-PAPER_SIX = ("uk-p1", "uk-p1p2", "uk-arc", "pid", "smc", "asmc")
 UK = "uk-arc"
+P1, P1P2 = "uk-p1@uk-arc", without_p3(UK)
+SETTLING_BAND_PCT = 2.0  # the step metrics' settling band (analysis.metrics)
+LOAD05_BAND_DEG = 0.2  # paper 4.1.4: "the tracking error remains within +-0.2 deg"
 
-Metrics = Mapping[str, Mapping[str, TrackingMetrics]]  # scenario -> controller -> metrics
+EQUAL, TUNED, FRONTS = "equal gains", "tuned gains", "fronts"
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """What the claims are judged on.
+
+    ``metrics``: scenario -> run name (controller or ablation label) -> metrics per plant seed;
+    ``scenarios``: the scenarios by name; ``fronts``: a :class:`~cobot_uk.paper.fronts.FrontSet`.
+    """
+
+    metrics: Mapping[str, Mapping[str, Sequence[TrackingMetrics]]]
+    scenarios: Mapping[str, Any]
+    fronts: Any = None
+
+    def seeds(self, scenario: str, name: str, measure: str) -> tuple[float, ...]:
+        """``measure`` of run ``name`` on ``scenario``, one value per seed (nan if absent)."""
+        out = []
+        for m in self.metrics[scenario][name]:
+            if measure in ("rise_time_s", "settling_time_s", "overshoot_pct"):
+                value = getattr(m.step, measure) if m.step is not None else float("nan")
+            elif hasattr(m, measure):
+                value = getattr(m, measure)
+            else:
+                value = m.extra.get(measure, float("nan"))
+            out.append(float(value))
+        return tuple(out)
+
+    def step_deg(self) -> float:
+        return float(np.max(np.abs(np.atleast_1d(self.scenarios["paper_step"].task.step_deg))))
+
+    def offset_deg(self) -> float:
+        task = self.scenarios["paper_sine"].task
+        return float(np.max(np.abs(np.atleast_1d(task.initial_offset_deg))))
 
 
 @dataclass(frozen=True)
@@ -24,11 +88,36 @@ class ClaimResult:
     claim: str
     source: str
     criterion: str
-    numbers: dict[str, float]
-    reproduced: bool
+    judged_on: str
+    comparisons: tuple[Comparison, ...]
+    verdict: str
+    note: str = ""
+
+    @property
+    def reproduced(self) -> bool:
+        return self.verdict == YES
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        return {
+            "id": self.id,
+            "claim": self.claim,
+            "source": self.source,
+            "criterion": self.criterion,
+            "judged_on": self.judged_on,
+            "verdict": self.verdict,
+            "reproduced": self.reproduced,
+            "note": self.note,
+            "comparisons": [
+                {
+                    "label": c.label,
+                    "x": list(c.x),
+                    "y": list(c.y),
+                    "unit": c.unit,
+                    "verdict": c.verdict,
+                }
+                for c in self.comparisons
+            ],
+        }
 
 
 @dataclass(frozen=True)
@@ -37,233 +126,395 @@ class Claim:
     claim: str
     source: str
     criterion: str
-    decide: Callable[[Metrics], tuple[dict[str, float], bool]]
+    judged_on: str
+    decide: Callable[[Evidence], list[Comparison]]
+    note: str = ""
+    combine: Callable[[Sequence[str]], str] = field(default=all_of)
 
-    def evaluate(self, metrics: Metrics) -> ClaimResult:
-        numbers, ok = self.decide(metrics)
-        clean = {k: round(float(v), 6) for k, v in numbers.items()}
-        return ClaimResult(self.id, self.claim, self.source, self.criterion, clean, bool(ok))
-
-
-def _m(metrics: Metrics, scenario: str, ctrl: str) -> TrackingMetrics:
-    return metrics[scenario][ctrl]
-
-
-def _extra(metrics: Metrics, scenario: str, ctrl: str, key: str) -> float:
-    """An extra metric; NaN (the claim then fails) when the run was too short to have it."""
-    return float(metrics[scenario][ctrl].extra.get(key, float("nan")))
-
-
-def _p1_step(M):
-    e = _m(M, "paper_step", "uk-p1").steady_error
-    return {"uk-p1 steady error [deg]": e, "step [deg]": 60.0}, e > 6.0
+    def evaluate(self, evidence: Evidence) -> ClaimResult:
+        comparisons = tuple(self.decide(evidence))
+        verdict = self.combine([c.verdict for c in comparisons])
+        return ClaimResult(
+            self.id,
+            self.claim,
+            self.source,
+            self.criterion,
+            self.judged_on,
+            comparisons,
+            verdict,
+            self.note,
+        )
 
 
-def _p1_offset(M):
-    e = _m(M, "paper_sine", "uk-p1").steady_error
-    return {"uk-p1 steady error [deg]": e, "initial offset [deg]": 20.0}, e > 10.0
+# ---- comparisons on the fronts -------------------------------------------------------------
 
 
-def _p1p2_recovers(M):
-    e = _m(M, "paper_sine", "uk-p1p2").steady_error
-    return {"uk-p1p2 steady error [deg]": e, "initial offset [deg]": 20.0}, e < 2.0
+def _spread(values: Sequence[float]) -> float:
+    """Relative seed-to-seed spread ``(max - min) / median`` of a measure (0 for one seed)."""
+    v = np.asarray([x for x in values if np.isfinite(x)], dtype=float)
+    if len(v) < 2 or np.median(v) == 0:
+        return 0.0
+    return float((v.max() - v.min()) / abs(np.median(v)))
 
 
-def _p1p2_overshoot(M):
-    a = _m(M, "paper_step", "uk-p1p2").step.overshoot_pct
-    b = _m(M, "paper_step", UK).step.overshoot_pct
-    return {"uk-p1p2 overshoot [%]": a, "uk-arc overshoot [%]": b}, a > b
+def _front_points(E: Evidence, scenario: str, name: str) -> np.ndarray:
+    """(k, 2) steady error and TV: the front and the single-score point of ``name``."""
+    pts = E.fronts.front(scenario, name, "steady_error")
+    t = E.fronts.tuned.get(scenario, {}).get(name)
+    if t is not None and t.completed:
+        pts = np.vstack([pts, [[t.values[0], t.values[2]]]])
+    return pts
 
 
-def _p1p2_residual(M):
-    n = {}
-    ok = True
-    for sc in ("paper_step", "paper_sine"):
-        a, b = _m(M, sc, "uk-p1p2").steady_error, _m(M, sc, UK).steady_error
-        n[f"{sc}: uk-p1p2 steady [deg]"], n[f"{sc}: uk-arc steady [deg]"] = a, b
-        ok &= a > b
-    return n, ok
+def _tuned_point(E: Evidence, scenario: str, name: str) -> tuple[float, float]:
+    t = E.fronts.tuned[scenario][name]
+    return (t.values[0], t.values[2]) if t.completed else (float("nan"), float("nan"))
 
 
-def _smallest_steady(scenario):
-    def decide(M):
-        n = {f"{c} steady [deg]": _m(M, scenario, c).steady_error for c in PAPER_SIX}
-        n["ctc steady [deg] (not in the paper)"] = _m(M, scenario, "ctc").steady_error
-        best = min(PAPER_SIX, key=lambda c: _m(M, scenario, c).steady_error)
-        return n, best == UK
+def on_fronts(E: Evidence, scenario: str, x: str, y: str, judge: str) -> Comparison:
+    """``x`` better than ``y`` on the fronts: ``judge`` "accuracy" (steady error at matched
+    chattering) or "smoothness" (TV at matched accuracy), at the levels of both tuned points.
+
+    The margin is the larger of 10 % and the seed-to-seed spread of the two tuned points.
+    """
+    unit = "deg" if judge == "accuracy" else "A/s"
+    if E.fronts is None:
+        return Comparison(f"{judge}: {x} vs {y} on {scenario} (no fronts given)", (), (), unit, TIE)
+    given, best = (1, 0) if judge == "accuracy" else (0, 1)
+    px, py = _front_points(E, scenario, x), _front_points(E, scenario, y)
+    levels = [_tuned_point(E, scenario, n)[given] for n in (x, y)]
+    measure = "current_tv_A_per_s" if judge == "smoothness" else "steady_error"
+    rel = RELATIVE_MARGIN
+    if scenario in E.metrics and x in E.metrics[scenario] and y in E.metrics[scenario]:
+        rel = max(
+            rel, _spread(E.seeds(scenario, x, measure)), _spread(E.seeds(scenario, y, measure))
+        )
+    xs, ys, verdicts = [], [], []
+    for level in levels:
+        bx = best_at(px, level, given=given, best=best)
+        by = best_at(py, level, given=given, best=best)
+        bx, by = (np.inf if b != b else b for b in (bx, by))  # cannot reach the level: worst
+        xs.append(bx)
+        ys.append(by)
+        verdicts.append(decide_pair(bx, by, unit, rel))
+    if all(v == YES for v in verdicts):
+        verdict = YES
+    elif all(v == NO for v in verdicts):
+        verdict = NO
+    else:
+        verdict = TIE
+    what = "steady error" if judge == "accuracy" else "TV"
+    level_name = "TV <= ... A/s" if judge == "accuracy" else "steady error <= ... deg"
+    label = (f"least {what} of {x} < {y} at matched {level_name.split(' <=')[0]} (levels: the "
+             f"single-score points of {x}, {y}) on {scenario}, margin {rel:.0%}")  # fmt: skip
+    return Comparison(label, tuple(xs), tuple(ys), unit, verdict, tuple(levels), level_name)
+
+
+# ---- the claims ----------------------------------------------------------------------------
+
+
+def _p1_step(E: Evidence) -> list[Comparison]:
+    half = 0.5 * E.step_deg()
+    s = E.seeds("paper_step", P1, "steady_error")
+    return [
+        greater(
+            f"steady error of {P1} on paper_step > half the {E.step_deg():g} deg step",
+            s,
+            half,
+            "deg",
+        )
+    ]
+
+
+def _p1_offset(E: Evidence) -> list[Comparison]:
+    half = 0.5 * E.offset_deg()
+    s = E.seeds("paper_sine", P1, "steady_error")
+    return [
+        greater(
+            f"steady error of {P1} on paper_sine > half the {E.offset_deg():g} deg initial offset",
+            s,
+            half,
+            "deg",
+        )
+    ]
+
+
+def _p1p2_recovers(E: Evidence) -> list[Comparison]:
+    tenth = 0.1 * E.offset_deg()
+    s = E.seeds("paper_sine", P1P2, "steady_error")
+    return [
+        less(
+            f"steady error of {P1P2} on paper_sine < a tenth of the {E.offset_deg():g} deg offset",
+            s,
+            tenth,
+            "deg",
+        )
+    ]
+
+
+def _p1p2_overshoots(E: Evidence) -> list[Comparison]:
+    a = E.seeds("paper_step", P1P2, "overshoot_pct")
+    b = E.seeds("paper_step", UK, "overshoot_pct")
+    return [greater(f"overshoot of {P1P2} > {UK} on paper_step", a, b, "pct")]
+
+
+def _p1p2_residual(E: Evidence) -> list[Comparison]:
+    return [
+        greater(
+            f"steady error of {P1P2} > {UK} on {sc}",
+            E.seeds(sc, P1P2, "steady_error"),
+            E.seeds(sc, UK, "steady_error"),
+            "deg",
+        )
+        for sc in ("paper_step", "paper_sine")
+    ]
+
+
+def _smallest_steady(scenario: str) -> Callable[[Evidence], list[Comparison]]:
+    def decide(E: Evidence) -> list[Comparison]:
+        uk = E.seeds(scenario, UK, "steady_error")
+        out = [
+            less(
+                f"steady error of {UK} < {a} on {scenario}",
+                uk,
+                E.seeds(scenario, a, "steady_error"),
+                "deg",
+            )
+            for a in (P1, P1P2)
+        ]
+        out += [on_fronts(E, scenario, UK, b, "accuracy") for b in ("pid", "smc", "asmc")]
+        return out
 
     return decide
 
 
-def _little_overshoot(M):
-    o = _m(M, "paper_step", UK).step.overshoot_pct
-    return {"uk-arc overshoot [%]": o}, o < 5.0
+def _little_overshoot(E: Evidence) -> list[Comparison]:
+    o = E.seeds("paper_step", UK, "overshoot_pct")
+    return [
+        less(
+            f"overshoot of {UK} on paper_step < the {SETTLING_BAND_PCT:g} % settling band",
+            o,
+            SETTLING_BAND_PCT,
+            "pct",
+        )
+    ]
 
 
-def _pid_slower(M):
-    a = _m(M, "paper_step", "pid").step.settling_time_s
-    b = _m(M, "paper_step", UK).step.settling_time_s
-    return {"pid settling [s]": a, "uk-arc settling [s]": b}, a > b
+def _pid_slower(E: Evidence) -> list[Comparison]:
+    return [
+        greater(
+            f"{what} of pid > {UK} on paper_step",
+            E.seeds("paper_step", "pid", m),
+            E.seeds("paper_step", UK, m),
+            "s",
+        )
+        for what, m in (("rise time", "rise_time_s"), ("settling time", "settling_time_s"))
+    ]
 
 
-def _smc_chatters(M):
-    n, ok = {}, True
+def _smc_chatters(E: Evidence) -> list[Comparison]:
+    return [on_fronts(E, sc, UK, "smc", "smoothness") for sc in ("paper_step", "paper_sine")]
+
+
+def _smc_slower_overshoot(E: Evidence) -> list[Comparison]:
+    return [
+        greater(
+            f"{what} of smc > {UK} on paper_step",
+            E.seeds("paper_step", "smc", m),
+            E.seeds("paper_step", UK, m),
+            unit,
+        )
+        for what, m, unit in (
+            ("rise time", "rise_time_s", "s"),
+            ("overshoot", "overshoot_pct", "pct"),
+        )
+    ]
+
+
+def _asmc_faster_start(E: Evidence) -> list[Comparison]:
+    return [
+        less(
+            f"rise time of asmc < {UK} on paper_step",
+            E.seeds("paper_step", "asmc", "rise_time_s"),
+            E.seeds("paper_step", UK, "rise_time_s"),
+            "s",
+        )
+    ]
+
+
+def _asmc_between(E: Evidence) -> list[Comparison]:
+    out = []
     for sc in ("paper_step", "paper_sine"):
-        a, b = _m(M, sc, "smc").current_tv_A_per_s, _m(M, sc, UK).current_tv_A_per_s
-        n[f"{sc}: smc TV(i_q) [A/s]"], n[f"{sc}: uk-arc TV(i_q) [A/s]"] = a, b
-        ok &= a > 3.0 * b
-    return n, ok
+        out.append(on_fronts(E, sc, UK, "asmc", "accuracy"))
+        out.append(on_fronts(E, sc, "asmc", "smc", "accuracy"))
+    return out
 
 
-def _smc_slower_overshoot(M):
-    s, u = _m(M, "paper_step", "smc").step, _m(M, "paper_step", UK).step
-    n = {
-        "smc rise [s]": s.rise_time_s,
-        "uk-arc rise [s]": u.rise_time_s,
-        "smc overshoot [%]": s.overshoot_pct,
-        "uk-arc overshoot [%]": u.overshoot_pct,
-    }
-    return n, s.rise_time_s > u.rise_time_s and s.overshoot_pct > u.overshoot_pct
+def _asmc_peaks(E: Evidence) -> list[Comparison]:
+    sc = "paper_sine"
+    a_peak, u_peak = E.seeds(sc, "asmc", "near_peak_error"), E.seeds(sc, UK, "near_peak_error")
+    a_rest, u_rest = E.seeds(sc, "asmc", "off_peak_error"), E.seeds(sc, UK, "off_peak_error")
+    ratio_peak = tuple(a / u for a, u in zip(a_peak, u_peak, strict=True))
+    ratio_rest = tuple(a / u for a, u in zip(a_rest, u_rest, strict=True))
+    return [
+        greater(f"mean |e| near the peaks (t >= 2 s): asmc > {UK}", a_peak, u_peak, "deg"),
+        greater(
+            f"asmc / {UK} mean |e| ratio: near the peaks > elsewhere",
+            ratio_peak,
+            ratio_rest,
+            "ratio",
+        ),
+    ]
 
 
-def _asmc_faster_start(M):
-    a = _m(M, "paper_step", "asmc").step.rise_time_s
-    b = _m(M, "paper_step", UK).step.rise_time_s
-    return {"asmc rise [s]": a, "uk-arc rise [s]": b}, a < b
+def _load05_band(E: Evidence) -> list[Comparison]:
+    e = E.seeds("paper_sine_load05", UK, "max_error_after_2s")
+    return [
+        less(
+            f"max |e| of {UK} for t >= 2 s on paper_sine_load05 < {LOAD05_BAND_DEG} deg",
+            e,
+            LOAD05_BAND_DEG,
+            "deg",
+        )
+    ]
 
 
-def _asmc_between(M):
-    n, ok = {}, True
-    for sc in ("paper_step", "paper_sine"):
-        a = _m(M, sc, "asmc").steady_error
-        u = _m(M, sc, UK).steady_error
-        s = _m(M, sc, "smc").steady_error
-        n[f"{sc}: uk-arc [deg]"], n[f"{sc}: asmc [deg]"], n[f"{sc}: smc [deg]"] = u, a, s
-        ok &= u < a < s
-    return n, ok
+def _smoother(E: Evidence) -> list[Comparison]:
+    return [
+        on_fronts(E, sc, UK, other, "smoothness")
+        for sc in ("paper_sine", "paper_sine_load05", "paper_sine_load10")
+        for other in ("pid", "smc")
+    ]
 
 
-def _asmc_peaks(M):
-    r = _extra(M, "paper_sine", "asmc", "peak_error_ratio")
-    return {"asmc mean |e| near peaks / elsewhere": r}, r > 1.0
+def _below_pid_under_load(E: Evidence) -> list[Comparison]:
+    return [
+        on_fronts(E, sc, UK, "pid", "accuracy") for sc in ("paper_sine_load05", "paper_sine_load10")
+    ]
 
 
-def _load05_band(M):
-    e = _extra(M, "paper_sine_load05", UK, "max_error_after_2s")
-    return {"uk-arc max |e| for t >= 2 s [deg]": e}, e <= 0.2
-
-
-def _smoother(M):
-    n, ok = {}, True
-    for sc in ("paper_sine", "paper_sine_load05", "paper_sine_load10"):
-        u = _m(M, sc, UK).current_tv_A_per_s
-        p = _m(M, sc, "pid").current_tv_A_per_s
-        s = _m(M, sc, "smc").current_tv_A_per_s
-        n[f"{sc}: uk-arc TV [A/s]"], n[f"{sc}: pid TV [A/s]"], n[f"{sc}: smc TV [A/s]"] = u, p, s
-        ok &= u < p and u < s
-    return n, ok
-
-
-def _smaller_than_pid(M):
-    n, ok = {}, True
+def _smc_between_loads(E: Evidence) -> list[Comparison]:
+    out = []
     for sc in ("paper_sine_load05", "paper_sine_load10"):
-        u = _extra(M, sc, UK, "rms_error_after_2s")
-        p = _extra(M, sc, "pid", "rms_error_after_2s")
-        n[f"{sc}: uk-arc rms [deg]"], n[f"{sc}: pid rms [deg]"] = u, p
-        ok &= u < p
-    return n, ok
+        out.append(on_fronts(E, sc, UK, "smc", "accuracy"))
+        out.append(on_fronts(E, sc, "smc", "pid", "accuracy"))
+    return out
 
 
-def _smc_between_loads(M):
-    n, ok = {}, True
-    for sc in ("paper_sine_load05", "paper_sine_load10"):
-        u = _extra(M, sc, UK, "max_error_after_2s")
-        s = _extra(M, sc, "smc", "max_error_after_2s")
-        p = _extra(M, sc, "pid", "max_error_after_2s")
-        n[f"{sc}: uk-arc [deg]"], n[f"{sc}: smc [deg]"], n[f"{sc}: pid [deg]"] = u, s, p
-        ok &= u < s < p
-    return n, ok
-
+_CONSTRUCTION = (
+    "holds by construction: p1 enforces A qddot = c with c = qddot_d - kappa "
+    "(qdot - qdot_d), which has no position term, so p1 keeps rho at rho(0) and "
+    "the error tends to rho(0) / kappa; only the model mismatch moves it"
+)
+_ACC = "fronts: more accurate at matched chattering"
+_SMOOTH = "fronts: smoother at matched accuracy"
 
 CLAIMS: tuple[Claim, ...] = (
     Claim("p1-fails-step", "p1 alone does not follow the step.", "4.1.1, Fig. 3",
-          "uk-p1 steady error on paper_step > 10 % of the 60 deg step", _p1_step),
-    Claim("p1-fails-offset", "p1 alone does not recover from the 20 deg initial offset.",
-          "4.1.2, Fig. 4", "uk-p1 steady error on paper_sine > half the 20 deg offset", _p1_offset),
+          "steady error of p1 (uk-arc's gains) > half the step", EQUAL, _p1_step,
+          note=_CONSTRUCTION),
+    Claim("p1-fails-offset", "p1 alone does not recover from the initial offset.", "4.1.2, Fig. 4",
+          "steady error of p1 (uk-arc's gains) > half the initial offset", EQUAL, _p1_offset,
+          note=_CONSTRUCTION),
     Claim("p1p2-recovers", "p1+p2 removes the initial incompatibility.", "4.1.2, Fig. 4",
-          "uk-p1p2 steady error on paper_sine < 10 % of the 20 deg offset", _p1p2_recovers),
+          "steady error of p1+p2 (uk-arc's gains) < a tenth of the offset", EQUAL,
+          _p1p2_recovers),
     Claim("p1p2-overshoots", "Without p3, p1+p2 overshoots the step.", "4.1.1, Fig. 3",
-          "overshoot of uk-p1p2 > overshoot of uk-arc on paper_step", _p1p2_overshoot),
+          "overshoot of p1+p2 > that of p1+p2+p3, at the same gains", EQUAL, _p1p2_overshoots),
     Claim("p1p2-keeps-error", "p1+p2 keeps a residual error under uncertainty.",
           "4.1.1-4.1.2, Figs. 3-4",
-          "steady error of uk-p1p2 > that of uk-arc on paper_step and on paper_sine",
-          _p1p2_residual),
+          "steady error of p1+p2 > that of p1+p2+p3 at the same gains, on the step and the sine",
+          EQUAL, _p1p2_residual),
     Claim("p1p2p3-smallest-steady-step",
           "p1+p2+p3 has the smallest steady-state error of the six controllers on the step.",
-          "4.1.1, Fig. 3", "uk-arc has the least steady error of the paper's six on paper_step",
-          _smallest_steady("paper_step")),
+          "4.1.1, Fig. 3",
+          "uk-arc below p1 and p1+p2 at its gains, and below PID, SMC, ASMC at matched chattering",
+          f"{EQUAL} + {_ACC}", _smallest_steady("paper_step")),
     Claim("p1p2p3-smallest-steady-sine",
           "p1+p2+p3 has the smallest steady-state error of the six controllers on the sine.",
-          "4.1.2, Fig. 4(b)", "uk-arc has the least steady error of the paper's six on paper_sine",
-          _smallest_steady("paper_sine")),
+          "4.1.2, Fig. 4(b)",
+          "uk-arc below p1 and p1+p2 at its gains, and below PID, SMC, ASMC at matched chattering",
+          f"{EQUAL} + {_ACC}", _smallest_steady("paper_sine")),
     Claim("p1p2p3-little-overshoot", "p1+p2+p3 responds to the step with little overshoot.",
-          "4.1.1, Fig. 3", "overshoot of uk-arc on paper_step < 5 %", _little_overshoot),
+          "4.1.1, Fig. 3",
+          f"overshoot of uk-arc < {SETTLING_BAND_PCT:g} %, inside the settling band (so it does "
+          "not delay settling)", TUNED, _little_overshoot),
     Claim("pid-slower", "PID responds to the step more slowly than p1+p2+p3.", "4.1.1, Fig. 3",
-          "2 % settling time of pid > that of uk-arc on paper_step", _pid_slower),
-    Claim("smc-chatters", "SMC chatters.", "4.1.1, 4.1.3, Figs. 3, 6(c)",
-          "current total variation of smc > 3x that of uk-arc on paper_step and paper_sine",
-          _smc_chatters),
+          "10-90 % rise time and 2 % settling time of pid both > those of uk-arc", TUNED,
+          _pid_slower),
+    Claim("smc-chatters", "SMC chatters (its current is rougher than p1+p2+p3's).",
+          "4.1.1, 4.1.3, Figs. 3, 6(c)",
+          "current TV of smc > uk-arc's at matched steady error, on the step and the sine",
+          _SMOOTH, _smc_chatters),
     Claim("smc-slower-overshoot", "SMC is slower and overshoots more than p1+p2+p3 on the step.",
-          "4.1.1, Fig. 3", "rise time and overshoot of smc both > those of uk-arc on paper_step",
+          "4.1.1, Fig. 3", "rise time and overshoot of smc both > those of uk-arc", TUNED,
           _smc_slower_overshoot),
     Claim("asmc-faster-start", "ASMC starts slightly faster than p1+p2+p3.", "4.1.1, Fig. 3",
-          "10-90 % rise time of asmc < that of uk-arc on paper_step", _asmc_faster_start),
+          "10-90 % rise time of asmc < that of uk-arc", TUNED, _asmc_faster_start),
     Claim("asmc-error-between",
           "ASMC keeps a larger steady error than p1+p2+p3, and a smaller one than SMC.",
           "4.1.1-4.1.2, Figs. 3-4",
-          "steady error uk-arc < asmc < smc on paper_step and on paper_sine", _asmc_between),
-    Claim("asmc-error-at-peaks", "ASMC's sine-tracking error is largest near the sine's peaks.",
+          "steady error uk-arc < asmc < smc at matched chattering, on the step and the sine",
+          _ACC, _asmc_between),
+    Claim("asmc-error-at-peaks",
+          "ASMC's error is larger than p1+p2+p3's, particularly near the sine's peaks.",
           "4.1.2, Fig. 4(b)",
-          "asmc mean |e| where |q_d| > 0.9 A exceeds its mean |e| elsewhere (t >= 2 s)",
-          _asmc_peaks),
+          "near the peaks (|q_d| > 0.9 A, t >= 2 s) asmc's mean |e| > uk-arc's, and the ratio "
+          "asmc / uk-arc is larger there than elsewhere", TUNED, _asmc_peaks),
     Claim("load05-within-0.2deg",
           "With 0.5 kg, the proposed controller's error stays within +-0.2 deg.",
-          "4.1.4, Fig. 7(a)", "uk-arc max |e| on paper_sine_load05 for t >= 2 s <= 0.2 deg",
-          _load05_band),
+          "4.1.4, Fig. 7(a)", "uk-arc max |e| on paper_sine_load05 for t >= 2 s < 0.2 deg",
+          TUNED, _load05_band),
     Claim("current-smoother",
           "The proposed controller's current is smoother than PID's and SMC's.",
           "4.1.3-4.1.4, Figs. 6(c), 7(b), 7(d)",
-          "current TV of uk-arc < pid's and < smc's on paper_sine and both load scenarios",
-          _smoother),
+          "current TV of uk-arc < pid's and smc's at matched steady error, on the sine and both "
+          "loads", _SMOOTH, _smoother),
     Claim("error-below-pid-under-load",
           "Under 0.5 kg and 1 kg loads the proposed controller's error is smaller than PID's.",
           "4.1.4, Figs. 7(a), 7(c)",
-          "rms error (t >= 2 s) of uk-arc < pid's on paper_sine_load05 and paper_sine_load10",
-          _smaller_than_pid),
+          "steady error of uk-arc < pid's at matched chattering on both load scenarios", _ACC,
+          _below_pid_under_load),
     Claim("smc-between-under-load",
           "Under load, SMC's error lies between PID's and the proposed controller's.",
           "4.1.4, Figs. 7(a), 7(c)",
-          "max |e| (t >= 2 s) uk-arc < smc < pid on both load scenarios", _smc_between_loads),
+          "steady error uk-arc < smc < pid at matched chattering on both load scenarios", _ACC,
+          _smc_between_loads),
 )  # fmt: skip
 
+# claims whose verdict credits p3 or the leakage law (judged at equal gains, partly or wholly)
+CREDITS_P3 = (
+    "p1p2-overshoots",
+    "p1p2-keeps-error",
+    "p1p2p3-smallest-steady-step",
+    "p1p2p3-smallest-steady-sine",
+)
 
-def evaluate_claims(metrics: Metrics) -> list[ClaimResult]:
-    return [claim.evaluate(metrics) for claim in CLAIMS]
+
+def evaluate_claims(evidence: Evidence) -> list[ClaimResult]:
+    return [claim.evaluate(evidence) for claim in CLAIMS]
 
 
-def claims_markdown(results: list[ClaimResult]) -> str:
-    n_ok = sum(r.reproduced for r in results)
+def claims_markdown(results: Sequence[ClaimResult]) -> str:
+    n = {v: sum(r.verdict == v for r in results) for v in (YES, NO, TIE)}
     lines = [
         "# The paper's claims on this simulation",
         "",
-        f"{n_ok} of {len(results)} claims reproduced "
-        "(numbers from `python scripts/reproduce_paper.py`).",
+        f"{n[YES]} of {len(results)} claims reproduced, {n[NO]} not reproduced, {n[TIE]} not "
+        "distinguishable (numbers from `python scripts/reproduce_paper.py`; the margins and "
+        "the evidence each claim is judged on are defined in `cobot_uk/paper/verdict.py` and "
+        "`cobot_uk/paper/claims.py`). Ranges a..b are over the plant seeds; a comparison on the "
+        "fronts gives each side's value at each matched level.",
         "",
-        "| claim | paper | criterion | measured | reproduced |",
-        "|---|---|---|---|---|",
+        "| claim | paper | judged on | criterion | measured | verdict |",
+        "|---|---|---|---|---|---|",
     ]
     for r in results:
-        measured = "; ".join(f"{k} = {v:.4g}" for k, v in r.numbers.items())
-        mark = "yes" if r.reproduced else "**no**"
-        lines.append(f"| {r.claim} | {r.source} | {r.criterion} | {measured} | {mark} |")
+        measured = "<br>".join(c.describe() for c in r.comparisons)
+        mark = {YES: "yes", NO: "**no**", TIE: "*not distinguishable*"}[r.verdict]
+        note = f" ({r.note})" if r.note else ""
+        lines.append(
+            f"| {r.claim}{note} | {r.source} | {r.judged_on} | {r.criterion} | "
+            f"{measured} | {mark} |"
+        )
     return "\n".join(lines) + "\n"

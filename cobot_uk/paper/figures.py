@@ -17,6 +17,7 @@ LABELS = {
     "uk-p1": "p1",
     "uk-p1p2": "p1+p2",
     "uk-arc": "p1+p2+p3",
+    "uk-arc-bl": "p1+p2+p3, layer ~ Pi (variant)",
     "pid": "PID",
     "smc": "SMC",
     "asmc": "ASMC",
@@ -26,6 +27,7 @@ COLORS = {
     "uk-p1": "tab:gray",
     "uk-p1p2": "tab:orange",
     "uk-arc": "tab:red",
+    "uk-arc-bl": "tab:pink",
     "pid": "tab:blue",
     "smc": "tab:green",
     "asmc": "tab:purple",
@@ -183,3 +185,38 @@ def fig7_loads(load05: Results, load10: Results, path: Path) -> Path:
         ax_i.legend(loc="upper right", fontsize=8)
     a.legend(loc="upper right", fontsize=8)
     return _finish(fig, axes, path)
+
+
+def fig_ablation(results: Mapping[str, Results], path: Path) -> Path:
+    """What p3 does over a run: the adaptive bound Pi and p3's share |p3| / |p1 + p2| of the
+    UK laws, with the error of each law and of its p3-less twin at the same gains."""
+    from cobot_uk.paper.ablation import p3_share, without_p3
+
+    cols = [s for s in ("paper_sine", "paper_sine_load10") if s in results]
+    fig, axes = plt.subplots(3, len(cols), figsize=(6 * len(cols), 9), squeeze=False)
+    for j, sc in enumerate(cols):
+        res = results[sc]
+        for law in ("uk-arc", "uk-arc-bl"):
+            if law not in res:
+                continue
+            r, color = res[law], COLORS[law]
+            axes[0, j].plot(r.time, r.diagnostics["Pi"][:, 0], color=color, label=LABELS[law])
+            axes[1, j].semilogy(r.time, np.maximum(p3_share(r), 1e-9), color=color, lw=0.6,
+                                label=LABELS[law])  # fmt: skip
+            axes[2, j].plot(r.time, _deg(r.error), color=color, lw=1.0, label=LABELS[law])
+            twin = res.get(without_p3(law))
+            if twin is not None:
+                axes[2, j].plot(twin.time, _deg(twin.error), color=color, lw=1.0, ls="--",
+                                label=f"{LABELS[law]} without p3")  # fmt: skip
+        axes[0, j].set_title(f"{sc}: adaptive bound Pi = iota . Pitilde")
+        axes[1, j].set_title("p3's share |p3| / |p1 + p2|")
+        axes[2, j].set_title("tracking error, with p3 (solid) and without (dashed), same gains")
+        axes[2, j].set_ylim(*_window(res, [n for n in ("uk-arc", "uk-arc-bl") if n in res], "e",
+                                     TRANSIENT_VIEW, 1e9, pad=1.0))  # fmt: skip
+        axes[2, j].set_ylabel("error [deg]")
+        for ax in axes[:, j]:
+            ax.legend(fontsize=7, loc="upper right")
+    return _finish(fig, axes, path)
+
+
+TRANSIENT_VIEW = 2.0  # the error panel's scale is set by t >= 2 s

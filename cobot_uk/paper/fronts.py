@@ -1,0 +1,160 @@
+"""The fronts of the paper comparison: stored file, figure per scenario, table.
+
+``docs/fronts/fronts.json`` holds, per scenario (the tuning one and the held-out ones) and per
+controller, every evaluation of the front search (:mod:`cobot_uk.tuning.fronts`) and the point
+of the single-score tuned gains, so the claims can be judged on it without re-running it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from cobot_uk.analysis.pareto import best_at
+from cobot_uk.errors import ScenarioError
+from cobot_uk.paper.figures import COLORS, LABELS
+from cobot_uk.tuning.fronts import Evaluation, Front
+
+FRONTS_FILE = Path(__file__).resolve().parents[2] / "docs" / "fronts" / "fronts.json"
+TV_LEVELS = (5.0, 10.0, 20.0, 50.0, 100.0, 300.0)  # A/s, the table's matched-chattering levels
+
+
+class FrontSet:
+    """``scenario -> controller -> Front`` plus the tuned point of each controller."""
+
+    def __init__(
+        self,
+        fronts: Mapping[str, Mapping[str, Front]],
+        tuned: Mapping[str, Mapping[str, Evaluation]],
+        meta: Mapping | None = None,
+    ):
+        self.fronts = {s: dict(per) for s, per in fronts.items()}
+        self.tuned = {s: dict(per) for s, per in tuned.items()}
+        self.meta = dict(meta or {})
+
+    @property
+    def scenarios(self) -> list[str]:
+        return list(self.fronts)
+
+    def front(self, scenario: str, controller: str, error: str = "steady_error") -> np.ndarray:
+        try:
+            return self.fronts[scenario][controller].front(error)
+        except KeyError as exc:
+            raise ScenarioError(
+                f"the fronts file has no front of {controller!r} on {scenario!r}; run "
+                "scripts/fronts.py with that controller"
+            ) from exc
+
+    def to_dict(self) -> dict:
+        return {
+            "meta": self.meta,
+            "fronts": {
+                s: {c: f.to_dict() for c, f in per.items()} for s, per in self.fronts.items()
+            },
+            "tuned": {s: {c: e.to_dict() for c, e in per.items()} for s, per in self.tuned.items()},
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> FrontSet:
+        fronts = {
+            s: {c: Front.from_dict(f) for c, f in per.items()} for s, per in d["fronts"].items()
+        }
+        tuned = {
+            s: {c: Evaluation.from_dict(e) for c, e in per.items()} for s, per in d["tuned"].items()
+        }
+        return cls(fronts, tuned, d.get("meta", {}))
+
+    def save(self, path: Path) -> Path:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(path.suffix + ".tmp")
+        tmp.write_text(json.dumps(self.to_dict(), indent=1))
+        os.replace(tmp, path)
+        return path
+
+    @classmethod
+    def load(cls, path: Path = FRONTS_FILE) -> FrontSet:
+        try:
+            return cls.from_dict(json.loads(Path(path).read_text()))
+        except FileNotFoundError as exc:
+            raise ScenarioError(
+                f"fronts file not found: {path} (make it: scripts/fronts.py)"
+            ) from exc
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ScenarioError(f"{path}: not a fronts file: {exc}") from exc
+
+
+def figure(
+    fs: FrontSet, scenario: str, path: Path, controllers: Sequence[str] | None = None
+) -> Path:
+    """Steady error and rms error against current TV, every controller's front overlaid; the
+    single-score tuned point of each marked with a star."""
+    names = [c for c in (controllers or LABELS) if c in fs.fronts[scenario]]
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5))
+    for ax, error, label in zip(axes, ("steady_error", "rms_error"), ("steady error", "rms error"),
+                                strict=True):  # fmt: skip
+        col = 0 if error == "steady_error" else 1
+        for c in names:
+            pts = fs.front(scenario, c, error)
+            if len(pts):
+                ax.step(pts[:, 1], pts[:, 0], where="post", color=COLORS.get(c), lw=1.3,
+                        label=LABELS.get(c, c), marker=".", ms=4)  # fmt: skip
+            t = fs.tuned.get(scenario, {}).get(c)
+            if t is not None and t.completed:
+                ax.plot(t.values[2], t.values[col], marker="*", ms=13, color=COLORS.get(c),
+                        mec="k", mew=0.6, ls="none")  # fmt: skip
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("current total variation [A/s] (chattering)")
+        ax.set_ylabel(f"{label} [deg]")
+        ax.grid(alpha=0.3, which="both")
+    axes[0].legend(fontsize=8, loc="upper right")
+    tuned_on = fs.meta.get("tuned_on", "")
+    role = (
+        "tuning scenario" if scenario == tuned_on else f"held out (fronts searched on {tuned_on})"
+    )
+    fig.suptitle(
+        f"{scenario}: fronts of accuracy against chattering ({role}); stars: single-score gains"
+    )
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def table(fs: FrontSet, controllers: Sequence[str] | None = None) -> str:
+    """Markdown: per scenario, the best steady error each controller reaches at matched TV."""
+    lines = ["# Fronts: accuracy against chattering", ""]
+    meta = fs.meta
+    if meta:
+        lines += [f"Search: {meta.get('method', '')}; budget {meta.get('budget')} runs per "
+                  f"controller on `{meta.get('tuned_on')}` ({meta.get('duration_s')} s), seed "
+                  f"{meta.get('seed')}; held-out: the front points run on the other scenarios "
+                  f"(full duration). Command: `{meta.get('command', '')}`.", ""]  # fmt: skip
+    for s in fs.scenarios:
+        names = [c for c in (controllers or LABELS) if c in fs.fronts[s]]
+        lines += [f"## {s}", "", "Best steady error [deg] with a current TV of at most ... A/s "
+                  "(- : no point of the front is that smooth); the tuned point: steady error, TV.",
+                  ""]  # fmt: skip
+        head = " | ".join(f"<= {lv:g}" for lv in TV_LEVELS)
+        lines += [f"| controller | front points | {head} | tuned point |",
+                  "|---" * (len(TV_LEVELS) + 3) + "|"]  # fmt: skip
+        for c in names:
+            pts = fs.front(s, c)
+            cells = []
+            for lv in TV_LEVELS:
+                b = best_at(pts, lv)
+                cells.append("-" if b != b else f"{b:.3g}")
+            t = fs.tuned.get(s, {}).get(c)
+            tp = f"{t.values[0]:.3g}, {t.values[2]:.3g}" if t is not None and t.completed else "-"
+            lines.append(f"| {c} | {len(pts)} | " + " | ".join(cells) + f" | {tp} |")
+        lines.append("")
+    return "\n".join(lines)

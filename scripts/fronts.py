@@ -1,0 +1,12 @@
+#!/usr/bin/env python
+"""Accuracy-against-chattering fronts of every controller (same search, same budget)."""
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from cobot_uk.cli.fronts import main
+
+if __name__ == "__main__":
+    raise SystemExit(main())
