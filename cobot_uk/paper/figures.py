@@ -200,7 +200,7 @@ def fig_ablation(results: Mapping[str, Results], path: Path) -> Path:
             if law not in res:
                 continue
             r, color = res[law], COLORS[law]
-            axes[0, j].plot(r.time, r.diagnostics["Pi"][:, 0], color=color, label=LABELS[law])
+            axes[0, j].semilogy(r.time, r.diagnostics["Pi"][:, 0], color=color, label=LABELS[law])
             axes[1, j].semilogy(r.time, np.maximum(p3_share(r), 1e-9), color=color, lw=0.6,
                                 label=LABELS[law])  # fmt: skip
             axes[2, j].plot(r.time, _deg(r.error), color=color, lw=1.0, label=LABELS[law])
