@@ -67,7 +67,11 @@ TARGETS: dict[str, list[str]] = {
         "tests/test_runner.py",
         "tests/test_metrics.py",
     ],
-    "cobot_uk/simulation/runner.py": ["tests/test_runner.py", "tests/test_plant_effects.py"],
+    "cobot_uk/simulation/runner.py": [
+        "tests/test_runner_terms.py",
+        "tests/test_runner.py",
+        "tests/test_plant_effects.py",
+    ],
     "cobot_uk/sensors/encoder.py": ["tests/test_sensors.py"],
     "cobot_uk/analysis/metrics.py": ["tests/test_metrics.py"],
     "cobot_uk/controllers/udwadia_kalaba.py": [
