@@ -435,3 +435,79 @@ def test_disturbance_defaults_and_frozen():
         d.kind = "sine"
     with pytest.raises(InvalidParameterError, match="must have 2 entries, got 3"):
         Disturbance(amplitude=[1.0, 2.0, 3.0]).amplitudes(2)
+
+
+# --- the MuJoCo model and its joints ------------------------------------------------------------
+
+
+def _three_link(names=("j1", "j2", "j3")):
+    from cobot_uk.simulation.plant import build_mujoco
+    from tests.conftest import three_link_urdf
+
+    return build_mujoco(three_link_urdf(), names, [0.1, 0.2, 0.3], [0.01, 0.02, 0.03], 1e-3)
+
+
+def test_build_mujoco_sets_armature_damping_and_rejects_bad_input():
+    from cobot_uk.errors import ModelError
+    from cobot_uk.simulation.plant import build_mujoco
+    from tests.conftest import three_link_urdf
+
+    m = _three_link()
+    np.testing.assert_allclose(m.dof_armature, [0.1, 0.2, 0.3])
+    np.testing.assert_allclose(m.dof_damping, [0.01, 0.02, 0.03])
+    assert m.opt.timestep == 1e-3
+    with pytest.raises(ModelError, match=r"^joint 'jx' is not in the MuJoCo model$"):
+        build_mujoco(three_link_urdf(), ("j1", "jx"), [0.1, 0.1], [0.0, 0.0], 1e-3)
+    with pytest.raises(ModelError, match="MuJoCo could not build the URDF"):
+        bad = (
+            '<robot name="x"><link name="a"/><joint name="j1" type="revolute">'
+            '<parent link="a"/><child link="nowhere"/></joint></robot>'
+        )
+        build_mujoco(bad, ("j1",), [0.1], [0.0], 1e-3)
+    with pytest.raises(ModelError, match="MuJoCo could not build the URDF"):
+        build_mujoco(three_link_urdf(), ("j1", "j2"), [0.1, 0.1, 0.1], [0.0, 0.0], 1e-3)
+
+
+def test_joint_addresses_of_a_three_joint_arm():
+    from cobot_uk.actuators import make_friction
+    from cobot_uk.errors import ModelError
+    from cobot_uk.simulation.plant import joint_addresses
+
+    m = _three_link()
+    qadr, dadr = joint_addresses(m, ("j1", "j2", "j3"))
+    np.testing.assert_array_equal(qadr, [0, 1, 2])
+    np.testing.assert_array_equal(dadr, [0, 1, 2])
+    np.testing.assert_array_equal(joint_addresses(m, ("j3", "j1", "j2"))[1], [2, 0, 1])
+    with pytest.raises(ModelError, match="joint 'nope' is not in the MuJoCo model"):
+        joint_addresses(m, ("j1", "nope", "j3"))
+    with pytest.raises(ModelError, match="MuJoCo model has 3 DoF but 2 joints named"):
+        joint_addresses(m, ("j1", "j2"))
+    fr = make_friction("coulomb_viscous", [_sim().plant.friction.params[0]] * 2)
+    with pytest.raises(InvalidParameterError, match="friction model has 2 joints, need 3"):
+        MujocoPlant(m, ("j1", "j2", "j3"), fr)
+    plant = MujocoPlant(m, ("j2", "j1", "j3"), make_friction("viscous", fr.params + fr.params[:1]))
+    assert plant.substeps == 1 and plant.n == 3
+    plant.reset(np.array([0.1, 0.2, 0.3]))
+    np.testing.assert_allclose(plant.q, [0.1, 0.2, 0.3])  # in the named order
+    np.testing.assert_allclose(plant.data.qpos, [0.2, 0.1, 0.3])
+
+
+def test_contiguous_addresses_become_slices():
+    from cobot_uk.simulation.plant import _as_slice
+
+    assert _as_slice(np.array([2, 3, 4])) == slice(2, 5)
+    assert _as_slice(np.array([5])) == slice(5, 6)
+    for idx in ([0, 2], [3, 2], []):
+        np.testing.assert_array_equal(_as_slice(np.array(idx, dtype=int)), idx)
+
+
+def test_reset_forgets_the_motion():
+    p = _sim().plant
+    p.reset(np.array([0.1]), np.array([0.5]))
+    assert p.qdot[0] == 0.5
+    for _ in range(20):
+        p.step(np.array([10.0]))
+    assert p.qddot[0] != 0.0 and p.model.dof_damping[0] != p.base_damping[0]
+    p.reset(np.array([0.1]))
+    assert p.q[0] == 0.1 and p.qdot[0] == 0.0 and p.qddot[0] == 0.0 and p.time == 0.0
+    assert p.model.dof_damping[0] == p.base_damping[0]
