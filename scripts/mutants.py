@@ -57,6 +57,7 @@ TARGETS: dict[str, list[str]] = {
     ],
     "cobot_uk/actuators/params.py": [
         "tests/test_params.py",
+        "tests/test_params_defaults.py",
         "tests/test_joint_module.py",
         "tests/test_plant_effects.py",
     ],
