@@ -11,7 +11,7 @@ from cobot_uk.controllers import CONTROLLERS
 from cobot_uk.paper.claims import CLAIMS, Evidence, claims_markdown, evaluate_claims
 from cobot_uk.paper.fronts import FrontSet
 from cobot_uk.paper.reproduce import PAPER_SCENARIOS, SCENARIO_DIR
-from cobot_uk.paper.verdict import NO, TIE, YES
+from cobot_uk.paper.verdict import DEPENDS, NO, TIE, YES
 from cobot_uk.scenario import build_simulation, load_scenario
 from cobot_uk.tuning.fronts import Evaluation, Front
 
@@ -83,16 +83,22 @@ def _metrics(steady, tv, rise=0.2, overshoot=1.0, settle=0.3, extra=None):
 FRONT_SCALE = {"uk-arc": 1.0, "asmc": 2.0, "smc": 4.0, "pid": 8.0}
 
 
-def _front_set(scale=FRONT_SCALE):
-    """Fronts shaped like the paper's story: steady error = a / sqrt(TV), a per controller."""
+def _front_set(scale=FRONT_SCALE, power=None, tuned_tv=None):
+    """Fronts shaped like the paper's story: steady error = a / TV^p (p = 1/2 unless given),
+    a per controller; the single-score point at TV = 30 unless given."""
+    power, tuned_tv = power or {}, tuned_tv or {}
     fronts, tuned = {}, {}
     for sc in PAPER_SCENARIOS:
         fronts[sc], tuned[sc] = {}, {}
         for c, a in scale.items():
-            evs = tuple(Evaluation({"k": float(t)}, (a / np.sqrt(t), a / np.sqrt(t), float(t)),
-                                   True) for t in np.geomspace(1.0, 1000.0, 12))  # fmt: skip
+            p = power.get(c, 0.5)
+            evs = tuple(
+                Evaluation({"k": float(t)}, (a / t**p, a / t**p, float(t)), True)
+                for t in np.geomspace(1.0, 1000.0, 12)
+            )
             fronts[sc][c] = Front(c, sc, evs)
-            tuned[sc][c] = Evaluation({}, (a / np.sqrt(30.0), a / np.sqrt(30.0), 30.0), True)
+            t = tuned_tv.get(c, 30.0)
+            tuned[sc][c] = Evaluation({}, (a / t**p, a / t**p, t), True)
     return FrontSet(fronts, tuned, {"tuned_on": "paper_step"})
 
 
@@ -156,6 +162,17 @@ def test_front_claims_are_judged_at_matched_levels():
     # within 10 % of uk-arc's front: not distinguishable
     close = dict(FRONT_SCALE, smc=1.05)
     assert _verdicts(_paper_like_evidence(fronts=_front_set(close)))["smc-chatters"] == TIE
+
+
+def test_fronts_that_cross_make_the_claim_depend_on_the_operating_point():
+    """PID's front steeper than uk-arc's (they cross near TV = 4 A/s): at uk-arc's point
+    (TV 30) PID is more accurate, at PID's (TV 2) uk-arc is."""
+    fs = _front_set(dict(FRONT_SCALE, pid=8.0), power={"pid": 2.0}, tuned_tv={"pid": 2.0})
+    r = {x.id: x for x in evaluate_claims(_paper_like_evidence(fronts=fs))}
+    assert r["error-below-pid-under-load"].verdict == DEPENDS
+    c = r["error-below-pid-under-load"].comparisons[0]
+    assert c.levels == (30.0, 2.0) and c.x[0] > c.y[0] and c.x[1] < c.y[1]
+    assert "TV <= 30 A/s: " in c.describe() and "TV <= 2 A/s: " in c.describe()
 
 
 def test_claims_read_the_paper_numbers_from_the_scenarios():

@@ -4,7 +4,18 @@ import math
 
 import pytest
 
-from cobot_uk.paper.verdict import FLOORS, NO, TIE, YES, all_of, decide_pair, greater, less
+from cobot_uk.paper.verdict import (
+    DEPENDS,
+    FLOORS,
+    NO,
+    TIE,
+    YES,
+    all_of,
+    at_levels,
+    decide_pair,
+    greater,
+    less,
+)
 
 
 def test_a_clear_difference_on_every_seed_decides():
@@ -50,6 +61,13 @@ def test_parts_combine():
     assert all_of([YES, YES]) == YES
     assert all_of([YES, TIE]) == TIE
     assert all_of([TIE, NO, YES]) == NO
+    assert all_of([YES, DEPENDS, TIE]) == DEPENDS and all_of([DEPENDS, NO]) == NO
+
+
+def test_levels_that_disagree_are_a_finding_not_noise():
+    assert at_levels([YES, YES]) == YES and at_levels([NO, NO]) == NO
+    assert at_levels([YES, NO]) == DEPENDS
+    assert at_levels([YES, TIE]) == TIE
     with pytest.raises(ValueError):
         all_of([])
     with pytest.raises(ValueError, match="as many values"):

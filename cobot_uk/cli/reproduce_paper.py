@@ -27,7 +27,7 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     from cobot_uk.paper.fronts import FRONTS_FILE
     from cobot_uk.paper.reproduce import reproduce, write_outputs
-    from cobot_uk.paper.verdict import NO, TIE, YES
+    from cobot_uk.paper.verdict import DEPENDS, NO, TIE, YES
 
     t0 = time.perf_counter()
 
@@ -45,10 +45,11 @@ def main(argv: list[str] | None = None) -> int:
     except CobotUKError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    n = {v: sum(c.verdict == v for c in rep.claims) for v in (YES, NO, TIE)}
+    n = {v: sum(c.verdict == v for c in rep.claims) for v in (YES, NO, TIE, DEPENDS)}
     print(f"\n{n[YES]} of {len(rep.claims)} claims of the paper reproduced, {n[NO]} not, "
-          f"{n[TIE]} not distinguishable ({len(rep.seeds)} plant seeds):")  # fmt: skip
-    mark = {YES: "yes", NO: " no", TIE: " ~ "}
+          f"{n[TIE]} not distinguishable, {n[DEPENDS]} depend on the operating point "
+          f"({len(rep.seeds)} plant seeds):")  # fmt: skip
+    mark = {YES: "yes", NO: " no", TIE: " ~ ", DEPENDS: "<->"}
     for c in rep.claims:
         print(f"  [{mark[c.verdict]}] {c.claim}")
     print(f"\nwrote {', '.join(p.name for p in written)} into {a.out}/ "

@@ -23,7 +23,7 @@ from cobot_uk.scenario.build import resolve_robot
 from cobot_uk.scenario.defaults import default_scenario
 from cobot_uk.scenario.schema import TASK_KINDS
 
-DEFAULT_CONTROLLERS = "uk-arc,pid,smc,asmc,ctc"
+DEFAULT_CONTROLLERS = "uk-arc,uk-arc-bl,pid,smc,asmc,ctc"
 DEFAULT_ROBOT = "panda"
 
 

@@ -30,12 +30,14 @@ from cobot_uk.analysis.metrics import TrackingMetrics
 from cobot_uk.analysis.pareto import best_at
 from cobot_uk.paper.ablation import without_p3
 from cobot_uk.paper.verdict import (
+    DEPENDS,
     NO,
     RELATIVE_MARGIN,
     TIE,
     YES,
     Comparison,
     all_of,
+    at_levels,
     decide_pair,
     greater,
     less,
@@ -197,12 +199,7 @@ def on_fronts(E: Evidence, scenario: str, x: str, y: str, judge: str) -> Compari
         xs.append(bx)
         ys.append(by)
         verdicts.append(decide_pair(bx, by, unit, rel))
-    if all(v == YES for v in verdicts):
-        verdict = YES
-    elif all(v == NO for v in verdicts):
-        verdict = NO
-    else:
-        verdict = TIE
+    verdict = at_levels(verdicts)
     what = "steady error" if judge == "accuracy" else "TV"
     level_name = "TV <= ... A/s" if judge == "accuracy" else "steady error <= ... deg"
     label = (f"least {what} of {x} < {y} at matched {level_name.split(' <=')[0]} (levels: the "
@@ -496,12 +493,13 @@ def evaluate_claims(evidence: Evidence) -> list[ClaimResult]:
 
 
 def claims_markdown(results: Sequence[ClaimResult]) -> str:
-    n = {v: sum(r.verdict == v for r in results) for v in (YES, NO, TIE)}
+    n = {v: sum(r.verdict == v for r in results) for v in (YES, NO, TIE, DEPENDS)}
     lines = [
         "# The paper's claims on this simulation",
         "",
         f"{n[YES]} of {len(results)} claims reproduced, {n[NO]} not reproduced, {n[TIE]} not "
-        "distinguishable (numbers from `python scripts/reproduce_paper.py`; the margins and "
+        f"distinguishable, {n[DEPENDS]} depending on the operating point (numbers from "
+        "`python scripts/reproduce_paper.py`; the margins and "
         "the evidence each claim is judged on are defined in `cobot_uk/paper/verdict.py` and "
         "`cobot_uk/paper/claims.py`). Ranges a..b are over the plant seeds; a comparison on the "
         "fronts gives each side's value at each matched level.",
@@ -511,7 +509,8 @@ def claims_markdown(results: Sequence[ClaimResult]) -> str:
     ]
     for r in results:
         measured = "<br>".join(c.describe() for c in r.comparisons)
-        mark = {YES: "yes", NO: "**no**", TIE: "*not distinguishable*"}[r.verdict]
+        mark = {YES: "yes", NO: "**no**", TIE: "*not distinguishable*",
+                DEPENDS: "*depends on the operating point*"}[r.verdict]  # fmt: skip
         note = f" ({r.note})" if r.note else ""
         lines.append(
             f"| {r.claim}{note} | {r.source} | {r.judged_on} | {r.criterion} | "

@@ -16,8 +16,11 @@ joint, 2.7e-5 deg each), 0.1 % of overshoot, 5 ms (five control periods) of rise
 time, 0.5 A/s of current total variation.
 
 Threshold claims (``x < T`` for a number ``T`` of the paper) use the same rule with ``T`` as
-the other side. Claims made of parts combine with :func:`all_of`: "yes" if every part is
-"yes", "no" if any part is "no", else "not distinguishable".
+the other side. A comparison on the fronts is decided at two matched levels instead of over
+seeds; when it holds at one and is reversed at the other, it "depends on the operating point"
+(:data:`DEPENDS`), a finding rather than noise. Claims made of parts combine with
+:func:`all_of`: "yes" if every part is "yes", "no" if any part is "no", else "depends on the
+operating point" if a part does, else "not distinguishable".
 """
 
 from __future__ import annotations
@@ -27,7 +30,8 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 YES, NO, TIE = "yes", "no", "not distinguishable"
-VERDICTS = (YES, NO, TIE)
+DEPENDS = "depends on the operating point"  # fronts: holds at one level, reversed at another
+VERDICTS = (YES, NO, TIE, DEPENDS)
 RELATIVE_MARGIN = 0.10
 
 # resolution of each kind of measure (see the module docstring)
@@ -113,7 +117,7 @@ def greater(
 
 
 def all_of(verdicts: Iterable[str]) -> str:
-    """A claim made of parts: "yes" if all are, "no" if any is, else "not distinguishable"."""
+    """A claim made of parts (see the module docstring for the order of precedence)."""
     verdicts = list(verdicts)
     if not verdicts:
         raise ValueError("a claim needs at least one part")
@@ -121,6 +125,21 @@ def all_of(verdicts: Iterable[str]) -> str:
         return YES
     if any(v == NO for v in verdicts):
         return NO
+    if any(v == DEPENDS for v in verdicts):
+        return DEPENDS
+    return TIE
+
+
+def at_levels(per_level: Iterable[str]) -> str:
+    """One comparison decided at several matched levels: "yes" / "no" if every level agrees,
+    "depends on the operating point" if some say yes and some no, else "not distinguishable"."""
+    per_level = set(per_level)
+    if per_level == {YES}:
+        return YES
+    if per_level == {NO}:
+        return NO
+    if {YES, NO} <= per_level:
+        return DEPENDS
     return TIE
 
 
