@@ -104,12 +104,12 @@ def test_script_entry_point_help():
 
 
 def test_main_job_defaults_to_the_panda_with_uk_and_baselines(tmp_path, capsys):
-    """`run_arm.py --task sine` (shortened): Panda, UK + the four baselines, animation."""
+    """`run_arm.py --task sine` (shortened): Panda, UK, its variant and the four baselines."""
     out = tmp_path / "run"
     assert main(["--task", "sine", "--duration", "0.3", "--seed", "4", "--out", str(out)]) == 0
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["robot"] == "panda"
-    assert list(doc["controllers"]) == ["uk-arc", "pid", "smc", "asmc", "ctc"]
+    assert list(doc["controllers"]) == ["uk-arc", "uk-arc-bl", "pid", "smc", "asmc", "ctc"]
     assert len(doc["controllers"]["uk-arc"]["per_joint_rms_error"]) == 7
     html = (out / "animation.html").read_text()
     assert "MeshCat.Viewer" in html and len(html) > 1_000_000  # meshes embedded

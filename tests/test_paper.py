@@ -11,7 +11,7 @@ from cobot_uk.controllers import CONTROLLERS
 from cobot_uk.paper.claims import CLAIMS, Evidence, claims_markdown, evaluate_claims
 from cobot_uk.paper.fronts import FrontSet
 from cobot_uk.paper.reproduce import PAPER_SCENARIOS, SCENARIO_DIR
-from cobot_uk.paper.verdict import DEPENDS, NO, TIE, YES
+from cobot_uk.paper.verdict import DEPENDS, NO, TIE, VERDICTS, YES
 from cobot_uk.scenario import build_simulation, load_scenario
 from cobot_uk.tuning.fronts import Evaluation, Front
 
@@ -211,7 +211,7 @@ def test_reproduce_writes_everything(tmp_path):
     ablated = doc["scenarios"]["paper_step"]["controllers"]["uk-p1p2@uk-arc"]["gains"]
     assert ablated["kappa"] == step["gains"]["kappa"] and ablated["eta"] == step["gains"]["eta"]
     claims = json.loads((tmp_path / "claims.json").read_text())
-    assert all(c["verdict"] in (YES, NO, TIE) and c["comparisons"] for c in claims)
+    assert all(c["verdict"] in VERDICTS and c["comparisons"] for c in claims)
     names = len(CONTROLLERS) + len(ABLATIONS)
     assert len(list(Path(tmp_path, "logs").glob("*.npz"))) == len(PAPER_SCENARIOS) * names
     assert len(rep.ablation) == len(PAPER_SCENARIOS) * 2  # uk-arc and uk-arc-bl
