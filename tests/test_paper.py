@@ -175,6 +175,24 @@ def test_fronts_that_cross_make_the_claim_depend_on_the_operating_point():
     assert "TV <= 30 A/s: " in c.describe() and "TV <= 2 A/s: " in c.describe()
 
 
+def test_the_same_claims_judge_another_law_on_its_own_runs():
+    """law="uk-arc-bl": its runs and its own ablations stand where uk-arc's did."""
+    E = _paper_like_evidence()
+    for per in E.metrics.values():
+        for name in list(per):
+            if "uk-arc" in name:
+                per[name.replace("uk-arc", "uk-arc-bl")] = per.pop(name)
+    for per in (*E.fronts.fronts.values(), *E.fronts.tuned.values()):
+        per["uk-arc-bl"] = per.pop("uk-arc")
+    variant = replace(E, law="uk-arc-bl")
+    results = evaluate_claims(variant)
+    assert all(r.verdict == YES for r in results), [r.id for r in results if not r.reproduced]
+    labels = " ".join(c.label for r in results for c in r.comparisons)
+    assert "uk-p1p2@uk-arc-bl" in labels and "uk-arc " not in labels
+    with pytest.raises(KeyError):
+        evaluate_claims(E)  # the paper's law has no runs left in this evidence
+
+
 def test_claims_read_the_paper_numbers_from_the_scenarios():
     evidence = _paper_like_evidence()
     assert evidence.step_deg() == 60.0 and evidence.offset_deg() == 20.0
@@ -198,7 +216,8 @@ def test_reproduce_writes_everything(tmp_path):
 
     rep = reproduce(engine="serial", duration_scale=0.25, seeds=(0, 1))
     written = {p.name for p in write_outputs(rep, tmp_path)}
-    assert {"metrics.json", "claims.json", "claims.md", "ablation.md", "ablation.png",
+    assert {"metrics.json", "claims.json", "claims.md", "claims_uk-arc-bl.md", "ablation.md",
+            "ablation.png",
             "fig3_step.png", "fig4_sine.png", "fig6_comparison.png",
             "fig7_loads.png"} <= written  # fmt: skip
     import json

@@ -50,8 +50,10 @@ def main(argv: list[str] | None = None) -> int:
           f"{n[TIE]} not distinguishable, {n[DEPENDS]} depend on the operating point "
           f"({len(rep.seeds)} plant seeds):")  # fmt: skip
     mark = {YES: "yes", NO: " no", TIE: " ~ ", DEPENDS: "<->"}
+    variant = {c.id: c.verdict for c in rep.variant_claims}
+    print("  (uk-arc | the variant uk-arc-bl in its place)")
     for c in rep.claims:
-        print(f"  [{mark[c.verdict]}] {c.claim}")
+        print(f"  [{mark[c.verdict]} | {mark[variant.get(c.id, TIE)]}] {c.claim}")
     print(f"\nwrote {', '.join(p.name for p in written)} into {a.out}/ "
           f"in {time.perf_counter() - t0:.1f} s")  # fmt: skip
     return 0

@@ -23,6 +23,7 @@ ABLATIONS: dict[str, tuple[str, str]] = {
     "uk-p1p2@uk-arc": ("uk-p1p2", "uk-arc"),
     "uk-p1@uk-arc": ("uk-p1", "uk-arc"),
     "uk-p1p2@uk-arc-bl": ("uk-p1p2", "uk-arc-bl"),
+    "uk-p1@uk-arc-bl": ("uk-p1", "uk-arc-bl"),
 }
 UK_KEYS = {f.name for f in fields(UKGains)} | {"kappa"}
 

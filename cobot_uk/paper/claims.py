@@ -43,8 +43,7 @@ from cobot_uk.paper.verdict import (
     less,
 )
 
-UK = "uk-arc"
-P1, P1P2 = "uk-p1@uk-arc", without_p3(UK)
+LAWS = ("uk-arc", "uk-arc-bl")  # the paper's law, and the variant judged by the same claims
 SETTLING_BAND_PCT = 2.0  # the step metrics' settling band (analysis.metrics)
 LOAD05_BAND_DEG = 0.2  # paper 4.1.4: "the tracking error remains within +-0.2 deg"
 
@@ -62,6 +61,17 @@ class Evidence:
     metrics: Mapping[str, Mapping[str, Sequence[TrackingMetrics]]]
     scenarios: Mapping[str, Any]
     fronts: Any = None
+    law: str = "uk-arc"  # the controller in the role of "the proposed controller", p1+p2+p3
+
+    @property
+    def p1(self) -> str:
+        """The law with p2 and p3 removed, at its gains."""
+        return f"uk-p1@{self.law}"
+
+    @property
+    def p1p2(self) -> str:
+        """The law with p3 removed, at its gains."""
+        return without_p3(self.law)
 
     def seeds(self, scenario: str, name: str, measure: str) -> tuple[float, ...]:
         """``measure`` of run ``name`` on ``scenario``, one value per seed (nan if absent)."""
@@ -212,10 +222,10 @@ def on_fronts(E: Evidence, scenario: str, x: str, y: str, judge: str) -> Compari
 
 def _p1_step(E: Evidence) -> list[Comparison]:
     half = 0.5 * E.step_deg()
-    s = E.seeds("paper_step", P1, "steady_error")
+    s = E.seeds("paper_step", E.p1, "steady_error")
     return [
         greater(
-            f"steady error of {P1} on paper_step > half the {E.step_deg():g} deg step",
+            f"steady error of {E.p1} on paper_step > half the {E.step_deg():g} deg step",
             s,
             half,
             "deg",
@@ -225,10 +235,10 @@ def _p1_step(E: Evidence) -> list[Comparison]:
 
 def _p1_offset(E: Evidence) -> list[Comparison]:
     half = 0.5 * E.offset_deg()
-    s = E.seeds("paper_sine", P1, "steady_error")
+    s = E.seeds("paper_sine", E.p1, "steady_error")
     return [
         greater(
-            f"steady error of {P1} on paper_sine > half the {E.offset_deg():g} deg initial offset",
+            f"steady error of {E.p1} on paper_sine > half the {E.offset_deg():g} deg offset",
             s,
             half,
             "deg",
@@ -238,10 +248,11 @@ def _p1_offset(E: Evidence) -> list[Comparison]:
 
 def _p1p2_recovers(E: Evidence) -> list[Comparison]:
     tenth = 0.1 * E.offset_deg()
-    s = E.seeds("paper_sine", P1P2, "steady_error")
+    s = E.seeds("paper_sine", E.p1p2, "steady_error")
     return [
         less(
-            f"steady error of {P1P2} on paper_sine < a tenth of the {E.offset_deg():g} deg offset",
+            f"steady error of {E.p1p2} on paper_sine < a tenth of the {E.offset_deg():g} deg "
+            "offset",
             s,
             tenth,
             "deg",
@@ -250,17 +261,17 @@ def _p1p2_recovers(E: Evidence) -> list[Comparison]:
 
 
 def _p1p2_overshoots(E: Evidence) -> list[Comparison]:
-    a = E.seeds("paper_step", P1P2, "overshoot_pct")
-    b = E.seeds("paper_step", UK, "overshoot_pct")
-    return [greater(f"overshoot of {P1P2} > {UK} on paper_step", a, b, "pct")]
+    a = E.seeds("paper_step", E.p1p2, "overshoot_pct")
+    b = E.seeds("paper_step", E.law, "overshoot_pct")
+    return [greater(f"overshoot of {E.p1p2} > {E.law} on paper_step", a, b, "pct")]
 
 
 def _p1p2_residual(E: Evidence) -> list[Comparison]:
     return [
         greater(
-            f"steady error of {P1P2} > {UK} on {sc}",
-            E.seeds(sc, P1P2, "steady_error"),
-            E.seeds(sc, UK, "steady_error"),
+            f"steady error of {E.p1p2} > {E.law} on {sc}",
+            E.seeds(sc, E.p1p2, "steady_error"),
+            E.seeds(sc, E.law, "steady_error"),
             "deg",
         )
         for sc in ("paper_step", "paper_sine")
@@ -269,27 +280,27 @@ def _p1p2_residual(E: Evidence) -> list[Comparison]:
 
 def _smallest_steady(scenario: str) -> Callable[[Evidence], list[Comparison]]:
     def decide(E: Evidence) -> list[Comparison]:
-        uk = E.seeds(scenario, UK, "steady_error")
+        uk = E.seeds(scenario, E.law, "steady_error")
         out = [
             less(
-                f"steady error of {UK} < {a} on {scenario}",
+                f"steady error of {E.law} < {a} on {scenario}",
                 uk,
                 E.seeds(scenario, a, "steady_error"),
                 "deg",
             )
-            for a in (P1, P1P2)
+            for a in (E.p1, E.p1p2)
         ]
-        out += [on_fronts(E, scenario, UK, b, "accuracy") for b in ("pid", "smc", "asmc")]
+        out += [on_fronts(E, scenario, E.law, b, "accuracy") for b in ("pid", "smc", "asmc")]
         return out
 
     return decide
 
 
 def _little_overshoot(E: Evidence) -> list[Comparison]:
-    o = E.seeds("paper_step", UK, "overshoot_pct")
+    o = E.seeds("paper_step", E.law, "overshoot_pct")
     return [
         less(
-            f"overshoot of {UK} on paper_step < the {SETTLING_BAND_PCT:g} % settling band",
+            f"overshoot of {E.law} on paper_step < the {SETTLING_BAND_PCT:g} % settling band",
             o,
             SETTLING_BAND_PCT,
             "pct",
@@ -300,9 +311,9 @@ def _little_overshoot(E: Evidence) -> list[Comparison]:
 def _pid_slower(E: Evidence) -> list[Comparison]:
     return [
         greater(
-            f"{what} of pid > {UK} on paper_step",
+            f"{what} of pid > {E.law} on paper_step",
             E.seeds("paper_step", "pid", m),
-            E.seeds("paper_step", UK, m),
+            E.seeds("paper_step", E.law, m),
             "s",
         )
         for what, m in (("rise time", "rise_time_s"), ("settling time", "settling_time_s"))
@@ -310,15 +321,15 @@ def _pid_slower(E: Evidence) -> list[Comparison]:
 
 
 def _smc_chatters(E: Evidence) -> list[Comparison]:
-    return [on_fronts(E, sc, UK, "smc", "smoothness") for sc in ("paper_step", "paper_sine")]
+    return [on_fronts(E, sc, E.law, "smc", "smoothness") for sc in ("paper_step", "paper_sine")]
 
 
 def _smc_slower_overshoot(E: Evidence) -> list[Comparison]:
     return [
         greater(
-            f"{what} of smc > {UK} on paper_step",
+            f"{what} of smc > {E.law} on paper_step",
             E.seeds("paper_step", "smc", m),
-            E.seeds("paper_step", UK, m),
+            E.seeds("paper_step", E.law, m),
             unit,
         )
         for what, m, unit in (
@@ -331,9 +342,9 @@ def _smc_slower_overshoot(E: Evidence) -> list[Comparison]:
 def _asmc_faster_start(E: Evidence) -> list[Comparison]:
     return [
         less(
-            f"rise time of asmc < {UK} on paper_step",
+            f"rise time of asmc < {E.law} on paper_step",
             E.seeds("paper_step", "asmc", "rise_time_s"),
-            E.seeds("paper_step", UK, "rise_time_s"),
+            E.seeds("paper_step", E.law, "rise_time_s"),
             "s",
         )
     ]
@@ -342,21 +353,21 @@ def _asmc_faster_start(E: Evidence) -> list[Comparison]:
 def _asmc_between(E: Evidence) -> list[Comparison]:
     out = []
     for sc in ("paper_step", "paper_sine"):
-        out.append(on_fronts(E, sc, UK, "asmc", "accuracy"))
+        out.append(on_fronts(E, sc, E.law, "asmc", "accuracy"))
         out.append(on_fronts(E, sc, "asmc", "smc", "accuracy"))
     return out
 
 
 def _asmc_peaks(E: Evidence) -> list[Comparison]:
     sc = "paper_sine"
-    a_peak, u_peak = E.seeds(sc, "asmc", "near_peak_error"), E.seeds(sc, UK, "near_peak_error")
-    a_rest, u_rest = E.seeds(sc, "asmc", "off_peak_error"), E.seeds(sc, UK, "off_peak_error")
+    a_peak, u_peak = E.seeds(sc, "asmc", "near_peak_error"), E.seeds(sc, E.law, "near_peak_error")
+    a_rest, u_rest = E.seeds(sc, "asmc", "off_peak_error"), E.seeds(sc, E.law, "off_peak_error")
     ratio_peak = tuple(a / u for a, u in zip(a_peak, u_peak, strict=True))
     ratio_rest = tuple(a / u for a, u in zip(a_rest, u_rest, strict=True))
     return [
-        greater(f"mean |e| near the peaks (t >= 2 s): asmc > {UK}", a_peak, u_peak, "deg"),
+        greater(f"mean |e| near the peaks (t >= 2 s): asmc > {E.law}", a_peak, u_peak, "deg"),
         greater(
-            f"asmc / {UK} mean |e| ratio: near the peaks > elsewhere",
+            f"asmc / {E.law} mean |e| ratio: near the peaks > elsewhere",
             ratio_peak,
             ratio_rest,
             "ratio",
@@ -365,10 +376,10 @@ def _asmc_peaks(E: Evidence) -> list[Comparison]:
 
 
 def _load05_band(E: Evidence) -> list[Comparison]:
-    e = E.seeds("paper_sine_load05", UK, "max_error_after_2s")
+    e = E.seeds("paper_sine_load05", E.law, "max_error_after_2s")
     return [
         less(
-            f"max |e| of {UK} for t >= 2 s on paper_sine_load05 < {LOAD05_BAND_DEG} deg",
+            f"max |e| of {E.law} for t >= 2 s on paper_sine_load05 < {LOAD05_BAND_DEG} deg",
             e,
             LOAD05_BAND_DEG,
             "deg",
@@ -378,7 +389,7 @@ def _load05_band(E: Evidence) -> list[Comparison]:
 
 def _smoother(E: Evidence) -> list[Comparison]:
     return [
-        on_fronts(E, sc, UK, other, "smoothness")
+        on_fronts(E, sc, E.law, other, "smoothness")
         for sc in ("paper_sine", "paper_sine_load05", "paper_sine_load10")
         for other in ("pid", "smc")
     ]
@@ -386,14 +397,15 @@ def _smoother(E: Evidence) -> list[Comparison]:
 
 def _below_pid_under_load(E: Evidence) -> list[Comparison]:
     return [
-        on_fronts(E, sc, UK, "pid", "accuracy") for sc in ("paper_sine_load05", "paper_sine_load10")
+        on_fronts(E, sc, E.law, "pid", "accuracy")
+        for sc in ("paper_sine_load05", "paper_sine_load10")
     ]
 
 
 def _smc_between_loads(E: Evidence) -> list[Comparison]:
     out = []
     for sc in ("paper_sine_load05", "paper_sine_load10"):
-        out.append(on_fronts(E, sc, UK, "smc", "accuracy"))
+        out.append(on_fronts(E, sc, E.law, "smc", "accuracy"))
         out.append(on_fronts(E, sc, "smc", "pid", "accuracy"))
     return out
 
@@ -408,13 +420,13 @@ _SMOOTH = "fronts: smoother at matched accuracy"
 
 CLAIMS: tuple[Claim, ...] = (
     Claim("p1-fails-step", "p1 alone does not follow the step.", "4.1.1, Fig. 3",
-          "steady error of p1 (uk-arc's gains) > half the step", EQUAL, _p1_step,
+          "steady error of p1 (at the law's gains) > half the step", EQUAL, _p1_step,
           note=_CONSTRUCTION),
     Claim("p1-fails-offset", "p1 alone does not recover from the initial offset.", "4.1.2, Fig. 4",
-          "steady error of p1 (uk-arc's gains) > half the initial offset", EQUAL, _p1_offset,
+          "steady error of p1 (at the law's gains) > half the initial offset", EQUAL, _p1_offset,
           note=_CONSTRUCTION),
     Claim("p1p2-recovers", "p1+p2 removes the initial incompatibility.", "4.1.2, Fig. 4",
-          "steady error of p1+p2 (uk-arc's gains) < a tenth of the offset", EQUAL,
+          "steady error of p1+p2 (at the law's gains) < a tenth of the offset", EQUAL,
           _p1p2_recovers),
     Claim("p1p2-overshoots", "Without p3, p1+p2 overshoots the step.", "4.1.1, Fig. 3",
           "overshoot of p1+p2 > that of p1+p2+p3, at the same gains", EQUAL, _p1p2_overshoots),
@@ -425,57 +437,57 @@ CLAIMS: tuple[Claim, ...] = (
     Claim("p1p2p3-smallest-steady-step",
           "p1+p2+p3 has the smallest steady-state error of the six controllers on the step.",
           "4.1.1, Fig. 3",
-          "uk-arc below p1 and p1+p2 at its gains, and below PID, SMC, ASMC at matched chattering",
+          "p1+p2+p3 below p1, p1+p2 at its gains, and below PID, SMC, ASMC at matched chattering",
           f"{EQUAL} + {_ACC}", _smallest_steady("paper_step")),
     Claim("p1p2p3-smallest-steady-sine",
           "p1+p2+p3 has the smallest steady-state error of the six controllers on the sine.",
           "4.1.2, Fig. 4(b)",
-          "uk-arc below p1 and p1+p2 at its gains, and below PID, SMC, ASMC at matched chattering",
+          "p1+p2+p3 below p1, p1+p2 at its gains, and below PID, SMC, ASMC at matched chattering",
           f"{EQUAL} + {_ACC}", _smallest_steady("paper_sine")),
     Claim("p1p2p3-little-overshoot", "p1+p2+p3 responds to the step with little overshoot.",
           "4.1.1, Fig. 3",
-          f"overshoot of uk-arc < {SETTLING_BAND_PCT:g} %, inside the settling band (so it does "
+          f"overshoot of p1+p2+p3 < {SETTLING_BAND_PCT:g} %, inside the settling band (so it does "
           "not delay settling)", TUNED, _little_overshoot),
     Claim("pid-slower", "PID responds to the step more slowly than p1+p2+p3.", "4.1.1, Fig. 3",
-          "10-90 % rise time and 2 % settling time of pid both > those of uk-arc", TUNED,
+          "10-90 % rise time and 2 % settling time of pid both > those of p1+p2+p3", TUNED,
           _pid_slower),
     Claim("smc-chatters", "SMC chatters (its current is rougher than p1+p2+p3's).",
           "4.1.1, 4.1.3, Figs. 3, 6(c)",
-          "current TV of smc > uk-arc's at matched steady error, on the step and the sine",
+          "current TV of smc > p1+p2+p3's at matched steady error, on the step and the sine",
           _SMOOTH, _smc_chatters),
     Claim("smc-slower-overshoot", "SMC is slower and overshoots more than p1+p2+p3 on the step.",
-          "4.1.1, Fig. 3", "rise time and overshoot of smc both > those of uk-arc", TUNED,
+          "4.1.1, Fig. 3", "rise time and overshoot of smc both > those of p1+p2+p3", TUNED,
           _smc_slower_overshoot),
     Claim("asmc-faster-start", "ASMC starts slightly faster than p1+p2+p3.", "4.1.1, Fig. 3",
-          "10-90 % rise time of asmc < that of uk-arc", TUNED, _asmc_faster_start),
+          "10-90 % rise time of asmc < that of p1+p2+p3", TUNED, _asmc_faster_start),
     Claim("asmc-error-between",
           "ASMC keeps a larger steady error than p1+p2+p3, and a smaller one than SMC.",
           "4.1.1-4.1.2, Figs. 3-4",
-          "steady error uk-arc < asmc < smc at matched chattering, on the step and the sine",
+          "steady error p1+p2+p3 < asmc < smc at matched chattering, on the step and the sine",
           _ACC, _asmc_between),
     Claim("asmc-error-at-peaks",
           "ASMC's error is larger than p1+p2+p3's, particularly near the sine's peaks.",
           "4.1.2, Fig. 4(b)",
-          "near the peaks (|q_d| > 0.9 A, t >= 2 s) asmc's mean |e| > uk-arc's, and the ratio "
-          "asmc / uk-arc is larger there than elsewhere", TUNED, _asmc_peaks),
+          "near the peaks (|q_d| > 0.9 A, t >= 2 s) asmc's mean |e| > p1+p2+p3's, and the ratio "
+          "asmc / p1+p2+p3 is larger there than elsewhere", TUNED, _asmc_peaks),
     Claim("load05-within-0.2deg",
           "With 0.5 kg, the proposed controller's error stays within +-0.2 deg.",
-          "4.1.4, Fig. 7(a)", "uk-arc max |e| on paper_sine_load05 for t >= 2 s < 0.2 deg",
+          "4.1.4, Fig. 7(a)", "p1+p2+p3 max |e| on paper_sine_load05 for t >= 2 s < 0.2 deg",
           TUNED, _load05_band),
     Claim("current-smoother",
           "The proposed controller's current is smoother than PID's and SMC's.",
           "4.1.3-4.1.4, Figs. 6(c), 7(b), 7(d)",
-          "current TV of uk-arc < pid's and smc's at matched steady error, on the sine and both "
+          "current TV of p1+p2+p3 < pid's and smc's at matched steady error, on the sine and both "
           "loads", _SMOOTH, _smoother),
     Claim("error-below-pid-under-load",
           "Under 0.5 kg and 1 kg loads the proposed controller's error is smaller than PID's.",
           "4.1.4, Figs. 7(a), 7(c)",
-          "steady error of uk-arc < pid's at matched chattering on both load scenarios", _ACC,
+          "steady error of p1+p2+p3 < pid's at matched chattering on both load scenarios", _ACC,
           _below_pid_under_load),
     Claim("smc-between-under-load",
           "Under load, SMC's error lies between PID's and the proposed controller's.",
           "4.1.4, Figs. 7(a), 7(c)",
-          "steady error uk-arc < smc < pid at matched chattering on both load scenarios", _ACC,
+          "steady error p1+p2+p3 < smc < pid at matched chattering on both load scenarios", _ACC,
           _smc_between_loads),
 )  # fmt: skip
 
@@ -489,13 +501,16 @@ CREDITS_P3 = (
 
 
 def evaluate_claims(evidence: Evidence) -> list[ClaimResult]:
+    """Every claim, with ``evidence.law`` as the proposed controller."""
     return [claim.evaluate(evidence) for claim in CLAIMS]
 
 
-def claims_markdown(results: Sequence[ClaimResult]) -> str:
+def claims_markdown(results: Sequence[ClaimResult], law: str = "uk-arc") -> str:
+    """The claims as a markdown table; ``law``: the controller judged as p1+p2+p3."""
     n = {v: sum(r.verdict == v for r in results) for v in (YES, NO, TIE, DEPENDS)}
+    role = "the paper's law" if law == "uk-arc" else "a variant, not the paper's law"
     lines = [
-        "# The paper's claims on this simulation",
+        f"# The paper's claims on this simulation, with `{law}` ({role}) as p1+p2+p3",
         "",
         f"{n[YES]} of {len(results)} claims reproduced, {n[NO]} not reproduced, {n[TIE]} not "
         f"distinguishable, {n[DEPENDS]} depending on the operating point (numbers from "

@@ -43,8 +43,9 @@ class Reproduction:
     metrics: dict[str, dict[str, list[TrackingMetrics]]]  # ... -> metrics per seed
     gains: dict[str, dict[str, dict]]
     seeds: tuple[int, ...]
-    claims: list[ClaimResult]
+    claims: list[ClaimResult]  # with uk-arc as the proposed controller
     ablation: list[dict]
+    variant_claims: list[ClaimResult]  # the same claims with uk-arc-bl in its place
 
 
 def extra_metrics(result: RunResult, scenario: Scenario) -> dict[str, float]:
@@ -108,11 +109,13 @@ def reproduce(
         if sc.plant.seed == seeds[0]:
             results[sc.name][name], gains[sc.name][name] = jr.result, jr.gains
     claims: list[ClaimResult] = []
+    variant: list[ClaimResult] = []
     if set(controllers) >= set(CONTROLLERS):
         front_set = FrontSet.load(fronts) if isinstance(fronts, Path) else fronts
         claims = evaluate_claims(Evidence(metrics, base, front_set))
+        variant = evaluate_claims(Evidence(metrics, base, front_set, law="uk-arc-bl"))
     ablation = ablation_rows(metrics, [c for c in UK_LAWS if c in controllers])
-    return Reproduction(results, metrics, gains, seeds, claims, ablation)
+    return Reproduction(results, metrics, gains, seeds, claims, ablation, variant)
 
 
 def ablation_rows(metrics: dict[str, dict[str, list[TrackingMetrics]]], laws: Sequence[str]):
@@ -192,14 +195,16 @@ def write_outputs(rep: Reproduction, out: Path) -> list[Path]:
     path = out / "metrics.json"
     path.write_text(json.dumps(doc, indent=1, default=json_default))
     written.append(path)
-    if rep.claims:
-        path = out / "claims.json"
-        path.write_text(
-            json.dumps([c.to_dict() for c in rep.claims], indent=2, default=json_default)
-        )
+    for law, results, stem in (("uk-arc", rep.claims, "claims"),
+                               ("uk-arc-bl", rep.variant_claims, "claims_uk-arc-bl")):  # fmt: skip
+        if not results:
+            continue
+        path = out / f"{stem}.json"
+        claims = [c.to_dict() for c in results]
+        path.write_text(json.dumps(claims, indent=2, default=json_default))
         written.append(path)
-        path = out / "claims.md"
-        path.write_text(claims_markdown(rep.claims))
+        path = out / f"{stem}.md"
+        path.write_text(claims_markdown(results, law))
         written.append(path)
     if rep.ablation:
         path = out / "ablation.md"
