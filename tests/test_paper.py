@@ -58,12 +58,23 @@ def test_paper_scenarios_carry_gains_from_one_rule():
         assert set(sc.controllers) == set(CONTROLLERS), name
         assert sc.tuning["tuned_on"] == "paper_step" and sc.tuning["budget"] > 0
         assert "same rule" in sc.tuning["note"]
-        for c in CONTROLLERS:  # the tuned gains beat (or equal) the defaults on the tuning run
-            assert sc.tuning["score"][c] <= sc.tuning["default_score"][c]
         tables.append(sc.controllers)
     assert all(t == tables[0] for t in tables)  # same gains in every scenario
     truth = [load_scenario(SCENARIO_DIR / f"{n}.toml").plant for n in PAPER_SCENARIOS]
     assert [p.payload_kg for p in truth] == [0.0, 0.0, 0.5, 1.0]
+
+
+def test_stored_tuning_scores_are_reproduced_by_the_stored_gains():
+    """Each controller's gains in the scenario files give, run again on the tuning scenario,
+    the score the tuner recorded for them: the provenance is a measurement, not a label."""
+    from cobot_uk.tuning import Objective
+
+    sc = load_scenario(SCENARIO_DIR / "paper_step.toml")
+    objective = Objective()
+    assert sc.tuning["objective"] == objective.describe()
+    for c in CONTROLLERS:
+        score = objective.evaluate(build_simulation(sc, c))
+        assert score == pytest.approx(sc.tuning["score"][c], rel=1e-5), c
 
 
 def _metrics(steady, tv, rise=0.2, overshoot=1.0, settle=0.3, extra=None):

@@ -22,13 +22,19 @@ def test_unit_mapping_round_trips():
         np.testing.assert_allclose(to_unit(name, to_gains(name, u)), u, atol=1e-3)
 
 
-def test_search_respects_its_budget_and_never_worsens_the_default():
+def test_search_respects_its_budget_and_improves_on_a_poor_default():
+    """The default (a 20 rad/s bandwidth) is slow for a 0.5 s step: eight runs of the search
+    find gains at least 15 % better by the objective, and the result is what it says."""
+    from cobot_uk.scenario import build_simulation
+
     sc = default_scenario("joint_module", "step")
     sc = replace(sc, task=replace(sc.task, duration_s=0.5))
-    r = tune(sc, "ctc", budget=8, objective=Objective(duration_s=0.5))
+    objective = Objective(duration_s=0.5)
+    r = tune(sc, "ctc", budget=8, objective=objective)
     assert r.evaluations <= 8
-    assert r.score <= r.default_score
     assert set(r.gains) == {"kp", "kd"}
+    assert r.score < 0.85 * r.default_score
+    assert objective.evaluate(build_simulation(sc, "ctc", r.gains)) == pytest.approx(r.score)
 
 
 def test_objective_penalises_chattering():
