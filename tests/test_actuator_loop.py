@@ -107,3 +107,27 @@ def test_reset_restarts_the_loop(module):
     np.testing.assert_array_equal(act.motor.z, 0.0)
     again = [act.step(np.array([8.0]), np.array([1.0])).tau[0] for _ in range(3)]
     assert again == first
+
+
+def test_substeps_of_the_control_period(module):
+    from cobot_uk.errors import InvalidParameterError
+
+    assert JointModuleActuator([module], 1e-4).substeps == 1  # one current-loop sample
+    fine = JointModuleActuator([module], 3e-4)  # 3e-4 * 1e4 is 3 up to rounding
+    assert fine.substeps == 3 and fine.h == pytest.approx(1e-4, rel=1e-12)
+    with pytest.raises(InvalidParameterError, match="must be an integer"):
+        JointModuleActuator([module], 0.4e-4)
+
+
+def test_drive_modules_must_match_and_rates_agree(module):
+    from dataclasses import replace
+
+    from cobot_uk.actuators.params import CurrentLoopParams
+    from cobot_uk.errors import InvalidParameterError
+
+    for drive in ([module], [module] * 3):
+        with pytest.raises(InvalidParameterError, match=f"must have 2 entries, got {len(drive)}"):
+            JointModuleActuator([module, module], 1e-3, drive_modules=drive)
+    other = replace(module, current_loop=CurrentLoopParams(bandwidth_hz=1000.0, rate_hz=20000.0))
+    with pytest.raises(InvalidParameterError, match="must be the same for all joints"):
+        JointModuleActuator([module, other], 1e-3)
