@@ -95,13 +95,7 @@ def less(
     """Decide ``x < y`` over seeds; a single number on either side stands for every seed."""
     xs, ys = _paired(x, y)
     per_seed = [decide_pair(a, b, unit, relative) for a, b in zip(xs, ys, strict=True)]
-    if all(v == YES for v in per_seed):
-        verdict = YES
-    elif all(v == NO for v in per_seed):
-        verdict = NO
-    else:
-        verdict = TIE
-    return Comparison(label, xs, ys, unit, verdict)
+    return Comparison(label, xs, ys, unit, unanimous(per_seed))
 
 
 def greater(
@@ -130,17 +124,21 @@ def all_of(verdicts: Iterable[str]) -> str:
     return TIE
 
 
-def at_levels(per_level: Iterable[str]) -> str:
-    """One comparison decided at several matched levels: "yes" / "no" if every level agrees,
-    "depends on the operating point" if some say yes and some no, else "not distinguishable"."""
-    per_level = set(per_level)
-    if per_level == {YES}:
+def unanimous(verdicts: Iterable[str], split: str = TIE) -> str:
+    """One comparison decided several times (per seed, or per matched level): "yes" / "no" when
+    every decision agrees, ``split`` when some say yes and some no, else "not distinguishable".
+    Seeds that disagree are noise (``split`` = TIE); levels that disagree are a finding."""
+    decided = set(verdicts)
+    if decided == {YES}:
         return YES
-    if per_level == {NO}:
+    if decided == {NO}:
         return NO
-    if {YES, NO} <= per_level:
-        return DEPENDS
-    return TIE
+    return split if {YES, NO} <= decided else TIE
+
+
+def at_levels(per_level: Iterable[str]) -> str:
+    """A comparison on the fronts, decided at each matched level (see :func:`unanimous`)."""
+    return unanimous(per_level, split=DEPENDS)
 
 
 def _paired(x, y) -> tuple[tuple[float, ...], tuple[float, ...]]:
