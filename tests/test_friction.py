@@ -177,3 +177,17 @@ def test_friction_base_class_is_abstract(params):
 
     with pytest.raises(TypeError, match="abstract"):
         FrictionModel(params)
+
+
+def test_exact_sign_has_the_slope_of_the_smooth_part(params):
+    """smoothing = 0: d sgn / d qdot is taken as 0, so the slopes are f_v and the Stribeck
+    level's derivative."""
+    from dataclasses import replace
+
+    p = replace(params[0], smoothing=0.0)
+    for v in (-0.3, 0.04, 2.0):
+        assert CoulombViscousFriction([p]).slope(np.array([v]))[0] == p.f_v
+        dlevel = (p.f_s - p.f_c) * np.exp(-((v / p.qdot_s) ** 2)) * (-2 * v / p.qdot_s**2)
+        assert StribeckFriction([p]).slope(np.array([v]))[0] == pytest.approx(
+            dlevel * np.sign(v) + p.f_v, rel=1e-12
+        )
