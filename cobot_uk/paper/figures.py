@@ -188,7 +188,7 @@ def fig7_loads(load05: Results, load10: Results, path: Path) -> Path:
 
 
 def fig_ablation(results: Mapping[str, Results], path: Path) -> Path:
-    """What p3 does over a run: the adaptive bound Pi and p3's share |p3| / |p1 + p2| of the
+    """What p3 does over a run: the adaptive gains iota and p3's share |p3| / |p1 + p2| of the
     UK laws, with the error of each law and of its p3-less twin at the same gains."""
     from cobot_uk.paper.ablation import p3_share, without_p3
 
@@ -200,7 +200,10 @@ def fig_ablation(results: Mapping[str, Results], path: Path) -> Path:
             if law not in res:
                 continue
             r, color = res[law], COLORS[law]
-            axes[0, j].semilogy(r.time, r.diagnostics["Pi"][:, 0], color=color, label=LABELS[law])
+            iota = r.diagnostics["iota"]
+            for i, ls in zip(range(iota.shape[1]), ("-", "--", ":"), strict=False):
+                axes[0, j].semilogy(r.time, iota[:, i], color=color, ls=ls, lw=1.0,
+                                    label=f"{LABELS[law]}: iota_{i}")  # fmt: skip
             axes[1, j].semilogy(r.time, np.maximum(p3_share(r), 1e-9), color=color, lw=0.6,
                                 label=LABELS[law])  # fmt: skip
             axes[2, j].plot(r.time, _deg(r.error), color=color, lw=1.0, label=LABELS[law])
@@ -208,7 +211,7 @@ def fig_ablation(results: Mapping[str, Results], path: Path) -> Path:
             if twin is not None:
                 axes[2, j].plot(twin.time, _deg(twin.error), color=color, lw=1.0, ls="--",
                                 label=f"{LABELS[law]} without p3")  # fmt: skip
-        axes[0, j].set_title(f"{sc}: adaptive bound Pi = iota . Pitilde")
+        axes[0, j].set_title(f"{sc}: the adaptive gains iota (eq. 36)")
         axes[1, j].set_title("p3's share |p3| / |p1 + p2|")
         axes[2, j].set_title("tracking error, with p3 (solid) and without (dashed), same gains")
         axes[2, j].set_ylim(*_window(res, [n for n in ("uk-arc", "uk-arc-bl") if n in res], "e",
