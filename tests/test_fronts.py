@@ -66,3 +66,19 @@ def test_bad_budget():
     sc = default_scenario("joint_module", "step")
     with pytest.raises(InvalidParameterError, match="budget must be >= 1"):
         search_fronts(sc, ["ctc"], budget=0)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--budget", "0", "--controller", "ctc"], "--budget >= 1"),
+        (["--controller", "pdi"], "unknown tunable controller 'pdi'"),
+        (["--replot", "--out", "/nonexistent/fronts"], "fronts file not found"),
+    ],
+)
+def test_fronts_cli_rejects_bad_input_before_any_run(argv, message, capsys):
+    from cobot_uk.cli.fronts import main
+
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert message in captured.err and "searching" not in captured.out

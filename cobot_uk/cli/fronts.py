@@ -57,7 +57,17 @@ def main(argv: list[str] | None = None) -> int:
                 fs, a.out, fs.meta.get("controllers") or list(fs.fronts[fs.scenarios[0]])
             )
             return 0
+        from cobot_uk.errors import InvalidParameterError
+        from cobot_uk.tuning.space import space_for
+
         names = [c for c in a.controller.split(",") if c]
+        for name in names:  # every name and number checked before any run
+            space_for(name)
+        if not names or a.budget < 1 or a.population < 2:
+            raise InvalidParameterError(
+                f"need controllers, --budget >= 1 and --population >= 2; got {names}, "
+                f"{a.budget} and {a.population}"
+            )
         tuning = load_scenario(a.tune_on)
         held = [load_scenario(a.tune_on.parent / f"{n}.toml") for n in a.held_out.split(",") if n]
         t0 = time.perf_counter()
