@@ -215,3 +215,76 @@ def test_diagnostics_are_rho_and_iota(arm, task, rng):
     np.testing.assert_allclose(d["rho"], rho, rtol=1e-12)
     np.testing.assert_array_equal(d["iota"], ctrl.iota)
     assert ctrl.diagnostic_sizes(task)["rho"] == 3
+
+
+def test_gain_defaults_and_bound_order_range():
+    from cobot_uk.controllers.udwadia_kalaba import UdwadiaKalabaController, UKBLGains, UKGains
+    from cobot_uk.errors import InvalidParameterError, ScenarioError
+
+    g = UKGains()
+    assert (g.eta, g.P, g.epsilon, g.eta1, g.eta2, g.iota0, g.bound_order) == (
+        20.0, 1.0, 0.05, 10.0, 0.1, 0.1, 2
+    )  # fmt: skip
+    assert UKBLGains().slope == 100.0
+    assert UdwadiaKalabaController.follows_constraint is True
+    for order in (0, 4):
+        assert UKGains(bound_order=order).bound_order == order
+    for order in (-1, 5):
+        with pytest.raises((InvalidParameterError, ScenarioError), match=r"must be in 0\.\.4"):
+            UKGains(bound_order=order)
+
+
+def test_diagnostics_match_their_sizes(arm, task, rng):
+    for name in ("uk-arc", "uk-p1p2", "uk-arc-bl"):
+        ctrl = _uk(name, iota0=IOTA0)
+        ctrl.compute(_state(arm, rng), 0.1, task)
+        sizes = ctrl.diagnostic_sizes(task)
+        d = ctrl.diagnostics()
+        assert set(d) == set(sizes)
+        for key, size in sizes.items():
+            assert np.shape(d[key]) == (size,), (name, key)
+
+
+def test_p1_p3_without_p2(arm, task, rng):
+    """A variant with p3 and no p2: tau - p1 is p3 alone (p2's scale is 0, not eta)."""
+    from cobot_uk.controllers.udwadia_kalaba import UdwadiaKalabaController
+
+    class P1P3(UdwadiaKalabaController):
+        name = "uk-p1p3"
+        use_p2 = False
+
+    ctrl = P1P3(_ctx(), {"eta": 50.0, "epsilon": 1e-9, "iota0": IOTA0})
+    state = _state(arm, rng)
+    rho, _ = _hand(state, task, 0.0)
+    Pi = np.dot(IOTA0, _pitilde(state))
+    got = ctrl.compute(state, 0.0, task).copy() - _uk("uk-p1").compute(state, 0.0, task)
+    np.testing.assert_allclose(got, -state.M @ rho * Pi / np.linalg.norm(rho), rtol=1e-10)
+
+
+def test_singular_constraints_use_the_pseudo_inverse(arm, rng):
+    """Two identical rows: A Mbar^-1 A^T and A A^T are exactly singular (Cholesky fails); p1
+    still satisfies eq. 40 and p2 is ``-eta Mbar A^T (A A^T)^+ P^-1 rho``."""
+    a = np.array([1.0, 0.0, 0.0])
+    A = np.vstack([a, a])
+    con = FixedConstraint(A, [0.2, 0.2], [0.7, 0.7])
+    state = _state(arm, rng)
+    p1 = _uk("uk-p1").compute(state, 0.0, con).copy()
+    np.testing.assert_allclose(A @ state.solve(p1 - state.h - state.F), [0.7, 0.7], atol=1e-9)
+    single = _uk("uk-p1").compute(state, 0.0, FixedConstraint(a[None, :], [0.2], [0.7]))
+    np.testing.assert_allclose(p1, single, atol=1e-9)
+    eta, P = 3.0, 0.5
+    p2 = _uk("uk-p1p2", eta=eta, P=P).compute(state, 0.0, con).copy() - p1
+    rho = A @ state.qdot - con.b
+    expected = -eta * state.M @ A.T @ np.linalg.pinv(A @ A.T) @ (rho / P)
+    np.testing.assert_allclose(p2, expected, rtol=1e-9, atol=1e-12)
+
+
+def test_constraint_force_defaults_to_the_general_path(arm, rng):
+    ctrl = _uk("uk-p1")
+    state = _state(arm, rng)
+    A, c = rng.normal(size=(2, 3)), rng.normal(size=2)
+    p1 = ctrl.constraint_force(state, A, c)
+    np.testing.assert_allclose(A @ state.solve(p1 - state.h - state.F), c, atol=1e-9)
+    rho = rng.normal(size=2)
+    d = ctrl._correction_direction(state, A, rho)
+    np.testing.assert_allclose(d, state.M @ A.T @ np.linalg.solve(A @ A.T, rho), rtol=1e-9)
