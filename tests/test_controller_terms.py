@@ -263,3 +263,26 @@ def test_context_validation():
         ControllerContext(2, DT, [1.0], [1.0, 1.0])
     with pytest.raises(InvalidParameterError, match="dt"):
         ControllerContext(2, 0.0, [1.0, 1.0], [1.0, 1.0])
+
+
+def test_asmc_defaults_and_zero_gains_allowed():
+    from cobot_uk.controllers.adaptive_sliding_mode import ASMCGains
+    from cobot_uk.controllers.sliding_mode import SMCGains
+
+    g = ASMCGains()
+    assert (g.K, g.gamma, g.mu, g.K_min) == (1.0, 20.0, 0.05, 0.1)
+    assert ASMCGains(gamma=0.0, K_min=0.0).gamma == 0.0
+    assert SMCGains(K=0.0).K == 0.0
+    with pytest.raises(InvalidParameterError, match="mu must be > 0"):
+        ASMCGains(mu=0.0)
+
+
+def test_asmc_gain_holds_on_the_edge_of_the_vicinity():
+    """|s| == mu exactly: sgn(|s| - mu) = 0, the gain neither grows nor shrinks."""
+    from cobot_uk.trajectories import StepTrajectory
+
+    hold = JointTrajectoryConstraint(StepTrajectory(np.zeros(2), np.zeros(2)), 5.0)
+    asmc = make_controller("asmc", _ctx(), {"K": 2.0, "gamma": 50.0, "mu": 0.25})
+    asmc.compute(_state(np.zeros(2), np.array([-0.25, 0.25])), 0.0, hold)
+    np.testing.assert_array_equal(np.abs(asmc.s), [0.25, 0.25])
+    np.testing.assert_array_equal(asmc.K_hat, [2.0, 2.0])
