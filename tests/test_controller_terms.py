@@ -286,3 +286,22 @@ def test_asmc_gain_holds_on_the_edge_of_the_vicinity():
     asmc.compute(_state(np.zeros(2), np.array([-0.25, 0.25])), 0.0, hold)
     np.testing.assert_array_equal(np.abs(asmc.s), [0.25, 0.25])
     np.testing.assert_array_equal(asmc.K_hat, [2.0, 2.0])
+
+
+def test_pid_integrates_when_a_saturated_command_opposes_a_negative_error(task):
+    pid = make_controller("pid", _ctx(), {"kp": 1000.0, "ki": 10.0, "kd": 0.0})
+    ref = _ref(task, 0.0)
+    pid.integral[:] = 20.0
+    pid.compute(_state(ref.q + 0.1, ref.qdot), 0.0, task)  # e = -0.1, tau = -100 + 200 = +100
+    np.testing.assert_allclose(pid.integral, 20.0 - 0.1 * DT)
+
+
+def test_pid_and_smc_gain_checks_and_defaults():
+    from cobot_uk.controllers.sliding_mode import SMCGains
+
+    for name in ("kp", "ki", "kd"):
+        with pytest.raises(InvalidParameterError, match=f"{name} must be >= 0"):
+            PIDGains(**{name: -1.0})
+    assert PIDGains(kp=0.0).kp == 0.0
+    g = SMCGains()
+    assert (g.bandwidth, g.K, g.boundary_layer) == (20.0, 10.0, 0.0)
