@@ -305,3 +305,27 @@ def test_pid_and_smc_gain_checks_and_defaults():
     assert PIDGains(kp=0.0).kp == 0.0
     g = SMCGains()
     assert (g.bandwidth, g.K, g.boundary_layer) == (20.0, 10.0, 0.0)
+
+
+def test_ctc_gain_checks_and_defaults():
+    from cobot_uk.controllers.computed_torque import CTCGains
+
+    assert CTCGains().bandwidth == 20.0
+    assert CTCGains(kp=0.0, kd=0.0).kp == 0.0
+    for name in ("kp", "kd"):
+        with pytest.raises(InvalidParameterError, match=f"{name} must be >= 0"):
+            CTCGains(**{name: -1.0})
+
+
+def test_shared_checks_reject_what_they_must():
+    from dataclasses import FrozenInstanceError
+
+    from cobot_uk.controllers.pid import PIDController
+
+    with pytest.raises(InvalidParameterError, match="k must be > 0"):
+        per_joint("k", -1.0, 2, positive=True)
+    with pytest.raises(InvalidParameterError):
+        per_joint("k", (), 2)
+    with pytest.raises(FrozenInstanceError):
+        _ctx().n = 3
+    assert PIDController.follows_constraint is False
