@@ -329,3 +329,23 @@ def test_shared_checks_reject_what_they_must():
     with pytest.raises(FrozenInstanceError):
         _ctx().n = 3
     assert PIDController.follows_constraint is False
+
+
+def test_gain_checks_at_their_edges():
+    from cobot_uk.controllers.base import Controller
+
+    with pytest.raises(InvalidParameterError, match="k must be a number or 3 numbers, got 2"):
+        per_joint("k", (1.0, 2.0), 3)
+    with pytest.raises(InvalidParameterError, match="k must be > 0"):
+        check_gain("k", -1.0)
+    with pytest.raises(InvalidParameterError, match="k must be >= 0"):
+        check_gain("k", -0.5, positive=False)
+    with pytest.raises(InvalidParameterError, match="k must be >= 0"):
+        per_joint("k", -0.5, 2)
+
+    class NoLaw(Controller):
+        name = "no-law"
+        Gains = PIDGains
+
+    with pytest.raises(TypeError, match="abstract"):
+        NoLaw(_ctx())
