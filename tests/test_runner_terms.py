@@ -16,7 +16,7 @@ def _sim(controller="ctc", **plant):
     return build_simulation(Scenario(task=TASK, plant=PlantSpec(**plant)), controller)
 
 
-@pytest.mark.parametrize(("steps", "every"), [(50, 1), (200, 2), (300, 3)])
+@pytest.mark.parametrize(("steps", "every"), [(50, 1), (200, 2), (250, 2), (300, 3)])
 def test_progress_is_reported_every_hundredth_of_the_run(steps, every):
     seen = []
     _sim().run(steps * 1e-3, progress=seen.append)
