@@ -55,14 +55,16 @@ def test_period_at_rest_is_the_hand_recurrence(module):
 
 @pytest.mark.parametrize("speed", [1.5, -3.0])
 def test_decoupling_makes_the_loop_at_speed_the_loop_at_rest(module, speed):
-    """Exact decoupling: unsaturated, the current at any speed is the current at rest."""
+    """Exact decoupling: unsaturated, the current at any speed is, at every sample, the
+    current at rest."""
     rest = JointModuleActuator([module], 1e-3)
     moving = JointModuleActuator([module], 1e-3)
     for cmd in (4.0, 4.0, -6.0, 2.0, 2.0):
         a = rest.step(np.array([cmd]), np.zeros(1))
         b = moving.step(np.array([cmd]), np.array([speed]))
         assert not b.voltage_saturated[0]
-        assert b.i_q[0] == pytest.approx(a.i_q[0], rel=1e-4)
+        # exact at the samples; the mean within a sample differs (the winding turns)
+        assert b.i_q[0] == pytest.approx(a.i_q[0], rel=1e-12)
         assert b.tau[0] == pytest.approx(a.tau[0], rel=1e-4)
         assert abs(moving.motor.i_d[0]) < 1e-9
     # the voltage differs by the back-EMF the drive compensates
