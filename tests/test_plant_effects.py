@@ -482,6 +482,8 @@ def test_joint_addresses_of_a_three_joint_arm():
         joint_addresses(m, ("j1", "nope", "j3"))
     with pytest.raises(ModelError, match="MuJoCo model has 3 DoF but 2 joints named"):
         joint_addresses(m, ("j1", "j2"))
+    with pytest.raises(ModelError, match="MuJoCo model has 3 DoF but 4 joints named"):
+        joint_addresses(m, ("j1", "j2", "j3", "j1"))
     fr = make_friction("coulomb_viscous", [_sim().plant.friction.params[0]] * 2)
     with pytest.raises(InvalidParameterError, match="friction model has 2 joints, need 3"):
         MujocoPlant(m, ("j1", "j2", "j3"), fr)

@@ -16,7 +16,7 @@ def _sim(controller="ctc", **plant):
     return build_simulation(Scenario(task=TASK, plant=PlantSpec(**plant)), controller)
 
 
-@pytest.mark.parametrize(("steps", "every"), [(50, 1), (200, 2), (250, 2), (300, 3)])
+@pytest.mark.parametrize(("steps", "every"), [(50, 1), (198, 1), (200, 2), (250, 2), (300, 3)])
 def test_progress_is_reported_every_hundredth_of_the_run(steps, every):
     seen = []
     _sim().run(steps * 1e-3, progress=seen.append)
@@ -38,6 +38,8 @@ def test_effective_gains_add_kappa_for_constraint_followers():
     assert gains["kappa"] == TASK.kappa and isinstance(gains["kappa"], float)
     sim.task.kappa = np.array([3.0, 4.0])
     assert sim.effective_gains()["kappa"] == [3.0, 4.0]
+    sim.task.kappa = np.array([4.0, 3.0])
+    assert sim.effective_gains()["kappa"] == [4.0, 3.0]
     sim.task.kappa = np.array([5.0, 5.0])
     assert sim.effective_gains()["kappa"] == 5.0
     assert "kappa" not in _sim("ctc").effective_gains()
