@@ -183,3 +183,17 @@ def test_metrics_are_frozen_values_with_defaults():
         m.rms_error = 0.0
     with pytest.raises(FrozenInstanceError):
         StepMetrics(1.0, 2.0, 3.0).overshoot_pct = 0.0
+
+
+def test_step_metrics_from_a_non_zero_start_with_exact_thresholds():
+    """A step from 2 to 12 rad; the samples at exactly 10 % and 90 % count as reached."""
+    q = np.array([2.0, 3.0, 7.0, 11.0, 13.0, 11.9, 12.1, 12.0, 12.0, 12.0])
+    assert (q[1] - 2.0) / 10.0 == 0.1 and (q[3] - 2.0) / 10.0 == 0.9  # exact ties
+    r = _result(np.zeros((10, 1)), np.zeros((10, 1)), dt=0.001)
+    r.q[:, 0] = q
+    s = tracking_metrics(r, step=(np.array([2.0]), np.array([12.0]))).step
+    for value in (s.rise_time_s, s.settling_time_s, s.overshoot_pct):
+        assert isinstance(value, float)
+    assert s.rise_time_s == pytest.approx(0.003 - 0.001)
+    assert s.settling_time_s == pytest.approx(0.005)  # last excursion (1.1) at sample 4
+    assert s.overshoot_pct == pytest.approx(10.0)
