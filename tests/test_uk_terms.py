@@ -288,3 +288,24 @@ def test_constraint_force_defaults_to_the_general_path(arm, rng):
     rho = rng.normal(size=2)
     d = ctrl._correction_direction(state, A, rho)
     np.testing.assert_allclose(d, state.M @ A.T @ np.linalg.solve(A @ A.T, rho), rtol=1e-9)
+
+
+def test_a_zero_row_makes_the_factorisations_fail_exactly(arm, rng):
+    """A = [e1; 0]: A Mbar^-1 A^T and A A^T have an exact zero pivot, so both Cholesky
+    factorisations fail and the pseudo-inverse path must give the force and the correction."""
+    from scipy.linalg import lapack
+
+    A = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    con = FixedConstraint(A, [0.3, 0.0], [0.7, 0.0])
+    state = _state(arm, rng)
+    assert lapack.dpotrf(A @ state.solve(A.T), lower=1)[1] > 0
+    assert lapack.dpotrf(A @ A.T, lower=1)[1] > 0
+    p1 = _uk("uk-p1").compute(state, 0.0, con).copy()
+    assert np.all(np.isfinite(p1))
+    np.testing.assert_allclose(A @ state.solve(p1 - state.h - state.F), [0.7, 0.0], atol=1e-9)
+    single = _uk("uk-p1").compute(state, 0.0, FixedConstraint(A[:1], [0.3], [0.7]))
+    np.testing.assert_allclose(p1, single, atol=1e-9)
+    p2 = _uk("uk-p1p2", eta=2.0, P=0.5).compute(state, 0.0, con).copy() - p1
+    rho = A @ state.qdot - con.b
+    expected = -2.0 * state.M @ A.T @ np.linalg.pinv(A @ A.T) @ (rho / 0.5)
+    np.testing.assert_allclose(p2, expected, rtol=1e-9, atol=1e-12)
