@@ -291,18 +291,24 @@ def main(argv: list[str] | None = None) -> int:
     summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
     for module in modules:
         print(f"== {module} ({commit[:10]})", flush=True)
+        previous = summary.get(module)
         s = run_module(module, TARGETS[module], work, env, args.rerun_survivors)
-        s["commit"] = commit
+        s["commit"] = commit  # the commit of this run (of the re-run, with --rerun-survivors)
+        s["full_run_commit"] = (
+            previous.get("full_run_commit", previous["commit"])
+            if args.rerun_survivors and previous
+            else commit
+        )
         summary[module] = s
         summary_path.write_text(json.dumps(summary, indent=1))
         print(f"   killed {s['killed']} / {s['total']} = {s['score_pct']} %", flush=True)
     lines = []
-    print(f"\n{'module':45s} {'killed':>7s} {'total':>6s} {'score':>7s}  commit")
+    print(f"\n{'module':45s} {'killed':>7s} {'total':>6s} {'score':>7s}  full run / this run")
     for module in TARGETS:
         if module in summary:
             s = summary[module]
             print(f"{module:45s} {s['killed']:7d} {s['total']:6d} {s['score_pct']:6.1f}%  "
-                  f"{s['commit'][:10]}")  # fmt: skip
+                  f"{s.get('full_run_commit', s['commit'])[:10]} / {s['commit'][:10]}")  # fmt: skip
             for r in s["survivors"]:
                 lines.append(f"{r['module']}:{r['line']} {r['operator']} #{r['occurrence']}")
                 lines.append(r["diff"] or "")
