@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cobot_uk.actuators import load_module
+from cobot_uk.actuators import load_module, make_friction
+from cobot_uk.constraints.base import Constraint, ConstraintTerms
+from cobot_uk.dynamics import NominalModel
 from cobot_uk.robots import load_robot
 
 
@@ -45,3 +47,22 @@ def three_link_urdf() -> str:
         )
         parent = name
     return '<robot name="three_link"><link name="base"/>' + "".join(links + joints) + "</robot>"
+
+
+class FixedConstraint(Constraint):
+    """Constant A, b, c: the general (non-identity) path of the UK controller."""
+
+    def __init__(self, A, b, c):
+        self.A, self.b, self.c = (np.asarray(x, float) for x in (A, b, c))
+        self.m, self.n = self.A.shape
+
+    def evaluate(self, state, t):
+        return ConstraintTerms(self.A, self.b, self.c)
+
+
+@pytest.fixture(scope="session")
+def arm():
+    """The nominal model of the inline 3-link arm, reference-module friction on every joint."""
+    mod = load_module("tbm6025_csf17")
+    fr = make_friction("coulomb_viscous", [mod.friction] * 3)
+    return NominalModel(three_link_urdf(), ("j1", "j2", "j3"), [0.3, 0.2, 0.1], [0.1] * 3, fr)

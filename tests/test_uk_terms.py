@@ -7,33 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from cobot_uk.actuators import load_module, make_friction
 from cobot_uk.constraints import JointTrajectoryConstraint
-from cobot_uk.constraints.base import Constraint, ConstraintTerms
 from cobot_uk.controllers import ControllerContext, make_controller
-from cobot_uk.dynamics import NominalModel
 from cobot_uk.trajectories import SineTrajectory
-from tests.conftest import three_link_urdf
+from tests.conftest import FixedConstraint
 
 NAMES = ("j1", "j2", "j3")
 KAPPA = np.array([6.0, 4.0, 9.0])
 IOTA0 = [0.3, 0.2, 0.1]  # distinct, so no component can stand in for another
-
-
-class FixedConstraint(Constraint):
-    def __init__(self, A, b, c):
-        self.A, self.b, self.c = (np.asarray(x, float) for x in (A, b, c))
-        self.m, self.n = self.A.shape
-
-    def evaluate(self, state, t):
-        return ConstraintTerms(self.A, self.b, self.c)
-
-
-@pytest.fixture(scope="module")
-def arm():
-    mod = load_module("tbm6025_csf17")
-    fr = make_friction("coulomb_viscous", [mod.friction] * 3)
-    return NominalModel(three_link_urdf(), NAMES, [0.3, 0.2, 0.1], [0.1, 0.1, 0.1], fr)
 
 
 @pytest.fixture(scope="module")
