@@ -45,3 +45,8 @@ class SimulationDivergedError(CobotUKError, RuntimeError):
     def __init__(self, message: str, result: Any = None):
         super().__init__(message)
         self.result = result
+
+
+class SingularityWarning(UserWarning):
+    """A task's constraint rows lost rank (a singular configuration); the controller damps
+    the weak directions and goes on."""

@@ -6,7 +6,7 @@ import pytest
 from cobot_uk.constraints import JointTrajectoryConstraint
 from cobot_uk.controllers import ControllerContext, make_controller
 from cobot_uk.controllers.udwadia_kalaba import UKGains
-from cobot_uk.errors import InvalidParameterError, ScenarioError
+from cobot_uk.errors import InvalidParameterError, ScenarioError, SingularityWarning
 from cobot_uk.trajectories import SineTrajectory
 from tests.conftest import FixedConstraint
 
@@ -38,7 +38,8 @@ def test_p1_with_rank_deficient_A_uses_the_pseudo_inverse(arm, rng):
     state = arm.update(rng.uniform(-2, 2, 3), rng.uniform(-2, 2, 3))
     a = rng.normal(size=3)
     con = FixedConstraint(np.vstack([a, 2 * a]), [0.0, 0.0], [0.7, 1.4])
-    tau = ctrl.compute(state, 0.0, con)
+    with pytest.warns(SingularityWarning, match="lose rank"):
+        tau = ctrl.compute(state, 0.0, con)
     assert np.all(np.isfinite(tau))
     np.testing.assert_allclose(con.A @ _nominal_qddot(state, tau), con.c, atol=1e-9)
     # minimum-norm (Gauss) force: the same as with the single independent row
@@ -46,15 +47,23 @@ def test_p1_with_rank_deficient_A_uses_the_pseudo_inverse(arm, rng):
     np.testing.assert_allclose(tau, tau_single, atol=1e-9)
 
 
+def _well_conditioned(rng, m, n=3):
+    """A random (m, n) matrix with singular values in [0.5, 2] (Assumption 3 holds with room:
+    the controller's singularity damping, below 1 % of the largest, stays out of it)."""
+    U, _ = np.linalg.qr(rng.normal(size=(m, m)))
+    V, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    return U @ np.diag(rng.uniform(0.5, 2.0, m)) @ V[:m]
+
+
 @pytest.mark.parametrize("P", [1.0, 0.3, 4.0])
 def test_p2_gives_the_eq_42_decrease(arm, rng, P):
-    """2 rho^T P A Mbar^-1 p2 = -2 eta ||rho||^2."""
+    """2 rho^T P A Mbar^-1 p2 = -2 eta ||rho||^2 (A of full row rank)."""
     eta = 7.0
     full = make_controller("uk-p1p2", _context(), {"eta": eta, "P": P})
     only_p1 = make_controller("uk-p1", _context())
     for m in (1, 2, 3):
         state = arm.update(rng.uniform(-2, 2, 3), rng.uniform(-2, 2, 3))
-        con = FixedConstraint(rng.normal(size=(m, 3)), rng.normal(size=m), rng.normal(size=m))
+        con = FixedConstraint(_well_conditioned(rng, m), rng.normal(size=m), rng.normal(size=m))
         p2 = full.compute(state, 0.0, con).copy() - only_p1.compute(state, 0.0, con)
         rho = con.A @ state.qdot - con.b
         lhs = 2 * rho @ (P * con.A @ state.solve(p2))

@@ -9,6 +9,7 @@ import pytest
 
 from cobot_uk.constraints import JointTrajectoryConstraint
 from cobot_uk.controllers import ControllerContext, make_controller
+from cobot_uk.errors import SingularityWarning
 from cobot_uk.trajectories import SineTrajectory
 from tests.conftest import FixedConstraint
 
@@ -249,12 +250,14 @@ def test_singular_constraints_use_the_pseudo_inverse(arm, rng):
     A = np.vstack([a, a])
     con = FixedConstraint(A, [0.2, 0.2], [0.7, 0.7])
     state = _state(arm, rng)
-    p1 = _uk("uk-p1").compute(state, 0.0, con).copy()
+    with pytest.warns(SingularityWarning, match="lose rank"):
+        p1 = _uk("uk-p1").compute(state, 0.0, con).copy()
     np.testing.assert_allclose(A @ state.solve(p1 - state.h - state.F), [0.7, 0.7], atol=1e-9)
     single = _uk("uk-p1").compute(state, 0.0, FixedConstraint(a[None, :], [0.2], [0.7]))
     np.testing.assert_allclose(p1, single, atol=1e-9)
     eta, P = 3.0, 0.5
-    p2 = _uk("uk-p1p2", eta=eta, P=P).compute(state, 0.0, con).copy() - p1
+    with pytest.warns(SingularityWarning):
+        p2 = _uk("uk-p1p2", eta=eta, P=P).compute(state, 0.0, con).copy() - p1
     rho = A @ state.qdot - con.b
     expected = -eta * state.M @ A.T @ np.linalg.pinv(A @ A.T) @ (rho / P)
     np.testing.assert_allclose(p2, expected, rtol=1e-9, atol=1e-12)
@@ -281,7 +284,8 @@ def test_a_zero_row_makes_the_factorisations_fail_exactly(arm, rng):
     state = _state(arm, rng)
     assert lapack.dpotrf(A @ state.solve(A.T), lower=1)[1] > 0
     assert lapack.dpotrf(A @ A.T, lower=1)[1] > 0
-    p1 = _uk("uk-p1").compute(state, 0.0, con).copy()
+    with pytest.warns(SingularityWarning):
+        p1 = _uk("uk-p1").compute(state, 0.0, con).copy()
     assert np.all(np.isfinite(p1))
     np.testing.assert_allclose(A @ state.solve(p1 - state.h - state.F), [0.7, 0.0], atol=1e-9)
     single = _uk("uk-p1").compute(state, 0.0, FixedConstraint(A[:1], [0.3], [0.7]))

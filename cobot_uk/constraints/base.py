@@ -2,6 +2,12 @@
 
 A constraint is the task the UK controller follows (paper eqs. 18-19). ``rho = A qdot - b``
 measures how far the state is from the constraint manifold.
+
+A constraint may also give its error coordinates (:class:`TaskTerms`), which a task-space
+controller that is not built on the UK equation (the operational-space baseline) needs, and
+from which a :class:`TaskSpaceConstraint` derives ``b`` and ``c`` with its rates ``kappa``:
+``b = A qdot - v - kappa e``, ``c = a_ref - kappa edot``, so that on ``rho = 0`` every error
+coordinate decays as ``edot = -kappa e`` (docs/task_space.md).
 """
 
 from __future__ import annotations
@@ -23,12 +29,36 @@ class ConstraintTerms(NamedTuple):
     c: np.ndarray
 
 
+class TaskTerms(NamedTuple):
+    """Error coordinates of ``m`` constraint rows at one state and time.
+
+    ``A`` (m, n): the rows' Jacobian, ``y' = A qdot`` for the task output ``y``; ``e`` (m,) the
+    error; ``edot`` (m,) its rate; ``v`` (m,) the velocity error, ``A qdot`` minus the reference
+    rate; ``a_ref`` (m,) the reference's acceleration minus ``Adot qdot``. A controller that
+    commands ``A qddot = a_ref - Kd v - Kp e`` is the operational-space law on these rows.
+    """
+
+    A: np.ndarray
+    e: np.ndarray
+    edot: np.ndarray
+    v: np.ndarray
+    a_ref: np.ndarray
+
+
 class Constraint(ABC):
-    """``m`` servo constraints on ``n`` joints."""
+    """``m`` servo constraints on ``n`` joints.
+
+    ``units`` names the unit of each row's error ("rad" for joints, "m" or "rad" in task space);
+    ``frames`` the frames the nominal model must compute for it; ``posture`` an optional
+    :class:`~cobot_uk.constraints.posture.Posture` for the freedom the rows leave free.
+    """
 
     m: int
     n: int
     identity_A: bool = False  # True when A is the identity for every state (joint tracking)
+    units: tuple[str, ...] = ()
+    frames: tuple[str, ...] = ()
+    posture = None
 
     @abstractmethod
     def evaluate(self, state: RobotState, t: float) -> ConstraintTerms:
@@ -42,3 +72,44 @@ class Constraint(ABC):
     def joint_reference(self, t: float) -> TrajectoryPoint | None:
         """The joint-space reference, for joint-space constraints; ``None`` otherwise."""
         return None
+
+    def task_terms(self, state: RobotState, t: float) -> TaskTerms:
+        """The error coordinates of the rows (needed by controllers that are not UK)."""
+        raise NotImplementedError(
+            f"{type(self).__name__} gives no error coordinates (task_terms); only the "
+            "uk-* controllers can follow it"
+        )
+
+
+class TaskSpaceConstraint(Constraint):
+    """A constraint defined by its error coordinates: ``b`` and ``c`` follow from
+    :meth:`task_terms` and the per-row rates ``kappa`` [1/s]."""
+
+    def __init__(self, m: int, n: int, kappa, units: tuple[str, ...], frames: tuple[str, ...]):
+        from cobot_uk import validation as v
+        from cobot_uk.errors import InvalidParameterError
+
+        self.m, self.n = int(m), int(n)
+        self.kappa = np.broadcast_to(v.vector("kappa", kappa), (self.m,)).copy()
+        if np.any(self.kappa <= 0):
+            raise InvalidParameterError(f"kappa must be > 0, got {self.kappa}")
+        if len(units) != self.m:
+            raise InvalidParameterError(f"units must name {self.m} rows, got {units}")
+        self.units = tuple(units)
+        self.frames = tuple(frames)
+        self._b = np.zeros(self.m)
+        self._c = np.zeros(self.m)
+
+    @abstractmethod
+    def task_terms(self, state: RobotState, t: float) -> TaskTerms:
+        """The rows' error coordinates at ``(q, qdot)`` and ``t``."""
+
+    def evaluate(self, state: RobotState, t: float) -> ConstraintTerms:
+        A, e, edot, v, a_ref = self.task_terms(state, t)
+        b, c = self._b, self._c
+        np.matmul(A, state.qdot, out=b)  # b = A qdot - v - kappa e
+        b -= v
+        b -= self.kappa * e
+        np.multiply(self.kappa, edot, out=c)  # c = a_ref - kappa edot
+        np.subtract(a_ref, c, out=c)
+        return ConstraintTerms(A, b, c)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from cobot_uk import validation as v
-from cobot_uk.constraints.base import Constraint, ConstraintTerms
+from cobot_uk.constraints.base import Constraint, ConstraintTerms, TaskTerms
 from cobot_uk.dynamics.model import RobotState
 from cobot_uk.errors import InvalidParameterError
 from cobot_uk.trajectories.base import Trajectory, TrajectoryPoint
@@ -30,6 +30,9 @@ class JointTrajectoryConstraint(Constraint):
         self._A.setflags(write=False)
         self._b = np.zeros(self.n)
         self._c = np.zeros(self.n)
+        self._e = np.zeros(self.n)
+        self._v = np.zeros(self.n)
+        self.units = ("rad",) * self.n
 
     def evaluate(self, state: RobotState, t: float) -> ConstraintTerms:
         ref = self.trajectory.evaluate(t)
@@ -44,3 +47,10 @@ class JointTrajectoryConstraint(Constraint):
 
     def joint_reference(self, t: float) -> TrajectoryPoint:
         return self.trajectory.evaluate(t)
+
+    def task_terms(self, state: RobotState, t: float) -> TaskTerms:
+        """``e = q - q_d``, ``v = edot = qdot - qdot_d``, ``a_ref = qddot_d`` (with ``A = I``)."""
+        ref = self.trajectory.evaluate(t)
+        np.subtract(state.q, ref.q, out=self._e)
+        np.subtract(state.qdot, ref.qdot, out=self._v)
+        return TaskTerms(self._A, self._e, self._v, self._v, ref.qddot)

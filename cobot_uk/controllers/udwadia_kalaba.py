@@ -27,16 +27,17 @@ The reading and its effect on Theorem 2 are in ``docs/chattering.md``.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import lapack
 
 from cobot_uk import validation as v
 from cobot_uk.constraints.base import Constraint
 from cobot_uk.controllers.base import Controller, ControllerContext, Gains, check_gain
+from cobot_uk.controllers.damping import DampedInverse
 from cobot_uk.dynamics.model import RobotState
-from cobot_uk.errors import InvalidParameterError
+from cobot_uk.errors import InvalidParameterError, SingularityWarning
 
 
 @dataclass(frozen=True)
@@ -44,16 +45,21 @@ class UKGains(Gains):
     """Gains of the UK adaptive robust controller (units for a joint-space constraint)."""
 
     eta: float = 20.0  # p2 gain [1/s]: rho decays as exp(-eta t) on the nominal model
-    P: float = 1.0  # weighting P = P I of eqs. 26-29 (> 0)
+    # weighting of eqs. 26-29, P = diag(P): a number, or one per constraint row (> 0)
+    P: float | tuple[float, ...] = 1.0
     epsilon: float = 0.05  # boundary of gamma (eq. 32) [rad^2/s^3 for joint tasks]
     eta1: float = 10.0  # adaptation gain of eq. 36
     eta2: float = 0.1  # leakage of eq. 36 [1/s]
     iota0: float | tuple[float, ...] = 0.1  # iota(t0), each > 0
     bound_order: int = 2  # Pitilde = [1, ||qdot||, ..., ||qdot||^order]
+    # task-space rows: singular values of A Mbar^-1/2 below this share of the largest are
+    # damped (controllers/damping.py); joint tasks (A = I) never need it
+    singular_ratio: float = 0.01
 
     def __post_init__(self) -> None:
         v.nonnegative("eta", self.eta)
-        v.positive("P", self.P)
+        check_gain("P", self.P, positive=True)
+        v.in_range("singular_ratio", self.singular_ratio, 0.0, 1.0)
         v.positive("epsilon", self.epsilon)
         v.nonnegative("eta1", self.eta1)
         v.positive("eta2", self.eta2)
@@ -73,7 +79,15 @@ class UdwadiaKalabaController(Controller):
     """``p1 + p2 + p3`` (``uk-arc``); subclasses switch terms off (``uk-p1``, ``uk-p1p2``).
 
     Diagnostics per step: ``rho`` (m), ``iota`` (bound_order + 1), ``p2`` and ``p3`` (n, joint
-    torque [N m]; p1 is ``tau_cmd - p2 - p3``) and ``Pi`` (1).
+    torque [N m]; p1 is ``tau_cmd - p2 - p3``, plus the posture term where the task has one),
+    ``Pi`` (1) and, for task-space rows, ``sigma_min`` (1): the smallest singular value of
+    ``A Mbar^-1/2``. Where it falls below ``singular_ratio`` of the largest (a singular
+    configuration, Assumption 3 fails) the weak directions are damped (controllers/damping.py)
+    and a warning is given once per run.
+
+    A task with a ``posture`` (:class:`~cobot_uk.constraints.posture.Posture`) gets ``N^T
+    tau_posture`` added, in the null space of its rows (not in the paper: it steers the
+    self-motion the UK force leaves free on a redundant arm, and leaves eq. 40 as it is).
     """
 
     name = "uk-arc"
@@ -88,7 +102,7 @@ class UdwadiaKalabaController(Controller):
         self.n_bound = g.bound_order + 1
         self.iota0 = np.broadcast_to(np.asarray(g.iota0, dtype=float), (self.n_bound,)).copy()
         self.iota = self.iota0.copy()
-        self.Pinv = 1.0 / g.P
+        self.Pinv = 1.0 / np.asarray(g.P, dtype=float)
         self._decay = math.exp(-g.eta2 * self.dt)
         self._pitilde = np.ones(self.n_bound)
         self._orders = np.arange(self.n_bound, dtype=float)
@@ -96,9 +110,26 @@ class UdwadiaKalabaController(Controller):
         self._p2 = np.zeros(self.n)
         self._p3 = np.zeros(self.n)
         self._Pi = np.zeros(1)
+        self._sigma = np.full(1, math.nan)
+        self._S_inv = DampedInverse(g.singular_ratio)  # A Mbar^-1 A^T
+        self._AAt_inv = DampedInverse(g.singular_ratio)  # A A^T
+        self._warned = False
+        self._task_space = False
 
     def reset(self) -> None:
         self.iota[:] = self.iota0
+        self._sigma[0] = math.nan
+        self._warned = False
+
+    def _row_weights(self, m: int) -> np.ndarray:
+        """``P^-1`` as an array of the task's ``m`` rows."""
+        Pinv = np.atleast_1d(self.Pinv)
+        if Pinv.size not in (1, m):
+            raise InvalidParameterError(
+                f"{self.name}: P must be a number or {m} numbers (one per constraint row), "
+                f"got {Pinv.size}"
+            )
+        return Pinv
 
     def boundary(self, Pi: float) -> float:
         """The boundary of gamma (eq. 32) at the present bound ``Pi``: ``epsilon``."""
@@ -121,28 +152,18 @@ class UdwadiaKalabaController(Controller):
             return state.M @ c + state.h + state.F
         X = state.solve(A.T)  # Mbar^-1 A^T, (n, m)
         y = c + X.T @ (state.h + state.F)  # c + A Mbar^-1 (Cbar qdot + Gbar + Fbar)
-        S = A @ X  # A Mbar^-1 A^T
-        chol, info = lapack.dpotrf(S, lower=1, clean=0)
-        if info == 0:
-            lam, _ = lapack.dpotrs(chol, y, lower=1)
-            return A.T @ lam
-        # A Mbar^-1/2 has no full row rank: Mbar^1/2 (A Mbar^-1/2)^+ with the Cholesky factor
-        Lc = state.chol
-        B = np.linalg.solve(Lc, A.T).T  # A Lc^-T
-        return Lc @ (np.linalg.pinv(B) @ y)
+        S = self._S_inv.factor(A @ X)  # A Mbar^-1 A^T, damped where A loses rank
+        self._sigma[0] = S.sigma_min
+        return A.T @ S.solve(y)
 
     def _correction_direction(
         self, state: RobotState, A: np.ndarray, rho: np.ndarray, identity: bool = False
     ):
         """``Mbar A^T (A A^T)^-1 P^-1 rho``, the common direction of p2 and p3."""
+        Pinv = self._row_weights(len(rho))
         if identity:
-            return state.M @ (self.Pinv * rho)
-        AAt = A @ A.T
-        chol, info = lapack.dpotrf(AAt, lower=1, clean=0)
-        if info == 0:
-            w, _ = lapack.dpotrs(chol, self.Pinv * rho, lower=1)
-        else:
-            w = np.linalg.pinv(AAt) @ (self.Pinv * rho)
+            return state.M @ (Pinv * rho)
+        w = self._AAt_inv.factor(A @ A.T).solve(Pinv * rho)
         return state.M @ (A.T @ w)
 
     def compute(self, state: RobotState, t: float, task: Constraint) -> np.ndarray:
@@ -174,13 +195,57 @@ class UdwadiaKalabaController(Controller):
             np.multiply(direction, -scale_p3, out=self._p3)
             tau += self._p2
             tau += self._p3
+        if not identity:
+            self._singularity_warning(t)
+            if task.posture is not None:
+                tau += null_space_posture(state, A, self._S_inv, task.posture)
         return tau
 
+    def _singularity_warning(self, t: float) -> None:
+        if self._S_inv.damped and not self._warned:
+            self._warned = True
+            warnings.warn(
+                f"{self.name}: the constraint rows lose rank at t = {t:.3f} s (smallest "
+                f"singular value of A Mbar^-1/2 = {self._S_inv.sigma_min:.3g}, condition "
+                f"{self._S_inv.condition:.3g}); damping the weak directions (Assumption 3 fails "
+                "there); sigma_min is logged",
+                SingularityWarning,
+                stacklevel=3,
+            )
+
     def diagnostics(self) -> dict[str, np.ndarray]:
-        return {"rho": self._rho, "iota": self.iota, "p2": self._p2, "p3": self._p3, "Pi": self._Pi}
+        d = {"rho": self._rho, "iota": self.iota, "p2": self._p2, "p3": self._p3, "Pi": self._Pi}
+        if self._task_space:
+            d["sigma_min"] = self._sigma
+        return d
 
     def diagnostic_sizes(self, task: Constraint) -> dict[str, int]:
-        return {"rho": task.m, "iota": self.n_bound, "p2": self.n, "p3": self.n, "Pi": 1}
+        self._task_space = not task.identity_A
+        sizes = {"rho": task.m, "iota": self.n_bound, "p2": self.n, "p3": self.n, "Pi": 1}
+        if self._task_space:
+            sizes["sigma_min"] = 1
+        return sizes
+
+
+def null_space_posture(
+    state: RobotState, A: np.ndarray, S_inv: DampedInverse, posture
+) -> np.ndarray:
+    """``N^T tau_p`` with ``tau_p = Mbar a_p``, ``N^T = I - A^T S^-1 A Mbar^-1`` and ``S^-1``
+    the factored (damped) inverse of ``A Mbar^-1 A^T``: ``Mbar a_p - A^T S^-1 A a_p``."""
+    a = posture.acceleration(state.q, state.qdot)
+    return state.M @ a - A.T @ S_inv.solve(A @ a)
+
+
+def literal_constraint_force(state: RobotState, A: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """p1 as eq. 22 reads (Fbar inside the bracket): ``Mbar^1/2 (A Mbar^-1/2)^+ [c + A Mbar^-1
+    (h + Fbar)]``, with a matrix square root and a pseudo-inverse at every call. Slow: for the
+    checks and the benchmark that measure the controller against it."""
+    from scipy.linalg import sqrtm
+
+    root = np.real(sqrtm(state.M))
+    inv_root = np.linalg.inv(root)
+    y = c + A @ np.linalg.solve(state.M, state.h + state.F)
+    return root @ (np.linalg.pinv(A @ inv_root) @ y)
 
 
 class UKP1Controller(UdwadiaKalabaController):

@@ -13,7 +13,7 @@ import pinocchio as pin
 from scipy.linalg import lapack
 
 from cobot_uk.actuators.friction import FrictionModel
-from cobot_uk.errors import InvalidParameterError, ModelError
+from cobot_uk.errors import InvalidParameterError, ModelError, UnknownNameError
 
 
 def build_pinocchio(urdf: str, joint_names: Sequence[str], armature: np.ndarray) -> pin.Model:
@@ -44,16 +44,39 @@ def velocity_indices(model: pin.Model, joint_names: Sequence[str]) -> np.ndarray
     return np.array(idx, dtype=int)
 
 
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class FrameState:
+    """One frame of the nominal model at one state; arrays are overwritten by the next update.
+
+    ``p`` position of the frame's origin in the world [m] (3,); ``R`` its rotation, frame to
+    world (3, 3); ``J`` its Jacobian (6, n), rows ``[linear; angular]`` in the world-aligned frame
+    at the origin (Pinocchio's ``LOCAL_WORLD_ALIGNED``), columns in the robot's joint order, so
+    that ``J qdot = [pdot; omega]`` with the angular velocity ``omega`` in world axes;
+    ``Jdot_qdot`` the acceleration bias ``d/dt(J) qdot`` (6,), so that
+    ``[pddot; omegadot] = J qddot + Jdot_qdot``.
+    """
+
+    def __init__(self, name: str, n: int):
+        self.name = name
+        self.p = np.zeros(3)
+        self.R = np.eye(3)
+        self.J = np.zeros((6, n))
+        self.Jdot_qdot = np.zeros(6)
+
+
 class RobotState:
     """Nominal-model terms at one ``(q, qdot)``; arrays are overwritten by the next update.
 
     Attributes (``n`` joints, in the robot description's joint order):
     ``q`` [rad], ``qdot`` [rad/s], ``M`` nominal inertia with reflected rotor inertia
     [kg m^2] (n, n), ``h`` = ``Cbar qdot + Gbar`` [N m], ``F`` nominal
-    friction and rotor damping ``Fbar`` [N m], ``chol`` lower Cholesky factor of ``M``.
+    friction and rotor damping ``Fbar`` [N m], ``chol`` lower Cholesky factor of ``M``;
+    ``frames``: the :class:`FrameState` of every frame the model was asked for, by name.
     """
 
-    def __init__(self, n: int):
+    def __init__(self, n: int, frames: Sequence[str] = ()):
         self.n = n
         self.t = 0.0
         self.q = np.zeros(n)
@@ -62,6 +85,18 @@ class RobotState:
         self.h = np.zeros(n)
         self.F = np.zeros(n)
         self.chol = np.eye(n)
+        self.frames = {name: FrameState(name, n) for name in frames}
+
+    def frame(self, name: str) -> FrameState:
+        """The named frame's state; the model must have been built with it."""
+        try:
+            return self.frames[name]
+        except KeyError:
+            raise UnknownNameError(
+                "frame on this state (build the NominalModel with frames=[...])",
+                name,
+                list(self.frames),
+            ) from None
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """``M^-1 rhs`` by the Cholesky factor (rhs of shape (n,) or (n, k))."""
@@ -81,6 +116,7 @@ class NominalModel:
         armature: np.ndarray,
         damping: np.ndarray,
         friction: FrictionModel,
+        frames: Sequence[str] = (),
     ):
         self.joint_names = tuple(joint_names)
         self.n = len(self.joint_names)
@@ -92,11 +128,21 @@ class NominalModel:
         if friction.n != self.n:
             raise InvalidParameterError(f"friction model has {friction.n} joints, need {self.n}")
         self.friction = friction
-        self.state = RobotState(self.n)
+        self.frame_ids = {name: self.frame_id(name) for name in dict.fromkeys(frames)}
+        self.state = RobotState(self.n, tuple(self.frame_ids))
         self._q = np.zeros(self.pin_model.nq)
         self._v = np.zeros(self.pin_model.nv)
         self._slope = np.zeros(self.n)
         self._lower = np.tril_indices(self.n, -1)
+
+    def frame_names(self) -> list[str]:
+        """Every frame of the Pinocchio model (links, joints, fixed frames)."""
+        return [f.name for f in self.pin_model.frames]
+
+    def frame_id(self, name: str) -> int:
+        if not isinstance(name, str) or not self.pin_model.existFrame(name):
+            raise UnknownNameError("frame", str(name), self.frame_names())
+        return self.pin_model.getFrameId(name)
 
     def update(self, q: np.ndarray, qdot: np.ndarray, t: float = 0.0) -> RobotState:
         """Evaluate the nominal terms at ``(q, qdot)`` and return the (shared) state."""
@@ -127,4 +173,24 @@ class NominalModel:
         if info != 0:
             raise ModelError(f"nominal inertia matrix is not positive definite at q={s.q}")
         s.chol[:] = chol
+        if self.frame_ids:
+            self._update_frames(pq, pv)
         return s
+
+    def _update_frames(self, pq: np.ndarray, pv: np.ndarray) -> None:
+        """Pose, world-aligned Jacobian and ``Jdot qdot`` of every requested frame."""
+        model, data = self.pin_model, self.pin_data
+        pin.computeJointJacobiansTimeVariation(model, data, pq, pv)
+        pin.updateFramePlacements(model, data)
+        for name, fid in self.frame_ids.items():
+            f = self.state.frames[name]
+            placement = data.oMf[fid]
+            f.p[:] = placement.translation
+            f.R[:] = placement.rotation
+            J = pin.getFrameJacobian(model, data, fid, LWA)
+            dJ = pin.getFrameJacobianTimeVariation(model, data, fid, LWA)
+            np.matmul(dJ, pv, out=f.Jdot_qdot)
+            if self.identity_order:
+                f.J[:] = J
+            else:
+                f.J[:] = J[:, self.idx]
