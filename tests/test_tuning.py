@@ -45,3 +45,19 @@ def test_objective_penalises_chattering():
     smooth = obj.evaluate(build_simulation(sc, "smc", {"K": 20.0, "boundary_layer": 0.5}))
     harsh = obj.evaluate(build_simulation(sc, "smc", {"K": 20.0}))
     assert harsh > smooth
+
+
+def test_a_controller_tuned_alone_keeps_the_others_gains_only_under_the_same_rule():
+    from cobot_uk.cli.tune_gains import kept_results
+    from cobot_uk.errors import ScenarioError
+    from cobot_uk.paper.reproduce import SCENARIO_DIR
+    from cobot_uk.scenario import load_scenario
+
+    sc = load_scenario(SCENARIO_DIR / "paper_step.toml")
+    meta = {k: sc.tuning[k] for k in ("objective", "budget", "seed", "tuned_on")}
+    kept = {r.controller: r for r in kept_results(sc, ["osc"], meta)}
+    assert "osc" not in kept and set(kept) == set(sc.controllers) - {"osc"}
+    assert kept["pid"].gains == sc.controllers["pid"]
+    assert kept["pid"].score == sc.tuning["score"]["pid"]
+    with pytest.raises(ScenarioError, match="tuned by another rule"):
+        kept_results(sc, ["osc"], dict(meta, budget=meta["budget"] + 1))

@@ -55,6 +55,28 @@ def write_gains(path: Path, block: str) -> None:
     load_scenario(path)  # the file must still parse
 
 
+def kept_results(scenario, names: list[str], meta: dict) -> list[SearchResult]:
+    """The tuned gains already in ``scenario`` for every controller not re-tuned now.
+
+    Only kept when they were obtained by the same rule (objective, budget, seed and tuning
+    scenario): a new controller can then be tuned alone and joins the others on equal terms.
+    """
+    old = scenario.tuning
+    same_rule = all(old.get(k) == meta[k] for k in ("objective", "budget", "seed", "tuned_on"))
+    kept = []
+    for c, gains in scenario.controllers.items():
+        if c in names or c not in old.get("score", {}):
+            continue
+        if not same_rule:
+            raise ScenarioError(
+                f"{scenario.name}: the gains of {c!r} were tuned by another rule (objective, "
+                "budget, seed or scenario differ); re-tune every controller (omit --controller)"
+            )
+        kept.append(SearchResult(c, dict(gains), float(old["score"][c]),
+                                 float(old["default_score"][c]), int(old["budget"])))  # fmt: skip
+    return kept
+
+
 def _tune_one(args) -> SearchResult:
     scenario_path, controller, budget, seed = args
     return tune(load_scenario(scenario_path), controller, budget=budget, seed=seed)
@@ -74,15 +96,6 @@ def main(argv: list[str] | None = None) -> int:
     try:
         names = [c for c in a.controller.split(",") if c]
         scenario = load_scenario(a.tune_on)
-        t0 = time.perf_counter()
-        jobs = [(a.tune_on, name, a.budget, a.seed) for name in names]
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=a.workers, mp_context=ctx) as pool:
-            results = []
-            for r in pool.map(_tune_one, jobs):
-                print(f"{r.controller:8s} J = {r.score:.4g} (default {r.default_score:.4g}) "
-                      f"after {r.evaluations} runs: {r.gains}", flush=True)  # fmt: skip
-                results.append(r)
         meta = {
             "note": "Every controller's gains come from the same rule: the same search, with "
             "the same budget, on the same tuning scenario, through the same actuator and limits.",
@@ -93,6 +106,19 @@ def main(argv: list[str] | None = None) -> int:
             "seed": a.seed,
             "command": f"python scripts/tune_gains.py --budget {a.budget} --seed {a.seed}",
         }
+        kept = kept_results(scenario, names, meta)  # checked before any run
+        t0 = time.perf_counter()
+        jobs = [(a.tune_on, name, a.budget, a.seed) for name in names]
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=a.workers, mp_context=ctx) as pool:
+            results = []
+            for r in pool.map(_tune_one, jobs):
+                print(f"{r.controller:8s} J = {r.score:.4g} (default {r.default_score:.4g}) "
+                      f"after {r.evaluations} runs: {r.gains}", flush=True)  # fmt: skip
+                results.append(r)
+        order = {c: i for i, c in enumerate(CONTROLLERS)}
+        results = sorted(kept + results,
+                         key=lambda r: order.get(r.controller, len(order)))  # fmt: skip
         block = gains_block(results, meta)
         for path in a.write:
             write_gains(path, block)

@@ -8,6 +8,7 @@ from typing import Any
 from cobot_uk.controllers.adaptive_sliding_mode import AdaptiveSlidingModeController
 from cobot_uk.controllers.base import Controller, ControllerContext, Gains
 from cobot_uk.controllers.computed_torque import ComputedTorqueController
+from cobot_uk.controllers.operational_space import OperationalSpaceController
 from cobot_uk.controllers.pid import PIDController
 from cobot_uk.controllers.sliding_mode import SlidingModeController
 from cobot_uk.controllers.udwadia_kalaba import (
@@ -29,6 +30,7 @@ CONTROLLERS: dict[str, type[Controller]] = {
         SlidingModeController,
         AdaptiveSlidingModeController,
         ComputedTorqueController,
+        OperationalSpaceController,
     )
 }
 

@@ -21,11 +21,13 @@ it is needed anyway to know ``lambda_min``; joint-space tasks (``A = I``) never 
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 from scipy.linalg import lapack
 
 from cobot_uk import validation as v
+from cobot_uk.errors import SingularityWarning
 
 
 class DampedInverse:
@@ -66,3 +68,21 @@ class DampedInverse:
         z = V.T @ y
         z = (self._inv * z.T).T
         return V @ z
+
+
+def warn_singular(controller: str, t: float, S_inv: DampedInverse) -> None:
+    """The once-per-run warning of a controller that damps weak task directions."""
+    warnings.warn(
+        f"{controller}: the constraint rows lose rank at t = {t:.3f} s (smallest singular "
+        f"value of A Mbar^-1/2 = {S_inv.sigma_min:.3g}, condition {S_inv.condition:.3g}); "
+        "damping the weak directions (Assumption 3 fails there); sigma_min is logged",
+        SingularityWarning,
+        stacklevel=4,
+    )
+
+
+def null_space_posture(state, A: np.ndarray, S_inv: DampedInverse, posture) -> np.ndarray:
+    """``N^T tau_p`` with ``tau_p = Mbar a_p``, ``N^T = I - A^T S^-1 A Mbar^-1`` and ``S^-1``
+    the factored (damped) inverse of ``A Mbar^-1 A^T``: ``Mbar a_p - A^T S^-1 A a_p``."""
+    a = posture.acceleration(state.q, state.qdot)
+    return state.M @ a - A.T @ S_inv.solve(A @ a)

@@ -27,7 +27,6 @@ The reading and its effect on Theorem 2 are in ``docs/chattering.md``.
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,9 +34,9 @@ import numpy as np
 from cobot_uk import validation as v
 from cobot_uk.constraints.base import Constraint
 from cobot_uk.controllers.base import Controller, ControllerContext, Gains, check_gain
-from cobot_uk.controllers.damping import DampedInverse
+from cobot_uk.controllers.damping import DampedInverse, null_space_posture, warn_singular
 from cobot_uk.dynamics.model import RobotState
-from cobot_uk.errors import InvalidParameterError, SingularityWarning
+from cobot_uk.errors import InvalidParameterError
 
 
 @dataclass(frozen=True)
@@ -204,14 +203,7 @@ class UdwadiaKalabaController(Controller):
     def _singularity_warning(self, t: float) -> None:
         if self._S_inv.damped and not self._warned:
             self._warned = True
-            warnings.warn(
-                f"{self.name}: the constraint rows lose rank at t = {t:.3f} s (smallest "
-                f"singular value of A Mbar^-1/2 = {self._S_inv.sigma_min:.3g}, condition "
-                f"{self._S_inv.condition:.3g}); damping the weak directions (Assumption 3 fails "
-                "there); sigma_min is logged",
-                SingularityWarning,
-                stacklevel=3,
-            )
+            warn_singular(self.name, t, self._S_inv)
 
     def diagnostics(self) -> dict[str, np.ndarray]:
         d = {"rho": self._rho, "iota": self.iota, "p2": self._p2, "p3": self._p3, "Pi": self._Pi}
@@ -225,15 +217,6 @@ class UdwadiaKalabaController(Controller):
         if self._task_space:
             sizes["sigma_min"] = 1
         return sizes
-
-
-def null_space_posture(
-    state: RobotState, A: np.ndarray, S_inv: DampedInverse, posture
-) -> np.ndarray:
-    """``N^T tau_p`` with ``tau_p = Mbar a_p``, ``N^T = I - A^T S^-1 A Mbar^-1`` and ``S^-1``
-    the factored (damped) inverse of ``A Mbar^-1 A^T``: ``Mbar a_p - A^T S^-1 A a_p``."""
-    a = posture.acceleration(state.q, state.qdot)
-    return state.M @ a - A.T @ S_inv.solve(A @ a)
 
 
 def literal_constraint_force(state: RobotState, A: np.ndarray, c: np.ndarray) -> np.ndarray:

@@ -81,6 +81,8 @@ SPACES: dict[str, tuple[Parameter, ...]] = {
         Parameter("K_min", 1e-3, 100.0),
     ),
     "ctc": (Parameter("kp", 4.0, 4e6), Parameter("kd", 1.0, 4000.0)),
+    # operational space: the same PD in the task's coordinates (O. Khatib 1987)
+    "osc": (Parameter("kp", 4.0, 4e6), Parameter("kd", 1.0, 4000.0)),
 }
 
 
