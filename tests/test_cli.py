@@ -67,7 +67,9 @@ def test_scenario_file_runs(tmp_path):
         (["--duration", "0"], "--duration must be > 0"),
         (["--period", "abc"], "--period must be a number"),
         (["--robot", "kuka"], "invalid choice: 'kuka'"),
-        (["--task", "circle"], "invalid choice: 'circle'"),
+        (["--task", "spiral"], "invalid choice: 'spiral'"),
+        (["--task", "circle", "--plane", "xx"], "--plane must be xy, yz, xz or a normal"),
+        (["--task", "circle", "--centre", "0,1"], "--centre must be three numbers"),
     ],
 )
 def test_bad_flags_exit_2_naming_the_flag(args, message, capsys):
@@ -83,6 +85,8 @@ def test_bad_flags_exit_2_naming_the_flag(args, message, capsys):
         (["--controller", "pdi"], "unknown controller 'pdi'; available: "),
         (["--amplitude", "250"], "outside the joint limits"),
         (["--scenario", "nope.toml"], "scenario file not found"),
+        (["--task", "sine", "--size", "0.2"], "--size applies to end-effector tasks"),
+        (["--task", "circle", "--size", "2.0"], "the task cannot be reached"),
         (
             ["--scenario", str(ROOT / "scenarios" / "joint_module_sine.toml"), "--task", "step"],
             "--task step contradicts the scenario's task 'sine'",

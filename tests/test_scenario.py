@@ -28,7 +28,10 @@ def test_there_are_shipped_scenarios():
     [
         ({"tsak": {}}, r"unknown key\(s\) 'tsak' in scenario; allowed: .*task"),
         ({"task": {"perod_s": 4}}, r"unknown key\(s\) 'perod_s' in \[task\]; allowed: .*period_s"),
-        ({"task": {"kind": "circle"}}, "task.kind must be one of sine, step, p2p, got 'circle'"),
+        ({"task": {"kind": "spiral"}}, "task.kind must be one of sine, step, p2p, circle, "),
+        ({"task": {"kind": "circle", "period_s": [1, 2]}}, "period_s must be one number for an"),
+        ({"task": {"kind": "circle", "plane": [0, 1]}}, r"task.plane must have shape \(3,\)"),
+        ({"task": {"kind": "circle", "size_m": 0}}, "task.size_m must be > 0"),
         ({"task": {"period_s": -1.0}}, r"task.period_s must be > 0, got -1.0"),
         ({"task": {"duration_s": "ten"}}, "task.duration_s must be a real number, got 'ten'"),
         ({"task": {"amplitude_deg": float("nan")}}, "task.amplitude_deg must be finite"),
@@ -78,8 +81,11 @@ def test_missing_and_malformed_files(tmp_path):
 def test_default_scenarios_exist_for_each_task():
     for task in ("sine", "step", "p2p"):
         assert default_scenario("joint_module", task).task.kind == task
-    with pytest.raises(UnknownNameError, match="unknown task 'circle'"):
+    with pytest.raises(UnknownNameError, match="unknown task for robot 'joint_module' 'circle'"):
         default_scenario("joint_module", "circle")
+    for robot in ("panda", "ur5"):
+        for task in ("circle", "line", "eight", "plane", "pose"):
+            assert default_scenario(robot, task).task.kind == task
 
 
 def test_kappa_per_controller_for_constraint_followers_only():

@@ -11,6 +11,14 @@ Definitions (joint tasks, errors in degrees, over all joints and control steps):
 * step tasks also get ``rise_time_s`` (10 % to 90 % of the step, slowest joint),
   ``settling_time_s`` (last time the error leaves a 2 % band, slowest joint) and
   ``overshoot_pct`` (largest overshoot beyond the target, % of the step).
+
+End-effector tasks (a run with a :class:`~cobot_uk.simulation.result.TaskLog`) are measured on
+their rows instead: ``rms_error`` / ``max_error`` / ``steady_error`` of the position error's
+norm in millimetres (every row in metres), ``per_joint_*`` per row (mm or deg), and in
+``extra`` the orientation error's norm in degrees (``orientation_rms_deg``, ``_max_deg``,
+``_steady_deg``, where the task has orientation rows), the residual ``||A qdot - b||``
+(``residual_rms``, ``residual_max``) and, where the controller logs it, the smallest singular
+value of ``A Mbar^-1/2`` over the run (``sigma_min``).
 """
 
 from __future__ import annotations
@@ -84,13 +92,72 @@ def step_metrics(result: RunResult, start: np.ndarray, target: np.ndarray) -> St
     )
 
 
+def _norm_stats(x: np.ndarray) -> tuple[float, float, float]:
+    """rms, max and steady (max over the last 25 %) of a series of error norms."""
+    tail = x[math.floor(0.75 * len(x)) :]
+    return (_finite(np.sqrt(np.mean(x**2))), _finite(x.max()), _finite(tail.max()))
+
+
+def task_metrics(result: RunResult) -> TrackingMetrics:
+    """Metrics of an end-effector run, on the rows measured on the true state (module doc)."""
+    log = result.task
+    units = np.array(log.units, dtype=object)
+    n_steps = len(log.error)
+    duration = n_steps * result.dt
+    cur = result.current
+    tv = np.abs(np.diff(cur, axis=0)).sum(axis=0) / duration if n_steps > 1 else np.zeros(1)
+    pos, rot = units == "m", units == "rad"
+    scale = np.where(pos, 1e3, 180.0 / math.pi)  # rows in mm and deg
+    rows = log.error * scale
+    nan3 = (float("nan"),) * 3
+    p = _norm_stats(np.linalg.norm(rows[:, pos], axis=1)) if pos.any() and n_steps else nan3
+    extra: dict[str, float] = {}
+    if rot.any() and n_steps:
+        o = _norm_stats(np.linalg.norm(rows[:, rot], axis=1))
+        extra.update(
+            orientation_rms_deg=o[0], orientation_max_deg=o[1], orientation_steady_deg=o[2]
+        )
+    if n_steps:
+        extra.update(residual_rms=_finite(np.sqrt(np.mean(log.residual**2))),
+                     residual_max=_finite(log.residual.max()))  # fmt: skip
+    sigma = result.diagnostics.get("sigma_min")
+    if sigma is not None and np.isfinite(sigma).any():
+        extra["sigma_min"] = float(np.nanmin(sigma))
+    return TrackingMetrics(
+        rms_error=p[0],
+        max_error=p[1],
+        steady_error=p[2],
+        rms_current_A=_finite(np.sqrt(np.mean(cur**2))) if n_steps else float("nan"),
+        current_tv_A_per_s=_finite(float(np.mean(tv))),
+        per_joint_rms_error=tuple(float(x) for x in np.sqrt(np.mean(rows**2, axis=0))),
+        per_joint_max_error=tuple(float(x) for x in np.abs(rows).max(axis=0)),
+        completed=result.completed,
+        duration_s=float(duration),
+        extra=extra,
+    )
+
+
+def joint_limit_margin(result: RunResult, lower, upper) -> tuple[str, float]:
+    """The joint that came closest to a limit over the run, and how close [deg]."""
+    q = result.q
+    margin = np.minimum(q - np.asarray(lower), np.asarray(upper) - q).min(axis=0)
+    j = int(np.argmin(margin))
+    return result.joint_names[j], float(np.rad2deg(margin[j]))
+
+
+TASK_UNITS = {"position": "mm", "orientation": "deg", "residual": "m/s or rad/s (SI)"}
+
+
 def tracking_metrics(
     result: RunResult,
     *,
     unit: str = "deg",
     step: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> TrackingMetrics:
-    """Metrics of a joint-space run; ``step=(start, target)`` adds the step metrics."""
+    """Metrics of a run; ``step=(start, target)`` adds the step metrics. End-effector runs are
+    measured on their task's rows (:func:`task_metrics`)."""
+    if result.task is not None:
+        return task_metrics(result)
     scale = 180.0 / math.pi if unit == "deg" else 1.0
     e = result.error * scale
     n_steps = len(e)
@@ -113,7 +180,7 @@ def tracking_metrics(
 
 
 def metrics_document(
-    robot: str, task: str, metrics: dict[str, TrackingMetrics], unit: str = "deg", **extra
+    robot: str, task: str, metrics: dict[str, TrackingMetrics], unit: str | dict = "deg", **extra
 ) -> dict:
     """The ``metrics.json`` schema: ``{"robot", "task", "unit", "controllers": {NAME: {...}}}``."""
     doc = {"robot": robot, "task": task, "unit": unit}

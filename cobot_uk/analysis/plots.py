@@ -86,11 +86,54 @@ def plot_current(
     return _save(fig, Path(path))
 
 
+def _task_rows(r: RunResult, unit: str, scale: float) -> np.ndarray:
+    """Norm of the end-effector error rows of ``unit`` ("m" or "rad"), times ``scale``."""
+    units = np.array(r.task.units, dtype=object)
+    return np.linalg.norm(r.task.error[:, units == unit], axis=1) * scale
+
+
+def plot_task_tracking(results: Sequence[RunResult], path: str | Path,
+                       title: str = "End-effector position") -> Path:  # fmt: skip
+    """x, y, z of the end effector against the path's, one panel per axis [m]."""
+    fig, axes = _panels(3, title)
+    ref = results[0].task
+    for i, ax in enumerate(axes):
+        if len(ref.reference):
+            ax.plot(results[0].time, ref.reference[:, i], "k--", lw=1.4, label="reference")
+        for r in results:
+            if len(r.task.position):
+                ax.plot(r.time, r.task.position[:, i], lw=1.0, label=r.controller)
+        ax.set_ylabel(f"{'xyz'[i]} [m]")
+        ax.set_xlabel("time [s]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, ncol=2)
+    return _save(fig, Path(path))
+
+
+def plot_task_error(results: Sequence[RunResult], path: str | Path,
+                    title: str = "End-effector error") -> Path:  # fmt: skip
+    """Norm of the position error [mm] and, where the task has them, of the orientation
+    error [deg], on a log scale."""
+    kinds = [("m", 1e3, "position error [mm]"), ("rad", 180.0 / np.pi, "orientation error [deg]")]
+    kinds = [k for k in kinds if k[0] in results[0].task.units]
+    fig, axes = _panels(len(kinds), title)
+    for ax, (unit, scale, label) in zip(axes, kinds, strict=True):
+        for r in results:
+            ax.semilogy(r.time, np.maximum(_task_rows(r, unit, scale), 1e-6), lw=0.9,
+                        label=r.controller)  # fmt: skip
+        ax.set_ylabel(label)
+        ax.set_xlabel("time [s]")
+        ax.grid(alpha=0.3, which="both")
+    axes[0].legend(fontsize=8, ncol=2)
+    return _save(fig, Path(path))
+
+
 def plot_all(results: Sequence[RunResult], out_dir: str | Path, prefix: str = "") -> list[Path]:
-    """Tracking, error and current PNGs in ``out_dir``."""
+    """Tracking, error and current PNGs in ``out_dir`` (end-effector ones for such tasks)."""
     out_dir = Path(out_dir)
+    task = results[0].task is not None
     return [
-        plot_tracking(results, out_dir / f"{prefix}tracking.png"),
-        plot_error(results, out_dir / f"{prefix}error.png"),
+        (plot_task_tracking if task else plot_tracking)(results, out_dir / f"{prefix}tracking.png"),
+        (plot_task_error if task else plot_error)(results, out_dir / f"{prefix}error.png"),
         plot_current(results, out_dir / f"{prefix}current.png"),
     ]

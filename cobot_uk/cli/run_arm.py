@@ -13,7 +13,13 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from cobot_uk.analysis.metrics import json_default, metrics_document, tracking_metrics
+from cobot_uk.analysis.metrics import (
+    TASK_UNITS,
+    joint_limit_margin,
+    json_default,
+    metrics_document,
+    tracking_metrics,
+)
 from cobot_uk.cli.progress import ProgressBar
 from cobot_uk.controllers import CONTROLLERS, controller_class
 from cobot_uk.errors import CobotUKError, ScenarioError, SimulationDivergedError
@@ -44,6 +50,27 @@ def _finite(flag: str, *, nonnegative: bool = False, positive: bool = False):
     return parse
 
 
+def _vector3(flag: str):
+    def parse(text: str) -> tuple[float, float, float]:
+        parts = text.split(",")
+        if len(parts) != 3:
+            raise argparse.ArgumentTypeError(f"{flag} must be three numbers X,Y,Z, got {text!r}")
+        return tuple(_finite(flag)(x) for x in parts)
+
+    return parse
+
+
+def _plane(text: str):
+    if text in ("xy", "yz", "xz"):
+        return text
+    try:
+        return _vector3("--plane")(text)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(
+            f"--plane must be xy, yz, xz or a normal NX,NY,NZ, got {text!r}"
+        ) from None
+
+
 def _seed(text: str) -> int:
     try:
         value = int(text)
@@ -61,7 +88,9 @@ def build_parser() -> argparse.ArgumentParser:
         "controller and baselines; print and write metrics, logs and plots.",
     )
     p.add_argument("--robot", choices=sorted(ROBOTS), help=f"robot (default {DEFAULT_ROBOT})")
-    p.add_argument("--task", choices=TASK_KINDS, help="joint-space task (default sine)")
+    p.add_argument("--task", choices=TASK_KINDS,
+                   help="joint task (sine, step, p2p) or end-effector task (circle, line, eight, "
+                   "plane, pose); default sine")  # fmt: skip
     p.add_argument("--scenario", type=Path, help="scenario TOML file (see scenarios/)")
     p.add_argument(
         "--controller",
@@ -91,6 +120,30 @@ def build_parser() -> argparse.ArgumentParser:
         help="initial incompatibility q(0) - q_d(0) (every joint)",
     )
     p.add_argument("--duration", type=_finite("--duration", positive=True), metavar="S")
+    p.add_argument(
+        "--size",
+        type=_finite("--size", positive=True),
+        metavar="M",
+        help="end-effector task: circle radius, line length, eight half-width [m]",
+    )
+    p.add_argument(
+        "--centre",
+        type=_vector3("--centre"),
+        metavar="X,Y,Z",
+        help="end-effector task: path centre relative to the home position [m]",
+    )
+    p.add_argument(
+        "--plane",
+        type=_plane,
+        metavar="xy|yz|xz|NX,NY,NZ",
+        help="end-effector task: the path's plane (name or normal vector)",
+    )
+    p.add_argument(
+        "--speed",
+        type=_finite("--speed", positive=True),
+        metavar="M/S",
+        help="end-effector task: speed along the path (sets the period)",
+    )
     p.add_argument("--seed", type=_seed, metavar="N",
                    help="seed of the true link-mass deviations (plant.mass_spread)")  # fmt: skip
     p.add_argument(
@@ -137,6 +190,14 @@ def resolve_scenario(args: argparse.Namespace) -> Scenario:
         task = replace(task, initial_offset_deg=args.initial_offset)
     if args.duration is not None:
         task = replace(task, duration_s=args.duration)
+    flags = (("--size", "size_m", args.size), ("--centre", "centre_m", args.centre),
+             ("--plane", "plane", args.plane), ("--speed", "speed_m_s", args.speed))  # fmt: skip
+    for flag, field, value in flags:
+        if value is None:
+            continue
+        if not task.task_space:
+            raise ScenarioError(f"{flag} applies to end-effector tasks, not to {task.kind!r}")
+        task = replace(task, **{field: value})
     if args.payload is not None:
         plant = replace(plant, payload_kg=args.payload)
     if args.seed is not None:
@@ -156,19 +217,22 @@ def fresh_folder(base: Path, stem: str) -> Path:
 def print_table(doc: dict, stream=None) -> None:
     stream = stream or sys.stdout
     unit = doc["unit"]
-    cols = [
-        ("rms_error", f"rms err [{unit}]"),
-        ("max_error", f"max err [{unit}]"),
-        ("steady_error", f"steady [{unit}]"),
-        ("rms_current_A", "rms i_q [A]"),
-        ("current_tv_A_per_s", "TV i_q [A/s]"),
-    ]
+    if isinstance(unit, dict):  # an end-effector task
+        cols = [("rms_error", "rms pos [mm]"), ("max_error", "max pos [mm]"),
+                ("steady_error", "steady [mm]")]  # fmt: skip
+        if any("orientation_max_deg" in m for m in doc["controllers"].values()):
+            cols.append(("orientation_max_deg", "max rot [deg]"))
+        cols += [("sigma_min", "sigma_min")]
+    else:
+        cols = [("rms_error", f"rms err [{unit}]"), ("max_error", f"max err [{unit}]"),
+                ("steady_error", f"steady [{unit}]")]  # fmt: skip
+    cols += [("rms_current_A", "rms i_q [A]"), ("current_tv_A_per_s", "TV i_q [A/s]")]
     head = f"{'controller':10s} " + " ".join(f"{label:>14s}" for _, label in cols)
     print(f"\n{doc['robot']} / {doc['task']}  ({doc['scenario']})", file=stream)
     print(head, file=stream)
     print("-" * len(head), file=stream)
     for name, m in doc["controllers"].items():
-        vals = " ".join(f"{m[key]:14.4g}" for key, _ in cols)
+        vals = " ".join(f"{m.get(key, float('nan')):14.4g}" for key, _ in cols)
         flag = "" if m["completed"] else "  DIVERGED"
         print(f"{name:10s} {vals}{flag}", file=stream)
 
@@ -216,10 +280,14 @@ def main(argv: list[str] | None = None) -> int:
                 q0 = sim.q0
                 step = (q0, sim.task.trajectory.evaluate(scenario.task.duration_s).q.copy())
             metrics[name] = tracking_metrics(result, step=step)
+            joint, margin = joint_limit_margin(result, robot.lower, robot.upper)
+            metrics[name].extra.update(closest_joint_limit_deg=margin)
+            metrics[name].extra["closest_joint"] = joint
         doc = metrics_document(
             scenario.robot.name,
             scenario.task.kind,
             metrics,
+            unit=TASK_UNITS if scenario.task.task_space else "deg",
             scenario=scenario.name,
             duration_s=scenario.task.duration_s,
             dt=scenario.simulation.dt,

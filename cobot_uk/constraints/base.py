@@ -104,6 +104,10 @@ class TaskSpaceConstraint(Constraint):
     def task_terms(self, state: RobotState, t: float) -> TaskTerms:
         """The rows' error coordinates at ``(q, qdot)`` and ``t``."""
 
+    def reference_position(self, t: float) -> np.ndarray | None:
+        """The reference position of the frame [m] at ``t`` (a copy), if the rows have one."""
+        return None
+
     def evaluate(self, state: RobotState, t: float) -> ConstraintTerms:
         A, e, edot, v, a_ref = self.task_terms(state, t)
         b, c = self._b, self._c

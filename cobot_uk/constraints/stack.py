@@ -60,6 +60,7 @@ class Stack(TaskSpaceConstraint):
     def reference_position(self, t: float) -> np.ndarray | None:
         """The first part's position reference, if it has one (for plots and the viewer)."""
         for p in self.parts:
-            if hasattr(p, "reference_position"):
-                return p.reference_position(t)
+            ref = p.reference_position(t)
+            if ref is not None:
+                return ref
         return None

@@ -96,6 +96,9 @@ class Controller(ABC):
     Gains: ClassVar[type[Gains]]
     # True for controllers that follow the servo constraint itself (its kappa matters to them)
     follows_constraint: ClassVar[bool] = False
+    # True for controllers that run end-effector tasks on the task's own rows; the others
+    # follow the joint reference that inverse kinematics makes of the task
+    task_space: ClassVar[bool] = False
 
     def __init__(self, context: ControllerContext, gains: Gains | Mapping[str, Any] | None = None):
         if not isinstance(gains, Gains):

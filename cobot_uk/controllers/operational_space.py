@@ -43,6 +43,7 @@ class OSCGains(Gains):
 class OperationalSpaceController(Controller):
     name = "osc"
     Gains = OSCGains
+    task_space = True
 
     def __init__(self, context: ControllerContext, gains=None):
         super().__init__(context, gains)

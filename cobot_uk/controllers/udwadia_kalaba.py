@@ -92,6 +92,7 @@ class UdwadiaKalabaController(Controller):
     name = "uk-arc"
     Gains = UKGains
     follows_constraint = True
+    task_space = True
     use_p2 = True
     use_p3 = True
 

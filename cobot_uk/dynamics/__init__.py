@@ -1,5 +1,19 @@
 """Rigid-body terms of the controller's nominal model (Pinocchio)."""
 
-from cobot_uk.dynamics.model import NominalModel, RobotState, build_pinocchio, velocity_indices
+from cobot_uk.dynamics.model import (
+    FrameState,
+    KinematicModel,
+    NominalModel,
+    RobotState,
+    build_pinocchio,
+    velocity_indices,
+)
 
-__all__ = ["NominalModel", "RobotState", "build_pinocchio", "velocity_indices"]
+__all__ = [
+    "FrameState",
+    "KinematicModel",
+    "NominalModel",
+    "RobotState",
+    "build_pinocchio",
+    "velocity_indices",
+]

@@ -128,21 +128,12 @@ class NominalModel:
         if friction.n != self.n:
             raise InvalidParameterError(f"friction model has {friction.n} joints, need {self.n}")
         self.friction = friction
-        self.frame_ids = {name: self.frame_id(name) for name in dict.fromkeys(frames)}
+        self.frame_ids = resolve_frames(self.pin_model, frames)
         self.state = RobotState(self.n, tuple(self.frame_ids))
         self._q = np.zeros(self.pin_model.nq)
         self._v = np.zeros(self.pin_model.nv)
         self._slope = np.zeros(self.n)
         self._lower = np.tril_indices(self.n, -1)
-
-    def frame_names(self) -> list[str]:
-        """Every frame of the Pinocchio model (links, joints, fixed frames)."""
-        return [f.name for f in self.pin_model.frames]
-
-    def frame_id(self, name: str) -> int:
-        if not isinstance(name, str) or not self.pin_model.existFrame(name):
-            raise UnknownNameError("frame", str(name), self.frame_names())
-        return self.pin_model.getFrameId(name)
 
     def update(self, q: np.ndarray, qdot: np.ndarray, t: float = 0.0) -> RobotState:
         """Evaluate the nominal terms at ``(q, qdot)`` and return the (shared) state."""
@@ -178,19 +169,65 @@ class NominalModel:
         return s
 
     def _update_frames(self, pq: np.ndarray, pv: np.ndarray) -> None:
-        """Pose, world-aligned Jacobian and ``Jdot qdot`` of every requested frame."""
-        model, data = self.pin_model, self.pin_data
-        pin.computeJointJacobiansTimeVariation(model, data, pq, pv)
-        pin.updateFramePlacements(model, data)
-        for name, fid in self.frame_ids.items():
-            f = self.state.frames[name]
-            placement = data.oMf[fid]
-            f.p[:] = placement.translation
-            f.R[:] = placement.rotation
-            J = pin.getFrameJacobian(model, data, fid, LWA)
-            dJ = pin.getFrameJacobianTimeVariation(model, data, fid, LWA)
-            np.matmul(dJ, pv, out=f.Jdot_qdot)
-            if self.identity_order:
-                f.J[:] = J
-            else:
-                f.J[:] = J[:, self.idx]
+        update_frames(self.pin_model, self.pin_data, self.frame_ids, self.state, pq, pv, self.idx,
+                      self.identity_order)  # fmt: skip
+
+
+def resolve_frames(model: pin.Model, frames: Sequence[str]) -> dict[str, int]:
+    """Pinocchio's id of each named frame (links, joints, fixed frames), in order, once each."""
+    for name in frames:
+        if not isinstance(name, str) or not model.existFrame(name):
+            raise UnknownNameError("frame", str(name), [f.name for f in model.frames])
+    return {name: model.getFrameId(name) for name in dict.fromkeys(frames)}
+
+
+def update_frames(model, data, frame_ids, state, pq, pv, idx, identity_order) -> None:
+    """Pose, world-aligned Jacobian and ``Jdot qdot`` of every frame in ``frame_ids`` into
+    ``state.frames`` (Pinocchio's ``computeJointJacobiansTimeVariation`` then the frames)."""
+    pin.computeJointJacobiansTimeVariation(model, data, pq, pv)
+    pin.updateFramePlacements(model, data)
+    for name, fid in frame_ids.items():
+        f = state.frames[name]
+        placement = data.oMf[fid]
+        f.p[:] = placement.translation
+        f.R[:] = placement.rotation
+        J = pin.getFrameJacobian(model, data, fid, LWA)
+        dJ = pin.getFrameJacobianTimeVariation(model, data, fid, LWA)
+        np.matmul(dJ, pv, out=f.Jdot_qdot)
+        f.J[:] = J if identity_order else J[:, idx]
+
+
+class KinematicModel:
+    """The frames of a robot without its dynamics: what the task-space constraints read.
+
+    ``update(q, qdot, t)`` fills a :class:`RobotState`'s ``q``, ``qdot`` and ``frames`` (its
+    ``M``, ``h``, ``F`` stay unset): for measuring a task on the true state and for inverse
+    kinematics, at a fraction of the nominal model's cost.
+    """
+
+    def __init__(self, urdf: str, joint_names: Sequence[str], frames: Sequence[str]):
+        self.joint_names = tuple(joint_names)
+        self.n = len(self.joint_names)
+        self.pin_model = build_pinocchio(urdf, joint_names, np.zeros(self.n))
+        self.pin_data = self.pin_model.createData()
+        self.idx = velocity_indices(self.pin_model, joint_names)
+        self.identity_order = bool(np.array_equal(self.idx, np.arange(self.n)))
+        self.frame_ids = resolve_frames(self.pin_model, frames)
+        self.state = RobotState(self.n, tuple(self.frame_ids))
+        self._q = np.zeros(self.pin_model.nq)
+        self._v = np.zeros(self.pin_model.nv)
+
+    def update(self, q: np.ndarray, qdot: np.ndarray, t: float = 0.0) -> RobotState:
+        s = self.state
+        s.t = t
+        s.q[:] = q
+        s.qdot[:] = qdot
+        if self.identity_order:
+            pq, pv = s.q, s.qdot
+        else:
+            self._q[self.idx] = q
+            self._v[self.idx] = qdot
+            pq, pv = self._q, self._v
+        update_frames(self.pin_model, self.pin_data, self.frame_ids, s, pq, pv, self.idx,
+                      self.identity_order)  # fmt: skip
+        return s

@@ -13,12 +13,14 @@ from cobot_uk.actuators.friction import make_friction
 from cobot_uk.actuators.joint_module import JointModuleActuator
 from cobot_uk.constraints.joint_trajectory import JointTrajectoryConstraint
 from cobot_uk.controllers import ControllerContext, controller_class, make_controller
-from cobot_uk.dynamics.model import NominalModel
+from cobot_uk.dynamics.model import KinematicModel, NominalModel
 from cobot_uk.errors import InvalidParameterError, ScenarioError, UnknownNameError
 from cobot_uk.robots import RobotDescription, check_within_limits, load_robot
 from cobot_uk.robots import urdf as urdf_tools
 from cobot_uk.scenario.schema import Scenario, TaskSpec
+from cobot_uk.scenario.tasks import make_task_constraint, task_ik
 from cobot_uk.sensors.encoder import Encoders
+from cobot_uk.simulation.measurement import TaskMeasurement
 from cobot_uk.simulation.plant import MujocoPlant, build_mujoco
 from cobot_uk.simulation.runner import Simulation
 from cobot_uk.trajectories import MinimumJerkTrajectory, SineTrajectory, StepTrajectory
@@ -177,18 +179,23 @@ def build_simulation(
             replace(m, friction=replace(m.friction, smoothing=nominal_spec.friction_smoothing))
             for m in nominal_modules
         ]
+    chosen = dict(gains if gains is not None else scenario.controllers.get(controller, {}))
+    kappa = split_kappa(controller, chosen, scenario.task.kappa)
+    measurement = None
+    if scenario.task.task_space:
+        task, q0, measurement = _end_effector_task(scenario, robot, controller, kappa)
+    else:
+        traj = make_trajectory(scenario.task, robot)
+        task = JointTrajectoryConstraint(traj, kappa)
+        q0 = initial_state(scenario.task, robot, traj)
     model = NominalModel(
         nominal_urdf(scenario, robot),
         robot.joint_names,
         robot.reflected_inertia,
         robot.reflected_damping,
         make_friction(nominal_spec.friction, [m.friction for m in nominal_modules]),
+        frames=task.frames,
     )
-    chosen = dict(gains if gains is not None else scenario.controllers.get(controller, {}))
-    kappa = split_kappa(controller, chosen, scenario.task.kappa)
-    traj = make_trajectory(scenario.task, robot)
-    task = JointTrajectoryConstraint(traj, kappa)
-    q0 = initial_state(scenario.task, robot, traj)
     inertia = np.diag(model.update(q0, np.zeros(robot.n)).M).copy()
     context = ControllerContext(robot.n, sim.dt, robot.torque_limit, inertia)
     ctrl = make_controller(controller, context, chosen)
@@ -211,4 +218,26 @@ def build_simulation(
         q0=q0,
         dt=sim.dt,
         max_speed=sim.max_speed,
+        measurement=measurement,
     )
+
+
+def _end_effector_task(scenario: Scenario, robot: RobotDescription, controller: str, kappa):
+    """The control task, the start and the measurement of an end-effector task.
+
+    Controllers that run task-space rows get the task's rows (with their own ``kappa``); the
+    others the joint reference of the task's inverse kinematics, which also gives the start
+    and checks limits and reach before any run.
+    """
+    frame = robot.ee_frame
+    ik = task_ik(scenario.task, robot, frame, scenario.simulation.dt)
+    if controller_class(controller).task_space:
+        task = make_task_constraint(scenario.task, robot, frame, kappa)
+    else:
+        task = JointTrajectoryConstraint(ik.trajectory, kappa)
+    offset = _per_joint_deg("task.initial_offset_deg", scenario.task.initial_offset_deg, robot.n)
+    q0 = ik.q0 + offset
+    check_within_limits(robot, q0, "initial (start of the task + initial offset)")
+    rows = make_task_constraint(scenario.task, robot, frame)
+    kin = KinematicModel(robot.urdf, robot.joint_names, rows.frames)
+    return task, q0, TaskMeasurement(rows, kin, frame)

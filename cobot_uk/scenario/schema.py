@@ -18,7 +18,9 @@ from cobot_uk import validation as v
 from cobot_uk.errors import CobotUKError, InvalidParameterError, ScenarioError
 from cobot_uk.simulation.disturbance import Disturbance
 
-TASK_KINDS = ("sine", "step", "p2p")
+JOINT_TASK_KINDS = ("sine", "step", "p2p")
+TASK_SPACE_KINDS = ("circle", "line", "eight", "plane", "pose")
+TASK_KINDS = JOINT_TASK_KINDS + TASK_SPACE_KINDS
 FRICTION_KINDS = ("coulomb_viscous", "stribeck")
 NOMINAL_FRICTION_KINDS = ("viscous", *FRICTION_KINDS)
 
@@ -54,7 +56,16 @@ class RobotSpec:
 
 @dataclass(frozen=True)
 class TaskSpec:
-    """Joint-space task; angles in degrees, relative to the robot's home posture."""
+    """The task. Joint tasks (sine, step, p2p): angles in degrees about the home posture.
+
+    End-effector tasks (circle, line, eight: the frame's position on the path; plane: on a
+    plane through the centre, moving on a circle within it; pose: the circle with the
+    orientation held, or oscillating about ``orientation_axis``): ``size_m`` is the circle's
+    radius, the line's length or the eight's half-width, ``centre_m`` the path's centre relative
+    to the frame's position at the home posture [m], ``plane`` "xy", "yz", "xz" or a normal
+    vector, one loop every ``period_s`` (or at ``speed_m_s`` along the path), starting at rest.
+    A redundant arm's remaining freedom is held near home by a posture term (``posture``).
+    """
 
     kind: str = "sine"
     amplitude_deg: Number = 60.0  # sine amplitude (per joint or all)
@@ -64,6 +75,19 @@ class TaskSpec:
     initial_offset_deg: Number = 0.0  # q(0) - q_d(0): initial incompatibility
     duration_s: float = 10.0
     kappa: float = 20.0  # constraint convergence rate in b = qdot_d - kappa (q - q_d) [1/s]
+    size_m: float = 0.1
+    centre_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    plane: str | tuple[float, float, float] = "yz"
+    speed_m_s: float | None = None
+    orientation_amplitude_deg: float = 0.0  # pose: 0 holds the home orientation
+    orientation_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)  # world axis of the swing
+    posture: bool = True
+    posture_kp: float = 25.0  # [1/s^2]
+    posture_kd: float = 10.0  # [1/s]
+
+    @property
+    def task_space(self) -> bool:
+        return self.kind in TASK_SPACE_KINDS
 
     def __post_init__(self) -> None:
         if self.kind not in TASK_KINDS:
@@ -82,6 +106,24 @@ class TaskSpec:
         v.positive("task.move_s", self.move_s)
         v.positive("task.duration_s", self.duration_s)
         v.positive("task.kappa", self.kappa)
+        v.positive("task.size_m", self.size_m)
+        object.__setattr__(self, "centre_m", tuple(v.vector("task.centre_m", self.centre_m, 3)))
+        if not isinstance(self.plane, str):
+            object.__setattr__(self, "plane", tuple(v.vector("task.plane", self.plane, 3)))
+        if self.speed_m_s is not None:
+            v.positive("task.speed_m_s", self.speed_m_s)
+        v.real("task.orientation_amplitude_deg", self.orientation_amplitude_deg)
+        object.__setattr__(
+            self,
+            "orientation_axis",
+            tuple(v.vector("task.orientation_axis", self.orientation_axis, 3)),
+        )
+        if not isinstance(self.posture, bool):
+            raise InvalidParameterError(f"task.posture must be true or false, got {self.posture!r}")
+        v.nonnegative("task.posture_kp", self.posture_kp)
+        v.nonnegative("task.posture_kd", self.posture_kd)
+        if self.task_space and isinstance(self.period_s, tuple):
+            raise InvalidParameterError("task.period_s must be one number for an end-effector task")
 
 
 @dataclass(frozen=True)

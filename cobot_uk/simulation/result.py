@@ -10,6 +10,42 @@ import numpy as np
 
 
 @dataclass
+class TaskLog:
+    """What an end-effector task measured on the true state, one row per control step.
+
+    ``units`` per constraint row ("m" or "rad"); ``error`` (N, m) the rows' error ``e``;
+    ``residual`` (N,) ``||A qdot - b||`` with the task's own rates; ``position`` and
+    ``reference`` (N, 3) the frame's position and the path's [m] (empty without a path).
+    """
+
+    units: tuple[str, ...]
+    error: np.ndarray
+    residual: np.ndarray
+    position: np.ndarray
+    reference: np.ndarray
+
+    @classmethod
+    def allocate(cls, units: tuple[str, ...], steps: int, has_path: bool) -> TaskLog:
+        k = steps if has_path else 0
+        return cls(tuple(units), np.zeros((steps, len(units))), np.zeros(steps),
+                   np.zeros((k, 3)), np.zeros((k, 3)))  # fmt: skip
+
+    def cut(self, steps: int) -> TaskLog:
+        c = lambda a: a[:steps] if len(a) else a  # noqa: E731
+        return TaskLog(self.units, c(self.error), c(self.residual), c(self.position),
+                       c(self.reference))  # fmt: skip
+
+    def columns(self) -> dict[str, np.ndarray]:
+        cols = {f"task_error[{i}:{u}]": self.error[:, i] for i, u in enumerate(self.units)}
+        cols["residual"] = self.residual
+        for name, arr in (("ee", self.position), ("ee_ref", self.reference)):
+            if len(arr):
+                for i, axis in enumerate("xyz"):
+                    cols[f"{name}[{axis}]"] = arr[:, i]
+        return cols
+
+
+@dataclass
 class RunResult:
     """Log of one controller on one scenario; arrays have one row per control step.
 
@@ -17,7 +53,8 @@ class RunResult:
     ``q`` [rad], ``qdot`` [rad/s], ``tau_cmd`` commanded and ``tau`` delivered joint torque
     [N m], ``current`` q-axis current [A], ``current_ref`` its reference, ``voltage`` q-axis
     voltage [V], ``friction`` true friction torque [N m], all (N, n); ``diagnostics`` maps a
-    controller signal name (``rho``, ``iota``, ...) to an (N, k) array.
+    controller signal name (``rho``, ``iota``, ...) to an (N, k) array; ``task`` the
+    end-effector task's measurements (:class:`TaskLog`, ``None`` for joint tasks).
     """
 
     controller: str
@@ -39,6 +76,7 @@ class RunResult:
     diagnostics: dict[str, np.ndarray] = field(default_factory=dict)
     completed: bool = True
     message: str = ""
+    task: TaskLog | None = None
 
     @classmethod
     def allocate(
@@ -106,6 +144,7 @@ class RunResult:
             diagnostics={k: cut(a) for k, a in self.diagnostics.items()},
             completed=False,
             message=message,
+            task=None if self.task is None else self.task.cut(steps),
         )
 
     def columns(self) -> dict[str, np.ndarray]:
@@ -130,6 +169,8 @@ class RunResult:
         for key, arr in self.diagnostics.items():
             for j in range(arr.shape[1]):
                 cols[f"{key}[{j}]"] = arr[:, j]
+        if self.task is not None:
+            cols.update(self.task.columns())
         return cols
 
     def save_csv(self, path: str | Path) -> Path:

@@ -14,6 +14,7 @@ from cobot_uk.controllers.base import Controller
 from cobot_uk.dynamics.model import NominalModel
 from cobot_uk.errors import SimulationDivergedError
 from cobot_uk.sensors.encoder import Encoders
+from cobot_uk.simulation.measurement import TaskMeasurement
 from cobot_uk.simulation.plant import MujocoPlant
 from cobot_uk.simulation.result import RunResult
 
@@ -41,6 +42,7 @@ class Simulation:
         qdot0: np.ndarray | None = None,
         dt: float = 1e-3,
         max_speed: float = 50.0,
+        measurement: TaskMeasurement | None = None,
     ):
         self.robot_name = robot_name
         self.joint_names = tuple(joint_names)
@@ -55,6 +57,7 @@ class Simulation:
         self.qdot0 = np.zeros_like(self.q0) if qdot0 is None else v.vector("qdot0", qdot0)
         self.dt = v.positive("dt", dt)
         self.max_speed = v.positive("max_speed", max_speed)
+        self.measurement = measurement  # an end-effector task, measured on the true state
         if abs(plant.timestep * plant.substeps - self.dt) > 1e-12:
             raise v.InvalidParameterError(
                 f"plant timestep x substeps ({plant.timestep:g} x {plant.substeps}) must equal "
@@ -89,6 +92,9 @@ class Simulation:
             ctrl.diagnostic_sizes(task),
             has_reference=has_ref,
         )
+        measure = self.measurement
+        if measure is not None:
+            log.task = measure.allocate(steps)
         plant.reset(self.q0, self.qdot0)
         sensors = self.sensors
         sensors.reset(self.q0, self.qdot0)
@@ -105,6 +111,8 @@ class Simulation:
             # a NaN speed fails the comparison too
             if not (math.isfinite(float(q.sum())) and np.abs(qdot).max() <= max_speed):
                 raise self._diverged(log, k, t, "joint state", q, qdot)
+            if measure is not None:
+                measure.record(log.task, k, q, qdot, t)
             state = model.update(*sensors.measure(q, qdot), t)
             tau_cmd = ctrl.compute(state, t, task)
             if not math.isfinite(float(tau_cmd.sum())):

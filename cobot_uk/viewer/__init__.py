@@ -19,7 +19,12 @@ def save_animation(
     scene.draw(vis)
     scene.set_camera(vis)
     scene.pose(vis, result.q[0])
-    scene.draw_paths(vis, result.q_ref if len(result.q_ref) else None, result.q)
+    scene.draw_paths(
+        vis,
+        result.q_ref if len(result.q_ref) else None,
+        result.q,
+        reference_points=None if result.task is None else result.task.reference,
+    )
     vis.set_animation(
         scene.animation(vis, result.time, result.q, fps=fps), play=True, repetitions=loops
     )

@@ -21,7 +21,12 @@ def stream(
     vis, scene: RobotScene, result: RunResult, fps: float = 30.0, speed: float = 1.0
 ) -> None:
     """Replay ``result`` in the live viewer, paced to wall-clock time (``speed`` x real time)."""
-    scene.draw_paths(vis, result.q_ref if len(result.q_ref) else None, result.q)
+    scene.draw_paths(
+        vis,
+        result.q_ref if len(result.q_ref) else None,
+        result.q,
+        reference_points=None if result.task is None else result.task.reference,
+    )
     times = result.time
     if len(times) == 0:
         return

@@ -127,12 +127,17 @@ class RobotScene:
             out[k] = pin.updateFramePlacement(self.model, self.data, self.ee_frame).translation
         return out
 
-    def draw_paths(self, vis, q_ref: np.ndarray | None, q: np.ndarray, every: int = 10) -> None:
-        """Reference (dark) and actual (red) end-effector paths as lines."""
+    def draw_paths(self, vis, q_ref: np.ndarray | None, q: np.ndarray, every: int = 10,
+                   reference_points: np.ndarray | None = None) -> None:  # fmt: skip
+        """Reference (dark) and actual (red) end-effector paths as lines; the reference from
+        ``reference_points`` [m] (N, 3) where given (an end-effector task), else from ``q_ref``."""
         for name, qs, color in (("reference", q_ref, REFERENCE_COLOR), ("actual", q, ACTUAL_COLOR)):
-            if qs is None or len(qs) < 2:
+            if name == "reference" and reference_points is not None and len(reference_points):
+                pts = np.asarray(reference_points[::every]).T.astype(np.float32)
+            elif qs is None or len(qs) < 2:
                 continue
-            pts = self.ee_positions(qs[::every]).T.astype(np.float32)
+            else:
+                pts = self.ee_positions(qs[::every]).T.astype(np.float32)
             vis[f"paths/{name}"].set_object(
                 mg.Line(mg.PointsGeometry(pts), mg.LineBasicMaterial(color=color, linewidth=2))
             )
