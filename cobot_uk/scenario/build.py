@@ -11,6 +11,7 @@ import numpy as np
 from cobot_uk import validation as v
 from cobot_uk.actuators.friction import make_friction
 from cobot_uk.actuators.joint_module import JointModuleActuator
+from cobot_uk.constraints.base import Constraint, TaskSpaceConstraint
 from cobot_uk.constraints.joint_trajectory import JointTrajectoryConstraint
 from cobot_uk.controllers import ControllerContext, controller_class, make_controller
 from cobot_uk.dynamics.model import KinematicModel, NominalModel
@@ -133,9 +134,16 @@ def build_simulation(
     controller: str,
     gains: Mapping[str, Any] | None = None,
     robot: RobotDescription | None = None,
+    constraint: Constraint | None = None,
 ) -> Simulation:
     """A :class:`Simulation` of ``controller`` on ``scenario`` (gains: the scenario's unless
-    given)."""
+    given).
+
+    ``constraint``: a task of your own in place of the scenario's (the scenario still gives the
+    robot, plant, start and duration; the run starts at the scenario task's start). A
+    task-space constraint is also what the run measures; only controllers that run task-space
+    rows (uk-*, osc) can follow one.
+    """
     robot = robot or resolve_robot(scenario)
     plant_spec, nominal_spec, sim = scenario.plant, scenario.nominal, scenario.simulation
     true_modules = [
@@ -188,6 +196,8 @@ def build_simulation(
         traj = make_trajectory(scenario.task, robot)
         task = JointTrajectoryConstraint(traj, kappa)
         q0 = initial_state(scenario.task, robot, traj)
+    if constraint is not None:
+        task, measurement = _own_constraint(constraint, robot, controller)
     model = NominalModel(
         nominal_urdf(scenario, robot),
         robot.joint_names,
@@ -220,6 +230,28 @@ def build_simulation(
         max_speed=sim.max_speed,
         measurement=measurement,
     )
+
+
+def _own_constraint(constraint: Constraint, robot: RobotDescription, controller: str):
+    """A user's constraint as the control task, and as the measured one if task-space."""
+    if not isinstance(constraint, Constraint):
+        raise InvalidParameterError(
+            f"constraint must be a cobot_uk Constraint, got {type(constraint).__name__}"
+        )
+    if constraint.n != robot.n:
+        raise InvalidParameterError(
+            f"the constraint acts on {constraint.n} joints, robot {robot.name!r} has {robot.n}"
+        )
+    if not isinstance(constraint, TaskSpaceConstraint):
+        return constraint, None
+    if not controller_class(controller).task_space:
+        raise InvalidParameterError(
+            f"controller {controller!r} follows joint references; a task-space constraint "
+            "needs a controller that runs its rows (uk-*, osc)"
+        )
+    frame = constraint.frames[0] if constraint.frames else robot.ee_frame
+    kin = KinematicModel(robot.urdf, robot.joint_names, constraint.frames or (frame,))
+    return constraint, TaskMeasurement(constraint, kin, frame)
 
 
 def _end_effector_task(scenario: Scenario, robot: RobotDescription, controller: str, kappa):
