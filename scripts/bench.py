@@ -7,6 +7,10 @@ Prints, per robot: the nominal-model update (Pinocchio), each controller's step,
 step (FOC current loop at 10 kHz + PMSM), the plant step (friction + mj_step), the full closed
 loop per step, and the wall time and real-time factor of a 10 s run at 1 kHz (median of three
 runs). Step timings are the median of repeated batches (time.perf_counter).
+
+For the arms it then times the task-space UK step on the full pose task (``pose``: 6 rows)
+against the same step with p1 written as eq. 22 reads, a matrix square root and a
+pseudo-inverse every step (``literal_constraint_force``), in the same run, with the ratio.
 """
 
 from __future__ import annotations
@@ -77,6 +81,32 @@ def bench_robot(robot: str, controllers: list[str], steps: int) -> None:
               f"{10.0 / wall:12.1f}")  # fmt: skip
 
 
+def bench_task_space(robot: str, steps: int) -> None:
+    from cobot_uk.controllers.udwadia_kalaba import literal_constraint_force
+
+    scenario = default_scenario(robot, "pose")
+    sim = build_simulation(scenario, "uk-arc")
+    sim.run(0.01)
+    model, ctrl, task = sim.model, sim.controller, sim.task
+    q, qd = sim.q0.copy(), np.full(model.n, 0.3)
+    state = model.update(q, qd, 0.1)
+    A, _, c = task.evaluate(state, 0.1)
+    A, c = A.copy(), c.copy()
+    t_model = per_call_us(lambda: model.update(q, qd, 0.1), steps)
+    t_rows = per_call_us(lambda: task.evaluate(state, 0.1), steps)
+    t_step = per_call_us(lambda: ctrl.compute(state, 0.1, task), steps)
+    t_p1 = per_call_us(lambda: ctrl.constraint_force(state, A, c), steps)
+    t_naive = per_call_us(lambda: literal_constraint_force(state, A, c), steps)
+    print(f"\n-- {robot}: task-space UK step on the pose task ({task.m} rows), median of 5 "
+          f"batches of {steps} calls --")  # fmt: skip
+    print(f"{'nominal model update with the frame':44s} {t_model:8.2f} us")
+    print(f"{'constraint rows (A, b, c)':44s} {t_rows:8.2f} us")
+    print(f"{'uk-arc step (rows + p1 + p2 + p3 + posture)':44s} {t_step:8.2f} us")
+    print(f"{'p1, two solves and a damped inverse':44s} {t_p1:8.2f} us")
+    print(f"{'p1 as eq. 22 reads (sqrtm + pinv)':44s} {t_naive:8.2f} us   "
+          f"({t_naive / t_p1:.1f}x the p1 above)")  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--robot", default="joint_module", help=f"comma list of {', '.join(ROBOTS)}")
@@ -85,6 +115,8 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     for robot in a.robot.split(","):
         bench_robot(robot, a.controller.split(","), a.steps)
+        if robot != "joint_module":
+            bench_task_space(robot, a.steps)
     return 0
 
 

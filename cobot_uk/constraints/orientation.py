@@ -49,5 +49,15 @@ class OrientationConstraint(TaskSpaceConstraint):
         np.matmul(self._A, state.qdot, out=self._v)
         self._v -= w_d  # omega_e
         self._edot[:] = pin.Jlog3(Re) @ (Re.T @ self._v)
-        self._a[:] = np.cross(self._v, w_d) + Re @ ref.omegadot - f.Jdot_qdot[3:]
+        _cross(self._v, w_d, self._a)
+        self._a += Re @ ref.omegadot
+        self._a -= f.Jdot_qdot[3:]
         return TaskTerms(self._A, self._e, self._edot, self._v, self._a)
+
+
+def _cross(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``a x b`` for 3-vectors into ``out`` (numpy's ``cross`` costs tens of microseconds)."""
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+    return out

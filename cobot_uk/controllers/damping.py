@@ -51,14 +51,15 @@ class DampedInverse:
         self.sigma_min = math.sqrt(lam_min)
         self.condition = math.sqrt(lam_max / lam_min) if lam_min > 0 else math.inf
         lam_t = self.ratio**2 * lam_max
-        inv = np.empty_like(w)
-        for i, lam in enumerate(w):
-            if lam >= lam_t and lam > 0.0:
-                inv[i] = 1.0 / lam
-            else:
-                lam = max(lam, 0.0)
-                inv[i] = lam / (lam * lam + (1.0 - lam / lam_t) * lam_t * lam_t) if lam_t > 0 else 0
         self.damped = bool(w[0] < lam_t) or lam_max == 0.0
+        if not self.damped:  # the usual case: every direction inverted as it is
+            inv = 1.0 / w
+        elif lam_t > 0.0:
+            lam = np.maximum(w, 0.0)
+            damped = lam / (lam * lam + (1.0 - lam / lam_t) * lam_t * lam_t)
+            inv = np.where(lam >= lam_t, 1.0 / np.maximum(lam, lam_t), damped)
+        else:
+            inv = np.zeros_like(w)
         self._V, self._inv = V, inv
         return self
 
