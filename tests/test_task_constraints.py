@@ -266,3 +266,24 @@ def test_posture_acts_in_the_null_space_only(panda, model, rng):
     assert np.linalg.norm(extra) > 1.0
     np.testing.assert_allclose(A @ state.solve(extra), 0.0, atol=1e-9)
     np.testing.assert_allclose(A @ state.solve(t_post - state.h - state.F), c, atol=1e-8)
+
+
+def test_the_documented_example_constraint_works_as_written(panda, model, rng):
+    """docs/task_space.md's HeightConstraint: the invariants hold and the UK law follows it."""
+    import re
+    from pathlib import Path
+
+    from cobot_uk.constraints import TaskSpaceConstraint, TaskTerms
+    from cobot_uk.scenario import build_simulation, scenario_from_mapping
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "task_space.md").read_text()
+    code = re.search(r"```python\n(.*?)```", doc, re.S).group(1)
+    ns = {"np": np, "TaskSpaceConstraint": TaskSpaceConstraint, "TaskTerms": TaskTerms}
+    exec(code, ns)  # the documented example, run as written
+    z0 = model.update(panda.home, np.zeros(7)).frame(panda.ee_frame).p[2]
+    c = ns["HeightConstraint"](panda.ee_frame, z0 - 0.05, 7, kappa=10.0)
+    q = panda.home + rng.uniform(-0.2, 0.2, 7)
+    _check_along_a_motion(model, c, q, rng.normal(size=7), rng.normal(size=7), 0.3, "height")
+    sc = scenario_from_mapping({"robot": {"name": "panda"}, "task": {"amplitude_deg": 0.0}})
+    r = build_simulation(sc, "uk-arc", constraint=Stack(c, posture=Posture(panda.home))).run(1.5)
+    assert abs(r.task.error[0, 0]) > 0.04 and np.abs(r.task.error[-500:, 0]).max() < 0.005

@@ -21,7 +21,7 @@ from cobot_uk.errors import CobotUKError
 
 CASES = (("panda", "circle"), ("panda", "line"), ("panda", "eight"), ("panda", "plane"),
          ("panda", "pose"), ("ur5", "circle"), ("ur5", "plane"))  # fmt: skip
-CONTROLLERS = ("uk-arc", "uk-arc-bl", "osc", "ctc", "pid", "smc", "asmc")
+CONTROLLERS = ("uk-arc", "uk-p1p2", "uk-arc-bl", "osc", "ctc", "pid", "smc", "asmc")
 
 
 def _cell(m) -> str:
@@ -64,7 +64,8 @@ def main(argv: list[str] | None = None) -> int:
             "payload, link masses and inertias off by up to 10 % (seed 0), Stribeck friction, "
             "encoder-measured state; 10 s each). Each cell: rms / max position error [mm] "
             "(orientation: max error [deg]) and, in brackets, the current's total variation "
-            "[A/s]. `uk-*` and `osc` follow the task's rows; `ctc`, `pid`, `smc`, `asmc` the "
+            "[A/s]. `uk-p1p2` is uk-arc without p3 at the same gains (the ablation). `uk-*` and "
+            "`osc` follow the task's rows; `ctc`, `pid`, `smc`, `asmc` the "
             "joint reference the task's inverse kinematics gives; every run is measured on the "
             "same rows, on the true state.",
             "",
