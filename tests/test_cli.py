@@ -127,3 +127,23 @@ def test_seed_must_be_a_nonnegative_integer(capsys):
     with pytest.raises(SystemExit):
         main(["--seed", "-1"])
     assert "--seed must be >= 0" in capsys.readouterr().err
+
+
+def test_an_end_effector_task_reports_millimetres_degrees_and_limits(tmp_path, capsys):
+    out = tmp_path / "pose"
+    args = ["--task", "pose", "--controller", "uk-arc,osc,pid", "--duration", "0.3", "--size",
+            "0.05", "--no-animation", "--out", str(out)]  # fmt: skip
+    assert main(args) == 0
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["unit"]["position"] == "mm" and doc["unit"]["orientation"] == "deg"
+    uk = doc["controllers"]["uk-arc"]
+    assert {"orientation_max_deg", "residual_max", "sigma_min", "closest_joint_limit_deg"} <= set(
+        uk
+    )
+    assert "sigma_min" not in doc["controllers"]["pid"]  # joint controllers do not log it
+    assert len(uk["per_joint_rms_error"]) == 6  # one per row: 3 mm, 3 deg
+    assert json.loads((out / "scenario.json").read_text())["task"]["size_m"] == 0.05
+    header = (out / "logs" / "osc.csv").read_text().splitlines()[0]
+    assert "task_error[3:rad]" in header and "ee_ref[z]" in header and "residual" in header
+    assert "max rot [deg]" in capsys.readouterr().out
+    assert {p.name for p in out.glob("*.png")} == {"tracking.png", "error.png", "current.png"}

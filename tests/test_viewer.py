@@ -91,3 +91,18 @@ def test_live_viewer_starts_and_streams(panda_run):
         assert "MeshCat" in html and len(html) > 100_000
     finally:
         vis.window.server_proc.kill()
+
+
+def test_an_end_effector_task_draws_its_own_reference_path(tmp_path):
+    """For an end-effector task the reference line is the task's path itself (there is no
+    joint reference), and the actual path is the frame's, from the joint log."""
+    sc = default_scenario("panda", "circle")
+    r = build_simulation(sc, "uk-arc").run(1.0)
+    scene = RobotScene(load_robot("panda"))
+    vis, rec = recorder_visualizer()
+    scene.draw_paths(vis, None, r.q, reference_points=r.task.reference)
+    assert ("set_object", "/meshcat/paths/reference") in rec._commands
+    assert ("set_object", "/meshcat/paths/actual") in rec._commands
+    np.testing.assert_allclose(scene.ee_positions(r.q[::100]), r.task.position[::100], atol=1e-9)
+    html = save_animation(load_robot("panda"), r, tmp_path / "a.html").read_text()
+    assert "MeshCat.Viewer" in html
