@@ -106,8 +106,60 @@ class RobotState:
         return x
 
 
-class NominalModel:
-    """What the controller knows of the robot: Mbar, Cbar, Gbar (Pinocchio) and Fbar."""
+class KinematicModel:
+    """The frames of a robot without its dynamics: what the task-space constraints read.
+
+    ``update(q, qdot, t)`` fills a :class:`RobotState`'s ``q``, ``qdot`` and ``frames`` (its
+    ``M``, ``h``, ``F`` stay unset): for measuring a task on the true state and for inverse
+    kinematics, at a fraction of the nominal model's cost. :class:`NominalModel` adds the
+    dynamics.
+    """
+
+    def __init__(
+        self,
+        urdf: str,
+        joint_names: Sequence[str],
+        frames: Sequence[str] = (),
+        armature: np.ndarray | None = None,
+    ):
+        self.joint_names = tuple(joint_names)
+        self.n = len(self.joint_names)
+        arm = np.zeros(self.n) if armature is None else armature
+        self.pin_model = build_pinocchio(urdf, joint_names, arm)
+        self.pin_data = self.pin_model.createData()
+        self.idx = velocity_indices(self.pin_model, joint_names)
+        self.identity_order = bool(np.array_equal(self.idx, np.arange(self.n)))
+        self.frame_ids = resolve_frames(self.pin_model, frames)
+        self.state = RobotState(self.n, tuple(self.frame_ids))
+        self._q = np.zeros(self.pin_model.nq)
+        self._v = np.zeros(self.pin_model.nv)
+
+    def _load(self, q: np.ndarray, qdot: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Copy ``(q, qdot, t)`` into the state; Pinocchio's configuration and velocity."""
+        s = self.state
+        s.t = t
+        s.q[:] = q
+        s.qdot[:] = qdot
+        if self.identity_order:
+            return s.q, s.qdot
+        self._q[self.idx] = q
+        self._v[self.idx] = qdot
+        return self._q, self._v
+
+    def _update_frames(self, pq: np.ndarray, pv: np.ndarray) -> None:
+        if self.frame_ids:
+            update_frames(self.pin_model, self.pin_data, self.frame_ids, self.state, pq, pv,
+                          self.idx, self.identity_order)  # fmt: skip
+
+    def update(self, q: np.ndarray, qdot: np.ndarray, t: float = 0.0) -> RobotState:
+        """The frames at ``(q, qdot)``, in the (shared) state."""
+        self._update_frames(*self._load(q, qdot, t))
+        return self.state
+
+
+class NominalModel(KinematicModel):
+    """What the controller knows of the robot: Mbar, Cbar, Gbar (Pinocchio) and Fbar, and the
+    frames its task needs."""
 
     def __init__(
         self,
@@ -118,35 +170,18 @@ class NominalModel:
         friction: FrictionModel,
         frames: Sequence[str] = (),
     ):
-        self.joint_names = tuple(joint_names)
-        self.n = len(self.joint_names)
-        self.pin_model = build_pinocchio(urdf, joint_names, armature)
-        self.pin_data = self.pin_model.createData()
-        self.idx = velocity_indices(self.pin_model, joint_names)
-        self.identity_order = bool(np.array_equal(self.idx, np.arange(self.n)))
+        super().__init__(urdf, joint_names, frames, armature)
         self.damping = np.asarray(damping, dtype=float)
         if friction.n != self.n:
             raise InvalidParameterError(f"friction model has {friction.n} joints, need {self.n}")
         self.friction = friction
-        self.frame_ids = resolve_frames(self.pin_model, frames)
-        self.state = RobotState(self.n, tuple(self.frame_ids))
-        self._q = np.zeros(self.pin_model.nq)
-        self._v = np.zeros(self.pin_model.nv)
         self._slope = np.zeros(self.n)
         self._lower = np.tril_indices(self.n, -1)
 
     def update(self, q: np.ndarray, qdot: np.ndarray, t: float = 0.0) -> RobotState:
         """Evaluate the nominal terms at ``(q, qdot)`` and return the (shared) state."""
+        pq, pv = self._load(q, qdot, t)
         s = self.state
-        s.t = t
-        s.q[:] = q
-        s.qdot[:] = qdot
-        if self.identity_order:
-            pq, pv = s.q, s.qdot
-        else:
-            self._q[self.idx] = q
-            self._v[self.idx] = qdot
-            pq, pv = self._q, self._v
         model, data = self.pin_model, self.pin_data
         M = pin.crba(model, data, pq)
         h = pin.nonLinearEffects(model, data, pq, pv)
@@ -164,13 +199,8 @@ class NominalModel:
         if info != 0:
             raise ModelError(f"nominal inertia matrix is not positive definite at q={s.q}")
         s.chol[:] = chol
-        if self.frame_ids:
-            self._update_frames(pq, pv)
+        self._update_frames(pq, pv)
         return s
-
-    def _update_frames(self, pq: np.ndarray, pv: np.ndarray) -> None:
-        update_frames(self.pin_model, self.pin_data, self.frame_ids, self.state, pq, pv, self.idx,
-                      self.identity_order)  # fmt: skip
 
 
 def resolve_frames(model: pin.Model, frames: Sequence[str]) -> dict[str, int]:
@@ -195,39 +225,3 @@ def update_frames(model, data, frame_ids, state, pq, pv, idx, identity_order) ->
         dJ = pin.getFrameJacobianTimeVariation(model, data, fid, LWA)
         np.matmul(dJ, pv, out=f.Jdot_qdot)
         f.J[:] = J if identity_order else J[:, idx]
-
-
-class KinematicModel:
-    """The frames of a robot without its dynamics: what the task-space constraints read.
-
-    ``update(q, qdot, t)`` fills a :class:`RobotState`'s ``q``, ``qdot`` and ``frames`` (its
-    ``M``, ``h``, ``F`` stay unset): for measuring a task on the true state and for inverse
-    kinematics, at a fraction of the nominal model's cost.
-    """
-
-    def __init__(self, urdf: str, joint_names: Sequence[str], frames: Sequence[str]):
-        self.joint_names = tuple(joint_names)
-        self.n = len(self.joint_names)
-        self.pin_model = build_pinocchio(urdf, joint_names, np.zeros(self.n))
-        self.pin_data = self.pin_model.createData()
-        self.idx = velocity_indices(self.pin_model, joint_names)
-        self.identity_order = bool(np.array_equal(self.idx, np.arange(self.n)))
-        self.frame_ids = resolve_frames(self.pin_model, frames)
-        self.state = RobotState(self.n, tuple(self.frame_ids))
-        self._q = np.zeros(self.pin_model.nq)
-        self._v = np.zeros(self.pin_model.nv)
-
-    def update(self, q: np.ndarray, qdot: np.ndarray, t: float = 0.0) -> RobotState:
-        s = self.state
-        s.t = t
-        s.q[:] = q
-        s.qdot[:] = qdot
-        if self.identity_order:
-            pq, pv = s.q, s.qdot
-        else:
-            self._q[self.idx] = q
-            self._v[self.idx] = qdot
-            pq, pv = self._q, self._v
-        update_frames(self.pin_model, self.pin_data, self.frame_ids, s, pq, pv, self.idx,
-                      self.identity_order)  # fmt: skip
-        return s
