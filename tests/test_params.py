@@ -8,7 +8,7 @@ from cobot_uk.errors import InvalidParameterError, ScenarioError, UnknownNameErr
 
 
 def test_reference_module_values_and_derived_quantities(module):
-    # values of ../shared/paper/joint_module_reference.md
+    # values of docs/joint_module_sources.md
     assert module.motor.R == 0.318 and module.reducer.ratio == 100.0
     assert module.motor.psi_f == pytest.approx(0.078 / 9.0)
     assert module.reflected_inertia == pytest.approx(100.0**2 * (3.38e-5 + 0.79e-5))

@@ -1,6 +1,6 @@
 """Surface-mounted PMSM in the rotor (dq) frame, vectorised over joints.
 
-Electrical model (paper eq. 1 with the corrections of READING.md, ``L_d = L_q = L``):
+Electrical model (paper eq. 1 as docs/paper_reading.md reads it, ``L_d = L_q = L``):
 
     L di_d/dt = -R i_d + omega_e L i_q + u_d
     L di_q/dt = -R i_q - omega_e L i_d - omega_e Psi_f + u_q

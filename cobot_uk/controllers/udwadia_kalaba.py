@@ -14,7 +14,8 @@
 * Leakage law (eq. 36) ``d iota/dt = eta1 Pitilde ||rho|| - eta2 iota``, integrated exactly over
   each control period with its forcing held, so every ``iota_i`` stays positive (Remark 6).
 
-The bounding function ``Pitilde`` defaults to ``[1, ||qdot||, ||qdot||^2]`` (READING.md).
+The bounding function ``Pitilde`` defaults to ``[1, ||qdot||, ||qdot||^2]``
+(docs/paper_reading.md).
 
 ``uk-arc-bl`` (:class:`UKBoundaryLayerController`) is a variant, not the paper's law: its
 boundary ``epsilon`` widens with the bound, ``epsilon_eff = max(epsilon, Pi^2 / slope)``, so

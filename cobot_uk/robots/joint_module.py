@@ -3,7 +3,7 @@
 The link is a slender rod of ``link_length`` [m] and ``link_mass`` [kg] along its x axis; the
 joint axis is horizontal (``-y``), so gravity acts and ``q = 0`` holds the link horizontal, with
 positive ``q`` lifting it. A tip load is a payload at ``(link_length, 0, 0)`` in the link frame
-(values from ../shared/paper/joint_module_reference.md, "Test bench for the single joint").
+(values from docs/joint_module_sources.md, "The single-joint bench").
 """
 
 from __future__ import annotations
