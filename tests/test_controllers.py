@@ -21,8 +21,8 @@ NOMINAL = Scenario(
 @pytest.mark.parametrize("name", sorted(CONTROLLERS))
 def test_registered_controller_tracks_a_slow_sine_on_the_nominal_joint(name):
     """Plant = nominal model (no load, same friction law), started on the reference (a
-    compatible initial state): every controller follows it."""
-    sim = build_simulation(NOMINAL, name)
+    compatible initial state): every controller follows it, at its class's test gains."""
+    sim = build_simulation(NOMINAL, name, dict(CONTROLLERS[name].test_gains))
     sim.qdot0 = sim.task.joint_reference(0.0).qdot.copy()
     result = sim.run(NOMINAL.task.duration_s)
     m = tracking_metrics(result)

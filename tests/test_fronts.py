@@ -72,7 +72,7 @@ def test_bad_budget():
     ("argv", "message"),
     [
         (["--budget", "0", "--controller", "ctc"], "--budget >= 1"),
-        (["--controller", "pdi"], "unknown tunable controller 'pdi'"),
+        (["--controller", "pdi"], "unknown controller 'pdi'"),
         (["--replot", "--out", "/nonexistent/fronts"], "fronts file not found"),
     ],
 )

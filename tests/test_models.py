@@ -75,3 +75,20 @@ def test_unknown_joint_is_a_model_error(joint_robot):
 def test_bad_urdf_is_a_model_error():
     with pytest.raises(ModelError, match="not valid XML"):
         urdf_tools.add_payload("<robot", "link", 1.0)
+
+
+def test_the_state_splits_gravity_from_the_velocity_terms():
+    """G is h at rest; Cqdot = h - G grows with the speed squared (and is zero at rest)."""
+    from cobot_uk.scenario import build_simulation
+    from cobot_uk.scenario.defaults import default_scenario
+
+    sim = build_simulation(default_scenario("panda", "sine"), "pid")
+    q = sim.q0 + 0.2
+    rest = sim.model.update(q, np.zeros(7))
+    np.testing.assert_allclose(rest.G, rest.h, atol=1e-12)
+    np.testing.assert_allclose(rest.Cqdot, 0.0, atol=1e-12)
+    G = rest.G.copy()
+    c1 = sim.model.update(q, np.full(7, 0.5)).Cqdot
+    c2 = sim.model.update(q, np.full(7, 1.0)).Cqdot
+    np.testing.assert_allclose(sim.model.state.G, G, atol=1e-12)
+    np.testing.assert_allclose(c2, 4.0 * c1, rtol=1e-9)

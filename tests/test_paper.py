@@ -10,7 +10,7 @@ from cobot_uk.analysis.metrics import StepMetrics, TrackingMetrics, tracking_met
 from cobot_uk.controllers import CONTROLLERS
 from cobot_uk.paper.claims import CLAIMS, Evidence, claims_markdown, evaluate_claims
 from cobot_uk.paper.fronts import FrontSet
-from cobot_uk.paper.reproduce import PAPER_SCENARIOS, SCENARIO_DIR
+from cobot_uk.paper.reproduce import CLAIM_CONTROLLERS, PAPER_SCENARIOS, SCENARIO_DIR
 from cobot_uk.paper.verdict import DEPENDS, NO, TIE, VERDICTS, YES
 from cobot_uk.scenario import build_simulation, load_scenario
 from cobot_uk.tuning.fronts import Evaluation, Front
@@ -55,7 +55,8 @@ def test_paper_scenarios_carry_gains_from_one_rule():
     tables = []
     for name in PAPER_SCENARIOS:
         sc = load_scenario(SCENARIO_DIR / f"{name}.toml")
-        assert set(sc.controllers) == set(CONTROLLERS), name
+        # the claims' controllers are tuned; a controller without tuned gains is skipped
+        assert set(CLAIM_CONTROLLERS) <= set(sc.controllers) <= set(CONTROLLERS), name
         assert sc.tuning["tuned_on"] == "paper_step" and sc.tuning["budget"] > 0
         assert "same rule" in sc.tuning["note"]
         tables.append(sc.controllers)
@@ -242,6 +243,7 @@ def test_reproduce_writes_everything(tmp_path):
     assert ablated["kappa"] == step["gains"]["kappa"] and ablated["eta"] == step["gains"]["eta"]
     claims = json.loads((tmp_path / "claims.json").read_text())
     assert all(c["verdict"] in VERDICTS and c["comparisons"] for c in claims)
+    assert rep.skipped == ()  # every shipped controller has tuned gains there
     names = len(CONTROLLERS) + len(ABLATIONS)
     assert len(list(Path(tmp_path, "logs").glob("*.npz"))) == len(PAPER_SCENARIOS) * names
     assert len(rep.ablation) == len(PAPER_SCENARIOS) * 2  # uk-arc and uk-arc-bl

@@ -6,18 +6,18 @@ import pytest
 from cobot_uk.controllers import CONTROLLERS
 from cobot_uk.errors import UnknownNameError
 from cobot_uk.scenario.defaults import default_scenario
-from cobot_uk.tuning import SPACES, Objective, space_for, tune
+from cobot_uk.tuning import Objective, space_for, spaces, tune
 from cobot_uk.tuning.space import to_gains, to_unit
 
 
 def test_every_controller_has_a_search_space():
-    assert set(SPACES) == set(CONTROLLERS)
+    assert set(spaces()) == set(CONTROLLERS)  # every shipped controller declares one
     with pytest.raises(UnknownNameError):
         space_for("lqr")
 
 
 def test_unit_mapping_round_trips():
-    for name in SPACES:
+    for name in spaces():
         u = np.linspace(0.1, 0.9, len(space_for(name)))
         np.testing.assert_allclose(to_unit(name, to_gains(name, u)), u, atol=1e-3)
 

@@ -54,6 +54,8 @@ def main(argv: list[str] | None = None) -> int:
     print("  (uk-arc | the variant uk-arc-bl in its place)")
     for c in rep.claims:
         print(f"  [{mark[c.verdict]} | {mark[variant.get(c.id, TIE)]}] {c.claim}")
+    if rep.skipped:
+        print(f"skipped (no tuned gains in the paper scenarios): {', '.join(rep.skipped)}")
     print(f"\nwrote {', '.join(p.name for p in written)} into {a.out}/ "
           f"in {time.perf_counter() - t0:.1f} s")  # fmt: skip
     return 0

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from cobot_uk.controllers.base import ControllerContext, Gain, check_gain, per_joint
-from cobot_uk.controllers.sliding_mode import SlidingModeController, SMCGains
+from cobot_uk.controllers.parameter import Parameter
+from cobot_uk.controllers.sliding_mode import SMC_SPACE, SlidingModeController, SMCGains
 
 
 @dataclass(frozen=True)
@@ -34,6 +35,14 @@ class ASMCGains(SMCGains):
 class AdaptiveSlidingModeController(SlidingModeController):
     name = "asmc"
     Gains = ASMCGains
+    # initial gain K, adaptation rate gamma, the vicinity mu where the gain shrinks, its floor
+    # K_min (Plestan et al. 2010), and the sliding-mode boundary layer
+    search_space = (
+        *SMC_SPACE,
+        Parameter("gamma", 0.1, 3000.0),
+        Parameter("mu", 1e-3, 1.0),
+        Parameter("K_min", 1e-3, 100.0),
+    )
 
     def __init__(self, context: ControllerContext, gains=None):
         super().__init__(context, gains)

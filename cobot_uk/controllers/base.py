@@ -99,6 +99,10 @@ class Controller(ABC):
     # True for controllers that run end-effector tasks on the task's own rows; the others
     # follow the joint reference that inverse kinematics makes of the task
     task_space: ClassVar[bool] = False
+    # the gains the tuning rule searches, each on a log-uniform range (empty: not tunable)
+    search_space: ClassVar[tuple] = ()
+    # gains the generated tests use (default: the library defaults)
+    test_gains: ClassVar[dict] = {}
 
     def __init__(self, context: ControllerContext, gains: Gains | Mapping[str, Any] | None = None):
         if not isinstance(gains, Gains):

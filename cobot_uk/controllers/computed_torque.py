@@ -21,6 +21,7 @@ from cobot_uk.controllers.base import (
     joint_reference,
     per_joint,
 )
+from cobot_uk.controllers.parameter import Parameter
 from cobot_uk.dynamics.model import RobotState
 
 
@@ -40,6 +41,7 @@ class CTCGains(Gains):
 class ComputedTorqueController(Controller):
     name = "ctc"
     Gains = CTCGains
+    search_space = (Parameter("kp", 4.0, 4e6), Parameter("kd", 1.0, 4000.0))
 
     def __init__(self, context: ControllerContext, gains=None):
         super().__init__(context, gains)

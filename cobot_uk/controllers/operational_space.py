@@ -21,6 +21,7 @@ from cobot_uk import validation as v
 from cobot_uk.constraints.base import Constraint
 from cobot_uk.controllers.base import Controller, ControllerContext, Gain, Gains, check_gain
 from cobot_uk.controllers.damping import DampedInverse, null_space_posture, warn_singular
+from cobot_uk.controllers.parameter import Parameter
 from cobot_uk.dynamics.model import RobotState
 from cobot_uk.errors import InvalidParameterError
 
@@ -44,6 +45,7 @@ class OperationalSpaceController(Controller):
     name = "osc"
     Gains = OSCGains
     task_space = True
+    search_space = (Parameter("kp", 4.0, 4e6), Parameter("kd", 1.0, 4000.0))
 
     def __init__(self, context: ControllerContext, gains=None):
         super().__init__(context, gains)

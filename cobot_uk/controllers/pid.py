@@ -33,6 +33,7 @@ from cobot_uk.controllers.base import (
     joint_reference,
     per_joint,
 )
+from cobot_uk.controllers.parameter import Parameter
 from cobot_uk.dynamics.model import RobotState
 
 
@@ -56,6 +57,14 @@ class PIDGains(Gains):
 class PIDController(Controller):
     name = "pid"
     Gains = PIDGains
+    # the derivative's low-pass (K. J. Astrom, T. Hagglund, Advanced PID Control, 2006, sec.
+    # 3.3); 450 Hz, near the 500 Hz Nyquist limit of the 1 kHz loop, is practically no filter
+    search_space = (
+        Parameter("kp", 5.0, 5e6),  # [N m / rad]
+        Parameter("ki", 5.0, 5e8),  # [N m / (rad s)]
+        Parameter("kd", 0.1, 5e4),  # [N m s / rad]
+        Parameter("derivative_filter_hz", 1.0, 450.0, unset=450.0),
+    )
 
     def __init__(self, context: ControllerContext, gains=None):
         super().__init__(context, gains)

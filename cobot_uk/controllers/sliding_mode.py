@@ -24,6 +24,7 @@ from cobot_uk.controllers.base import (
     joint_reference,
     per_joint,
 )
+from cobot_uk.controllers.parameter import Parameter
 from cobot_uk.dynamics.model import RobotState
 
 
@@ -45,9 +46,20 @@ def switching(s: np.ndarray, width: np.ndarray) -> np.ndarray:
     return np.where(width > 0, np.clip(s / safe, -1.0, 1.0), np.sign(s))
 
 
+# lambda (the surface's bandwidth), the switching gain and its boundary layer, sat(s / Phi) in
+# place of sgn(s) (J.-J. E. Slotine, W. Li, Applied Nonlinear Control, 1991, sec. 7.3); 1e-5
+# rad/s is below one count of the velocity estimate, i.e. the sign function
+SMC_SPACE = (
+    Parameter("bandwidth", 2.0, 2000.0),
+    Parameter("K", 0.1, 3000.0),
+    Parameter("boundary_layer", 1e-5, 10.0),
+)
+
+
 class SlidingModeController(Controller):
     name = "smc"
     Gains = SMCGains
+    search_space = SMC_SPACE
 
     def __init__(self, context: ControllerContext, gains=None):
         super().__init__(context, gains)

@@ -36,6 +36,7 @@ from cobot_uk import validation as v
 from cobot_uk.constraints.base import Constraint
 from cobot_uk.controllers.base import Controller, ControllerContext, Gains, check_gain
 from cobot_uk.controllers.damping import DampedInverse, null_space_posture, warn_singular
+from cobot_uk.controllers.parameter import Parameter
 from cobot_uk.dynamics.model import RobotState
 from cobot_uk.errors import InvalidParameterError
 
@@ -75,6 +76,20 @@ class UKGains(Gains):
             )
 
 
+KAPPA = Parameter("kappa", 2.0, 2000.0)  # constraint rate [1/s]
+ETA = Parameter("eta", 1.0, 3000.0)  # p2 gain [1/s]
+# The law's own tools (eqs. 29-36): P weights p2 and p3 (with eta free, P only scales p3),
+# epsilon is gamma's boundary, eta1 / eta2 the adaptation gain and leakage, iota0 the initial
+# bound. Pitilde's order stays at the documented reading [1, ||qdot||, ||qdot||^2].
+UK_ROBUST = (
+    Parameter("P", 0.05, 20.0),
+    Parameter("epsilon", 1e-3, 10.0),
+    Parameter("eta1", 0.1, 3000.0),
+    Parameter("eta2", 1e-3, 10.0),
+    Parameter("iota0", 1e-3, 100.0),
+)
+
+
 class UdwadiaKalabaController(Controller):
     """``p1 + p2 + p3`` (``uk-arc``); subclasses switch terms off (``uk-p1``, ``uk-p1p2``).
 
@@ -94,6 +109,7 @@ class UdwadiaKalabaController(Controller):
     Gains = UKGains
     follows_constraint = True
     task_space = True
+    search_space = (KAPPA, ETA, *UK_ROBUST)
     use_p2 = True
     use_p3 = True
 
@@ -237,6 +253,7 @@ class UKP1Controller(UdwadiaKalabaController):
     """p1 alone: the nominal UK constraint force (no correction of incompatibility)."""
 
     name = "uk-p1"
+    search_space = (KAPPA,)
     use_p2 = False
     use_p3 = False
 
@@ -245,6 +262,7 @@ class UKP1P2Controller(UdwadiaKalabaController):
     """p1 + p2: nominal UK force plus the incompatibility correction."""
 
     name = "uk-p1p2"
+    search_space = (KAPPA, ETA)  # P = 1: with A = I only eta / P acts in p2
     use_p3 = False
 
 
@@ -265,6 +283,8 @@ class UKBoundaryLayerController(UdwadiaKalabaController):
 
     name = "uk-arc-bl"
     Gains = UKBLGains
+    # and the largest slope of p3 inside its widened layer [1/s]
+    search_space = (KAPPA, ETA, *UK_ROBUST, Parameter("slope", 1.0, 1e4))
 
     def boundary(self, Pi: float) -> float:
         g = self.gains

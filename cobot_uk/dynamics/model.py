@@ -67,13 +67,20 @@ class FrameState:
 
 
 class RobotState:
-    """Nominal-model terms at one ``(q, qdot)``; arrays are overwritten by the next update.
+    """Nominal-model terms at one ``(q, qdot)``: what a controller and a constraint may read.
 
-    Attributes (``n`` joints, in the robot description's joint order):
-    ``q`` [rad], ``qdot`` [rad/s], ``M`` nominal inertia with reflected rotor inertia
-    [kg m^2] (n, n), ``h`` = ``Cbar qdot + Gbar`` [N m], ``F`` nominal
-    friction and rotor damping ``Fbar`` [N m], ``chol`` lower Cholesky factor of ``M``;
-    ``frames``: the :class:`FrameState` of every frame the model was asked for, by name.
+    Arrays are overwritten by the next update (copy what must outlive the step). ``n`` joints,
+    in the robot description's joint order:
+
+    * ``t`` [s]; ``q`` measured joint positions [rad] (n,); ``qdot`` estimated velocities
+      [rad/s] (n,);
+    * ``M`` nominal joint-space inertia with the reflected rotor inertia [kg m^2] (n, n) and
+      ``chol`` its lower Cholesky factor (``solve(rhs)`` is ``M^-1 rhs``);
+    * ``h = Cbar qdot + Gbar`` [N m] (n,), split as ``Cqdot`` (Coriolis and centrifugal) and
+      ``G`` (gravity, with the nominal payload);
+    * ``F`` nominal friction and rotor damping ``Fbar`` [N m] (n,), opposing the motion;
+    * ``frames``: the :class:`FrameState` of every frame the model was built with
+      (``frame(name)``).
     """
 
     def __init__(self, n: int, frames: Sequence[str] = ()):
@@ -83,9 +90,15 @@ class RobotState:
         self.qdot = np.zeros(n)
         self.M = np.eye(n)
         self.h = np.zeros(n)
+        self.G = np.zeros(n)
         self.F = np.zeros(n)
         self.chol = np.eye(n)
         self.frames = {name: FrameState(name, n) for name in frames}
+
+    @property
+    def Cqdot(self) -> np.ndarray:
+        """``Cbar qdot`` [N m] (n,): ``h - G`` (a new array)."""
+        return self.h - self.G
 
     def frame(self, name: str) -> FrameState:
         """The named frame's state; the model must have been built with it."""
@@ -185,12 +198,15 @@ class NominalModel(KinematicModel):
         model, data = self.pin_model, self.pin_data
         M = pin.crba(model, data, pq)
         h = pin.nonLinearEffects(model, data, pq, pv)
+        G = pin.computeGeneralizedGravity(model, data, pq)
         if self.identity_order:
             s.M[:] = M
             s.h[:] = h
+            s.G[:] = G
         else:
             s.M[:] = M[np.ix_(self.idx, self.idx)]
             s.h[:] = h[self.idx]
+            s.G[:] = G[self.idx]
         if self.n > 1:
             s.M[self._lower] = s.M.T[self._lower]  # crba fills the upper triangle
         self.friction.evaluate(s.qdot, None, s.F, self._slope)

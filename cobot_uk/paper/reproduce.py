@@ -35,6 +35,8 @@ PAPER_SCENARIOS = ("paper_step", "paper_sine", "paper_sine_load05", "paper_sine_
 TRANSIENT_S = 2.0  # claims about the steady behaviour look at t >= 2 s
 SEEDS = (0, 1, 2, 3, 4)
 UK_LAWS = ("uk-arc", "uk-arc-bl")  # the laws with a p3 whose ablation is run
+# the controllers the claims compare (the paper's six, and the variant judged in their place)
+CLAIM_CONTROLLERS = ("uk-p1", "uk-p1p2", "uk-arc", "uk-arc-bl", "pid", "smc", "asmc")
 
 
 @dataclass(frozen=True)
@@ -46,6 +48,7 @@ class Reproduction:
     claims: list[ClaimResult]  # with uk-arc as the proposed controller
     ablation: list[dict]
     variant_claims: list[ClaimResult]  # the same claims with uk-arc-bl in its place
+    skipped: tuple[str, ...] = ()  # registered controllers not run (no tuned gains)
 
 
 def extra_metrics(result: RunResult, scenario: Scenario) -> dict[str, float]:
@@ -78,7 +81,7 @@ def with_seed(scenario: Scenario, seed: int) -> Scenario:
 def reproduce(
     *,
     scenario_dir: Path = SCENARIO_DIR,
-    controllers: Sequence[str] = tuple(CONTROLLERS),
+    controllers: Sequence[str] | None = None,
     seeds: Sequence[int] = SEEDS,
     fronts: FrontSet | Path | None = FRONTS_FILE,
     engine: str = "process",
@@ -86,8 +89,16 @@ def reproduce(
     duration_scale: float = 1.0,
     progress: Callable[[int, int, JobResult], None] | None = None,
 ) -> Reproduction:
-    """Every controller and the ablations on every scenario and seed; claims if all ran."""
+    """The controllers and the ablations on every scenario and seed; claims if the paper's ran.
+
+    ``controllers`` default: every registered controller whose gains the paper scenarios carry
+    (the fair rule's); the others are listed in ``Reproduction.skipped``.
+    """
     base = {name: load_scenario(scenario_dir / f"{name}.toml") for name in PAPER_SCENARIOS}
+    tuned = set.intersection(*(set(sc.controllers) for sc in base.values()))
+    if controllers is None:
+        controllers = tuple(c for c in CONTROLLERS if c in tuned)
+    skipped = tuple(c for c in CONTROLLERS if c not in controllers)
     seeds = tuple(seeds)
     jobs = []
     for sc0 in base.values():
@@ -110,12 +121,12 @@ def reproduce(
             results[sc.name][name], gains[sc.name][name] = jr.result, jr.gains
     claims: list[ClaimResult] = []
     variant: list[ClaimResult] = []
-    if set(controllers) >= set(CONTROLLERS):
+    if set(controllers) >= set(CLAIM_CONTROLLERS):
         front_set = FrontSet.load(fronts) if isinstance(fronts, Path) else fronts
         claims = evaluate_claims(Evidence(metrics, base, front_set))
         variant = evaluate_claims(Evidence(metrics, base, front_set, law="uk-arc-bl"))
     ablation = ablation_rows(metrics, [c for c in UK_LAWS if c in controllers])
-    return Reproduction(results, metrics, gains, seeds, claims, ablation, variant)
+    return Reproduction(results, metrics, gains, seeds, claims, ablation, variant, skipped)
 
 
 def ablation_rows(metrics: dict[str, dict[str, list[TrackingMetrics]]], laws: Sequence[str]):
@@ -212,7 +223,7 @@ def write_outputs(rep: Reproduction, out: Path) -> list[Path]:
         written.append(path)
         written.append(figures.fig_ablation(rep.results, out / "ablation.png"))
     R = rep.results
-    if all(set(CONTROLLERS) <= set(R[n]) for n in PAPER_SCENARIOS):
+    if all(set(figures.LABELS) <= set(R[n]) for n in PAPER_SCENARIOS):
         written += [
             figures.fig3_step(R["paper_step"], out / "fig3_step.png"),
             figures.fig4_sine(R["paper_sine"], out / "fig4_sine.png"),

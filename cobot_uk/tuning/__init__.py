@@ -2,6 +2,6 @@
 
 from cobot_uk.tuning.objective import Objective
 from cobot_uk.tuning.search import SearchResult, tune
-from cobot_uk.tuning.space import SPACES, Parameter, space_for
+from cobot_uk.tuning.space import Parameter, space_for, spaces
 
-__all__ = ["SPACES", "Objective", "Parameter", "SearchResult", "space_for", "tune"]
+__all__ = ["Objective", "Parameter", "SearchResult", "space_for", "spaces", "tune"]
