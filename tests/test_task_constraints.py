@@ -285,5 +285,5 @@ def test_the_documented_example_constraint_works_as_written(panda, model, rng):
     q = panda.home + rng.uniform(-0.2, 0.2, 7)
     _check_along_a_motion(model, c, q, rng.normal(size=7), rng.normal(size=7), 0.3, "height")
     sc = scenario_from_mapping({"robot": {"name": "panda"}, "task": {"amplitude_deg": 0.0}})
-    r = build_simulation(sc, "uk-arc", constraint=Stack(c, posture=Posture(panda.home))).run(1.5)
+    r = build_simulation(sc, "uk-arc", task=Stack(c, posture=Posture(panda.home))).run(1.5)
     assert abs(r.task.error[0, 0]) > 0.04 and np.abs(r.task.error[-500:, 0]).max() < 0.005

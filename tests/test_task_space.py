@@ -133,7 +133,7 @@ def test_the_ur5_passes_its_wrist_singularity_with_a_full_pose_task(name):
                  OrientationConstraint(ur5.ee_frame, _Rotation(source), 6, 20.0))  # fmt: skip
     sc = scenario_from_mapping({"robot": {"name": "ur5"}, "plant": {"payload_kg": 1.0},
                                 "task": {"kind": "sine", "amplitude_deg": 0.0}})  # fmt: skip
-    sim = build_simulation(sc, name, constraint=pose)
+    sim = build_simulation(sc, name, task=pose)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         r = sim.run(4.0)
@@ -145,7 +145,7 @@ def test_the_ur5_passes_its_wrist_singularity_with_a_full_pose_task(name):
     assert m.extra["sigma_min"] < 1e-2 and r.diagnostics["sigma_min"][0, 0] > 0.1
     assert m.max_error < 30.0  # mm: the weak direction is damped, not followed blindly
     with pytest.raises(InvalidParameterError, match="needs a controller that runs its rows"):
-        build_simulation(sc, "pid", constraint=pose)
+        build_simulation(sc, "pid", task=pose)
 
 
 @pytest.mark.parametrize(

@@ -223,3 +223,90 @@ def load_module(name: str, path: str | Path = DEFAULT_MODULES_FILE) -> JointModu
     if name not in modules:
         raise UnknownNameError("joint module", name, list(modules))
     return modules[name]
+
+
+# Scenario overrides of module parameters, ``[plant.modules]`` / ``[nominal.modules]``: each key
+# is one field of the module (value for every joint, or a list with one per joint).
+MODULE_FIELDS: dict[str, tuple[str, str]] = {
+    "ratio": ("reducer", "ratio"),
+    "efficiency": ("reducer", "efficiency"),
+    "J_input": ("reducer", "J_input"),
+    "peak_torque": ("reducer", "peak_torque"),
+    "R": ("motor", "R"),
+    "L": ("motor", "L"),
+    "k_t": ("motor", "k_t"),
+    "J_rotor": ("motor", "J_rotor"),
+    "B_rotor": ("motor", "B_rotor"),
+    "V_bus": ("motor", "V_bus"),
+    "i_max": ("motor", "i_max"),
+    "f_c": ("friction", "f_c"),
+    "f_s": ("friction", "f_s"),
+    "f_v": ("friction", "f_v"),
+    "qdot_s": ("friction", "qdot_s"),
+}
+MODULE_FIELD_UNITS = {
+    "ratio": "-", "efficiency": "-", "J_input": "kg m^2", "peak_torque": "N m", "R": "ohm",
+    "L": "H", "k_t": "N m/A", "J_rotor": "kg m^2", "B_rotor": "N m s/rad", "V_bus": "V",
+    "i_max": "A", "f_c": "N m", "f_s": "N m", "f_v": "N m s/rad", "qdot_s": "rad/s",
+}  # fmt: skip
+
+
+def check_module_overrides(where: str, table: Any) -> dict[str, float | tuple[float, ...]]:
+    """A ``[plant.modules]``-style table checked for its keys and value types (not yet for
+    the number of joints): every value a number or a list of numbers."""
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{where} must be a table of module fields")
+    v.check_keys(where, table, MODULE_FIELDS)
+    out: dict[str, float | tuple[float, ...]] = {}
+    for key, value in table.items():
+        if isinstance(value, (list, tuple)):
+            if not value:
+                raise InvalidParameterError(f"{where}.{key} must not be an empty list")
+            out[key] = tuple(v.real(f"{where}.{key}[{i}]", x) for i, x in enumerate(value))
+        else:
+            out[key] = v.real(f"{where}.{key}", value)
+    return out
+
+
+def apply_module_overrides(
+    modules: tuple[JointModuleParams, ...] | list[JointModuleParams],
+    overrides: dict[str, Any],
+    where: str,
+    joint_names: tuple[str, ...] | list[str],
+) -> list[JointModuleParams]:
+    """``modules`` with the fields of ``overrides`` replaced (absolute values in SI units, see
+    :data:`MODULE_FIELDS`), each result validated; an error names ``where``, the key and the
+    joint."""
+    n = len(modules)
+    per_joint: dict[str, tuple[float, ...]] = {}
+    for key, value in overrides.items():
+        if key not in MODULE_FIELDS:
+            v.check_keys(where, {key: value}, MODULE_FIELDS)
+        if isinstance(value, (list, tuple)):
+            if len(value) != n:
+                raise InvalidParameterError(
+                    f"{where}.{key} must be one number or {n} (one per joint: "
+                    f"{', '.join(joint_names)}), got {len(value)}"
+                )
+            per_joint[key] = tuple(value)
+        else:
+            per_joint[key] = (value,) * n
+    out = []
+    for j, module in enumerate(modules):
+        parts = {"motor": {}, "reducer": {}, "friction": {}}
+        for key, values in per_joint.items():
+            part, attr = MODULE_FIELDS[key]
+            parts[part][attr] = values[j]
+        label = f"{where} (joint {joint_names[j]!r}, module {module.name!r})"
+        try:
+            out.append(
+                replace(
+                    module,
+                    motor=replace(module.motor, **parts["motor"]),
+                    reducer=replace(module.reducer, **parts["reducer"]),
+                    friction=replace(module.friction, **parts["friction"]),
+                )
+            )
+        except InvalidParameterError as exc:
+            raise InvalidParameterError(f"{label}: {exc}") from exc
+    return out

@@ -14,7 +14,8 @@ Definitions (joint tasks, errors in degrees, over all joints and control steps):
 
 End-effector tasks (a run with a :class:`~cobot_uk.simulation.result.TaskLog`) are measured on
 their rows instead: ``rms_error`` / ``max_error`` / ``steady_error`` of the position error's
-norm in millimetres (every row in metres), ``per_joint_*`` per row (mm or deg), and in
+norm in millimetres (every row in metres; for a constraint with no error coordinates, of its
+residual ``||A qdot - b||`` in its own units), ``per_joint_*`` per row (mm or deg), and in
 ``extra`` the orientation error's norm in degrees (``orientation_rms_deg``, ``_max_deg``,
 ``_steady_deg``, where the task has orientation rows), the residual ``||A qdot - b||``
 (``residual_rms``, ``residual_max``) and, where the controller logs it, the smallest singular
@@ -111,6 +112,8 @@ def task_metrics(result: RunResult) -> TrackingMetrics:
     rows = log.error * scale
     nan3 = (float("nan"),) * 3
     p = _norm_stats(np.linalg.norm(rows[:, pos], axis=1)) if pos.any() and n_steps else nan3
+    if not len(units) and n_steps:  # a constraint with no error coordinates: its residual
+        p = _norm_stats(log.residual)
     extra: dict[str, float] = {}
     if rot.any() and n_steps:
         o = _norm_stats(np.linalg.norm(rows[:, rot], axis=1))
@@ -158,6 +161,13 @@ def tracking_metrics(
     measured on their task's rows (:func:`task_metrics`)."""
     if result.task is not None:
         return task_metrics(result)
+    if not len(result.q_ref) and len(result.time):
+        from cobot_uk.errors import InvalidParameterError
+
+        raise InvalidParameterError(
+            f"run of {result.controller!r} has neither a joint reference nor a measured task: "
+            "build it with build_simulation (which measures every task) to get metrics"
+        )
     scale = 180.0 / math.pi if unit == "deg" else 1.0
     e = result.error * scale
     n_steps = len(e)

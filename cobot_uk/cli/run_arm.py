@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 import time
 from dataclasses import replace
@@ -205,6 +206,11 @@ def resolve_scenario(args: argparse.Namespace) -> Scenario:
     return replace(scenario, task=task, plant=plant)
 
 
+def safe_name(name: str) -> str:
+    """A controller name as a file name (an import path's ':' and '.' become '_')."""
+    return re.sub(r"[^A-Za-z0-9_-]", "_", name)
+
+
 def fresh_folder(base: Path, stem: str) -> Path:
     path = base / f"{stem}-{time.strftime('%Y%m%d-%H%M%S')}"
     k = 1
@@ -268,7 +274,7 @@ def main(argv: list[str] | None = None) -> int:
                 result = exc.result
                 failures.append(str(exc))
                 print(f"\n{name}: {exc}", file=sys.stderr)
-            result.save_csv(out / "logs" / f"{name}.csv")
+            result.save_csv(out / "logs" / f"{safe_name(name)}.csv")
             results.append(result)
             if live is not None:
                 from cobot_uk.viewer.live import stream
@@ -287,7 +293,7 @@ def main(argv: list[str] | None = None) -> int:
             scenario.robot.name,
             scenario.task.kind,
             metrics,
-            unit=TASK_UNITS if scenario.task.task_space else "deg",
+            unit=TASK_UNITS if results[0].task is not None else "deg",
             scenario=scenario.name,
             duration_s=scenario.task.duration_s,
             dt=scenario.simulation.dt,

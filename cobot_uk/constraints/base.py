@@ -81,6 +81,42 @@ class Constraint(ABC):
         )
 
 
+def check_constraint(constraint: Constraint, state: RobotState, t: float = 0.0) -> None:
+    """Raise :class:`~cobot_uk.errors.InvalidParameterError` unless ``constraint`` has integer
+    ``m >= 1`` and ``n`` (the state's joints) and gives finite ``A`` (m, n), ``b`` (m,), ``c``
+    (m,) at ``state``: every message names the constraint and what was expected."""
+    from cobot_uk.errors import InvalidParameterError
+
+    name = type(constraint).__name__
+    for attr in ("m", "n"):
+        value = getattr(constraint, attr, None)
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise InvalidParameterError(
+                f"constraint {name}: {attr} (number of {'rows' if attr == 'm' else 'joints'}) "
+                f"must be an integer attribute, got {value!r}"
+            )
+    m, n = int(constraint.m), int(constraint.n)
+    if m < 1 or n != state.n:
+        raise InvalidParameterError(
+            f"constraint {name}: needs m >= 1 rows on the robot's {state.n} joints, got m = {m}, "
+            f"n = {n}"
+        )
+    terms = constraint.evaluate(state, t)
+    if not (isinstance(terms, tuple) and len(terms) == 3):
+        raise InvalidParameterError(
+            f"constraint {name}: evaluate() must return ConstraintTerms(A, b, c), got "
+            f"{type(terms).__name__}"
+        )
+    for label, value, shape in zip("Abc", terms, ((m, n), (m,), (m,)), strict=True):
+        arr = np.asarray(value)
+        if arr.shape != shape:
+            raise InvalidParameterError(
+                f"constraint {name}: expected {label} of shape {shape}, got {arr.shape}"
+            )
+        if not np.all(np.isfinite(arr)):
+            raise InvalidParameterError(f"constraint {name}: {label} is not finite at t = {t:g}")
+
+
 class TaskSpaceConstraint(Constraint):
     """A constraint defined by its error coordinates: ``b`` and ``c`` follow from
     :meth:`task_terms` and the per-row rates ``kappa`` [1/s]."""

@@ -17,7 +17,8 @@ from cobot_uk.controllers.udwadia_kalaba import (
     UKP1Controller,
     UKP1P2Controller,
 )
-from cobot_uk.errors import UnknownNameError
+from cobot_uk.errors import ScenarioError, UnknownNameError
+from cobot_uk.imports import is_import_path, load_object
 
 CONTROLLERS: dict[str, type[Controller]] = {
     cls.name: cls
@@ -36,9 +37,25 @@ CONTROLLERS: dict[str, type[Controller]] = {
 
 
 def controller_class(name: str) -> type[Controller]:
-    if name not in CONTROLLERS:
+    """The controller registered as ``name``, or a user's class by import path
+    (``"package.module:Class"``, a :class:`Controller` subclass with ``name`` and ``Gains``)."""
+    if name in CONTROLLERS:
+        return CONTROLLERS[name]
+    if not is_import_path(name):
         raise UnknownNameError("controller", name, list(CONTROLLERS))
-    return CONTROLLERS[name]
+    cls = load_object(name, "controller")
+    if not (isinstance(cls, type) and issubclass(cls, Controller)):
+        raise ScenarioError(
+            f"controller {name!r}: {cls!r} is not a subclass of cobot_uk.controllers.Controller"
+        )
+    for attr in ("name", "Gains"):
+        if not hasattr(cls, attr):
+            raise ScenarioError(f"controller {name!r}: the class must set {attr!r}")
+    if not (isinstance(cls.Gains, type) and issubclass(cls.Gains, Gains)):
+        raise ScenarioError(
+            f"controller {name!r}: its Gains must be a subclass of cobot_uk.controllers.Gains"
+        )
+    return cls
 
 
 def make_controller(

@@ -47,6 +47,30 @@ def movable_joints(urdf: str) -> list[str]:
     return [j.get("name") for j in _parse(urdf).findall("joint") if j.get("type") in kinds]
 
 
+def continuous_to_revolute(urdf: str, limit: float = 2 * np.pi) -> str:
+    """Continuous joints as revolute joints of ``+-limit`` [rad] (one coordinate each)."""
+    root = _parse(urdf)
+    changed = False
+    for joint in root.findall("joint"):
+        if joint.get("type") == "continuous":
+            joint.set("type", "revolute")
+            lim = joint.find("limit")
+            if lim is None:
+                lim = ET.SubElement(joint, "limit", effort="0", velocity="0")
+            lim.set("lower", repr(-limit))
+            lim.set("upper", repr(limit))
+            changed = True
+    return _dump(root) if changed else urdf
+
+
+def child_link(urdf: str, joint: str) -> str:
+    """The child link of ``joint``."""
+    for j in _parse(urdf).findall("joint"):
+        if j.get("name") == joint:
+            return j.find("child").get("link")
+    raise ModelError(f"joint {joint!r} is not in the URDF")
+
+
 def ensure_mujoco_compiler(urdf: str) -> str:
     """Add MuJoCo's ``<mujoco><compiler .../></mujoco>`` extension if absent."""
     root = _parse(urdf)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import replace
 from typing import Any
 
@@ -16,6 +16,7 @@ from cobot_uk.constraints.joint_trajectory import JointTrajectoryConstraint
 from cobot_uk.controllers import ControllerContext, controller_class, make_controller
 from cobot_uk.dynamics.model import KinematicModel, NominalModel
 from cobot_uk.errors import InvalidParameterError, ScenarioError, UnknownNameError
+from cobot_uk.imports import load_object
 from cobot_uk.robots import RobotDescription, check_within_limits, load_robot
 from cobot_uk.robots import urdf as urdf_tools
 from cobot_uk.scenario.schema import Scenario, TaskSpec
@@ -134,15 +135,17 @@ def build_simulation(
     controller: str,
     gains: Mapping[str, Any] | None = None,
     robot: RobotDescription | None = None,
-    constraint: Constraint | None = None,
+    task: Constraint | Callable[[RobotDescription], Constraint] | None = None,
 ) -> Simulation:
     """A :class:`Simulation` of ``controller`` on ``scenario`` (gains: the scenario's unless
     given).
 
-    ``constraint``: a task of your own in place of the scenario's (the scenario still gives the
-    robot, plant, start and duration; the run starts at the scenario task's start). A
-    task-space constraint is also what the run measures; only controllers that run task-space
-    rows (uk-*, osc) can follow one.
+    ``task``: a constraint of your own in place of the scenario's, or a factory that makes one
+    from the robot description (the scenario still gives the robot, plant, start and duration;
+    the run starts at the scenario task's start). It is also what the run measures (its rows'
+    error where it is a task-space constraint, its residual ``||A qdot - b||`` otherwise);
+    only controllers that run task-space rows (uk-*, osc) can follow one that gives no joint
+    reference.
     """
     robot = robot or resolve_robot(scenario)
     plant_spec, nominal_spec, sim = scenario.plant, scenario.nominal, scenario.simulation
@@ -190,13 +193,28 @@ def build_simulation(
     chosen = dict(gains if gains is not None else scenario.controllers.get(controller, {}))
     kappa = split_kappa(controller, chosen, scenario.task.kappa)
     measurement = None
+    constraint = task
+    if constraint is None and scenario.task.constraint is not None:
+        constraint = load_object(scenario.task.constraint, "task.constraint")
+        options = dict(scenario.task.constraint_options)
+        constraint = _factory(constraint, options)
     if scenario.task.task_space:
         task, q0, measurement = _end_effector_task(scenario, robot, controller, kappa)
+    elif scenario.task.kind == "custom":
+        offset = _per_joint_deg("task.initial_offset_deg", scenario.task.initial_offset_deg,
+                                robot.n)  # fmt: skip
+        q0 = robot.home + offset
+        check_within_limits(robot, q0, "initial (home + initial offset)")
+        task = None
     else:
         traj = make_trajectory(scenario.task, robot)
         task = JointTrajectoryConstraint(traj, kappa)
         q0 = initial_state(scenario.task, robot, traj)
+    if constraint is None and task is None:
+        raise ScenarioError("task.kind 'custom' needs a constraint (task.constraint or task=)")
     if constraint is not None:
+        if callable(constraint) and not isinstance(constraint, Constraint):
+            constraint = constraint(robot)
         task, measurement = _own_constraint(constraint, robot, controller)
     model = NominalModel(
         nominal_urdf(scenario, robot),
@@ -232,8 +250,23 @@ def build_simulation(
     )
 
 
+def _factory(obj, options: dict):
+    """A scenario's ``task.constraint``: a factory ``f(robot, **options)`` (or a class)."""
+    if not callable(obj):
+        raise ScenarioError("task.constraint must name a callable: f(robot, **options)")
+
+    def make(robot):
+        try:
+            return obj(robot, **options)
+        except TypeError as exc:
+            raise ScenarioError(f"task.constraint: {exc} (task.constraint_options: "
+                                f"{sorted(options)})") from exc  # fmt: skip
+
+    return make
+
+
 def _own_constraint(constraint: Constraint, robot: RobotDescription, controller: str):
-    """A user's constraint as the control task, and as the measured one if task-space."""
+    """A user's constraint as the control task, and as the measured one."""
     if not isinstance(constraint, Constraint):
         raise InvalidParameterError(
             f"constraint must be a cobot_uk Constraint, got {type(constraint).__name__}"
@@ -242,12 +275,18 @@ def _own_constraint(constraint: Constraint, robot: RobotDescription, controller:
         raise InvalidParameterError(
             f"the constraint acts on {constraint.n} joints, robot {robot.name!r} has {robot.n}"
         )
-    if not isinstance(constraint, TaskSpaceConstraint):
+    if constraint.joint_reference(0.0) is not None:  # a joint task: logged as one
         return constraint, None
-    if not controller_class(controller).task_space:
+    cls = controller_class(controller)
+    if not (cls.task_space or cls.follows_constraint):
         raise InvalidParameterError(
             f"controller {controller!r} follows joint references; a task-space constraint "
             "needs a controller that runs its rows (uk-*, osc)"
+        )
+    if not isinstance(constraint, TaskSpaceConstraint) and not cls.follows_constraint:
+        raise InvalidParameterError(
+            f"controller {controller!r} needs the error coordinates (task_terms) that "
+            f"{type(constraint).__name__} does not give; a uk-* controller follows it"
         )
     frame = constraint.frames[0] if constraint.frames else robot.ee_frame
     kin = KinematicModel(robot.urdf, robot.joint_names, constraint.frames or (frame,))

@@ -20,7 +20,7 @@ from cobot_uk.simulation.disturbance import Disturbance
 
 JOINT_TASK_KINDS = ("sine", "step", "p2p")
 TASK_SPACE_KINDS = ("circle", "line", "eight", "plane", "pose")
-TASK_KINDS = JOINT_TASK_KINDS + TASK_SPACE_KINDS
+TASK_KINDS = JOINT_TASK_KINDS + TASK_SPACE_KINDS + ("custom",)
 FRICTION_KINDS = ("coulomb_viscous", "stribeck")
 NOMINAL_FRICTION_KINDS = ("viscous", *FRICTION_KINDS)
 
@@ -65,6 +65,9 @@ class TaskSpec:
     to the frame's position at the home posture [m], ``plane`` "xy", "yz", "xz" or a normal
     vector, one loop every ``period_s`` (or at ``speed_m_s`` along the path), starting at rest.
     A redundant arm's remaining freedom is held near home by a posture term (``posture``).
+
+    ``custom``: a constraint of one's own, ``constraint = "package.module:factory"``, called as
+    ``factory(robot, **constraint_options)``; the run starts at home plus the initial offset.
     """
 
     kind: str = "sine"
@@ -84,6 +87,8 @@ class TaskSpec:
     posture: bool = True
     posture_kp: float = 25.0  # [1/s^2]
     posture_kd: float = 10.0  # [1/s]
+    constraint: str | None = None  # custom: "package.module:factory"
+    constraint_options: dict = field(default_factory=dict)
 
     @property
     def task_space(self) -> bool:
@@ -122,6 +127,20 @@ class TaskSpec:
             raise InvalidParameterError(f"task.posture must be true or false, got {self.posture!r}")
         v.nonnegative("task.posture_kp", self.posture_kp)
         v.nonnegative("task.posture_kd", self.posture_kd)
+        if (self.kind == "custom") != (self.constraint is not None):
+            raise InvalidParameterError(
+                "task.constraint ('package.module:factory') goes with task.kind = 'custom', and "
+                f"kind 'custom' needs it; got kind {self.kind!r}, constraint {self.constraint!r}"
+            )
+        if self.constraint is not None and not (
+            isinstance(self.constraint, str) and ":" in self.constraint
+        ):
+            raise InvalidParameterError(
+                f"task.constraint must be an import path 'package.module:factory', got "
+                f"{self.constraint!r}"
+            )
+        if not isinstance(self.constraint_options, dict):
+            raise InvalidParameterError("task.constraint_options must be a table")
         if self.task_space and isinstance(self.period_s, tuple):
             raise InvalidParameterError("task.period_s must be one number for an end-effector task")
 

@@ -11,23 +11,32 @@ from __future__ import annotations
 
 import numpy as np
 
-from cobot_uk.constraints.base import TaskSpaceConstraint
+from cobot_uk.constraints.base import Constraint, TaskSpaceConstraint
 from cobot_uk.dynamics.model import KinematicModel
 from cobot_uk.simulation.result import TaskLog
 
 
 class TaskMeasurement:
-    def __init__(self, constraint: TaskSpaceConstraint, kinematics: KinematicModel, frame: str):
+    """Measures a task-space constraint's rows (error and residual), or any other constraint's
+    residual ``||A qdot - b||`` alone, on a kinematic state of the true ``(q, qdot)``."""
+
+    def __init__(self, constraint: Constraint, kinematics: KinematicModel, frame: str):
         self.constraint = constraint
         self.kinematics = kinematics
         self.frame = frame
-        self.has_path = constraint.reference_position(0.0) is not None
+        self.rows = isinstance(constraint, TaskSpaceConstraint)
+        self.has_path = self.rows and constraint.reference_position(0.0) is not None
 
     def allocate(self, steps: int) -> TaskLog:
-        return TaskLog.allocate(self.constraint.units, steps, self.has_path)
+        units = self.constraint.units if self.rows else ()
+        return TaskLog.allocate(units, steps, self.has_path)
 
     def record(self, log: TaskLog, k: int, q: np.ndarray, qdot: np.ndarray, t: float) -> None:
         state = self.kinematics.update(q, qdot, t)
+        if not self.rows:
+            A, b, _ = self.constraint.evaluate(state, t)
+            log.residual[k] = float(np.linalg.norm(A @ qdot - b))
+            return
         _, e, _, v, _ = self.constraint.task_terms(state, t)
         log.error[k] = e
         log.residual[k] = float(np.linalg.norm(v + self.constraint.kappa * e))

@@ -9,7 +9,7 @@ import numpy as np
 
 from cobot_uk import validation as v
 from cobot_uk.actuators.joint_module import JointModuleActuator
-from cobot_uk.constraints.base import Constraint
+from cobot_uk.constraints.base import Constraint, check_constraint
 from cobot_uk.controllers.base import Controller
 from cobot_uk.dynamics.model import NominalModel
 from cobot_uk.errors import SimulationDivergedError
@@ -43,6 +43,7 @@ class Simulation:
         dt: float = 1e-3,
         max_speed: float = 50.0,
         measurement: TaskMeasurement | None = None,
+        check_every_step: bool = False,
     ):
         self.robot_name = robot_name
         self.joint_names = tuple(joint_names)
@@ -58,6 +59,8 @@ class Simulation:
         self.dt = v.positive("dt", dt)
         self.max_speed = v.positive("max_speed", max_speed)
         self.measurement = measurement  # an end-effector task, measured on the true state
+        # the task's shapes are checked at the first step; every step as well if asked (debug)
+        self.check_every_step = bool(check_every_step)
         if abs(plant.timestep * plant.substeps - self.dt) > 1e-12:
             raise v.InvalidParameterError(
                 f"plant timestep x substeps ({plant.timestep:g} x {plant.substeps}) must equal "
@@ -114,6 +117,8 @@ class Simulation:
             if measure is not None:
                 measure.record(log.task, k, q, qdot, t)
             state = model.update(*sensors.measure(q, qdot), t)
+            if k == 0 or self.check_every_step:
+                check_constraint(task, state, t)
             tau_cmd = ctrl.compute(state, t, task)
             if not math.isfinite(float(tau_cmd.sum())):
                 log.tau_cmd[k] = tau_cmd
