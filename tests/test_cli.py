@@ -66,7 +66,7 @@ def test_scenario_file_runs(tmp_path):
         (["--payload", "nan"], "--payload must be finite"),
         (["--duration", "0"], "--duration must be > 0"),
         (["--period", "abc"], "--period must be a number"),
-        (["--robot", "kuka"], "invalid choice: 'kuka'"),
+        (["--robot", "kuka"], "--robot must be one of joint_module, panda, ur5 or a URDF file"),
         (["--task", "spiral"], "invalid choice: 'spiral'"),
         (["--task", "circle", "--plane", "xx"], "--plane must be xy, yz, xz or a normal"),
         (["--task", "circle", "--centre", "0,1"], "--centre must be three numbers"),
@@ -83,6 +83,18 @@ def test_bad_flags_exit_2_naming_the_flag(args, message, capsys):
     ("args", "message"),
     [
         (["--controller", "pdi"], "unknown controller 'pdi'; available: "),
+        (["--modules", "large"], "--modules goes with --robot PATH.urdf"),
+        (["--robot", "nowhere/arm.urdf"], "--robot nowhere/arm.urdf: no such URDF file"),
+        (
+            ["--robot", "package://x/a.urdf"],
+            "only package://example-robot-data/robots/... is known",
+        ),
+        (["--controller", "nope.mod:Ctl"], "cannot import module 'nope.mod'"),
+        (["--controller", "cobot_uk.controllers:Nope"], "module 'cobot_uk.controllers' has no"),
+        (
+            ["--controller", "cobot_uk.controllers:Gains"],
+            "is not a subclass of cobot_uk.controllers",
+        ),
         (["--amplitude", "250"], "outside the joint limits"),
         (["--scenario", "nope.toml"], "scenario file not found"),
         (["--task", "sine", "--size", "0.2"], "--size applies to end-effector tasks"),

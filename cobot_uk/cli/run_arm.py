@@ -26,9 +26,9 @@ from cobot_uk.controllers import CONTROLLERS, controller_class
 from cobot_uk.errors import CobotUKError, ScenarioError, SimulationDivergedError
 from cobot_uk.robots import ROBOTS
 from cobot_uk.scenario import Scenario, build_simulation, load_scenario
-from cobot_uk.scenario.build import resolve_robot
-from cobot_uk.scenario.defaults import default_scenario
-from cobot_uk.scenario.schema import TASK_KINDS
+from cobot_uk.scenario.build import module_data, resolve_robot
+from cobot_uk.scenario.defaults import default_scenario, urdf_scenario
+from cobot_uk.scenario.schema import TASK_KINDS, RobotSpec
 
 DEFAULT_CONTROLLERS = "uk-arc,uk-arc-bl,pid,smc,asmc,ctc"
 DEFAULT_ROBOT = "panda"
@@ -72,6 +72,31 @@ def _plane(text: str):
         ) from None
 
 
+def is_urdf(text: str) -> bool:
+    return text.endswith(".urdf") or text.startswith("package://")
+
+
+def _robot(text: str) -> str:
+    if text in ROBOTS or is_urdf(text):
+        return text
+    raise argparse.ArgumentTypeError(
+        f"--robot must be one of {', '.join(sorted(ROBOTS))} or a URDF file (*.urdf), got {text!r}"
+    )
+
+
+def _modules(text: str):
+    parts = [p.strip() for p in text.split(",")]
+    if not all(parts):
+        raise argparse.ArgumentTypeError(f"--modules has an empty entry: {text!r}")
+    if any("=" in p for p in parts):
+        if not all(p.count("=") == 1 for p in parts):
+            raise argparse.ArgumentTypeError(
+                f"--modules JOINT=MODULE,...: every entry needs one '=', got {text!r}"
+            )
+        return dict(p.split("=") for p in parts)
+    return parts[0] if len(parts) == 1 else tuple(parts)
+
+
 def _seed(text: str) -> int:
     try:
         value = int(text)
@@ -88,7 +113,20 @@ def build_parser() -> argparse.ArgumentParser:
         description="Simulate a joint-module robot in MuJoCo under the UK adaptive robust "
         "controller and baselines; print and write metrics, logs and plots.",
     )
-    p.add_argument("--robot", choices=sorted(ROBOTS), help=f"robot (default {DEFAULT_ROBOT})")
+    p.add_argument(
+        "--robot",
+        type=_robot,
+        metavar="NAME|PATH.urdf",
+        help=f"robot: {', '.join(sorted(ROBOTS))} (default {DEFAULT_ROBOT}), or a "
+        "URDF file of your own arm (or package://example-robot-data/robots/...)",
+    )
+    p.add_argument(
+        "--modules",
+        type=_modules,
+        metavar="auto|NAME|N1,N2,...|JOINT=NAME,...",
+        help="with a URDF robot: the joint module of every joint (default auto: the "
+        "smallest module that delivers each joint's URDF effort limit)",
+    )
     p.add_argument("--task", choices=TASK_KINDS,
                    help="joint task (sine, step, p2p) or end-effector task (circle, line, eight, "
                    "plane, pose); default sine")  # fmt: skip
@@ -168,7 +206,23 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def resolve_scenario(args: argparse.Namespace) -> Scenario:
-    if args.scenario is not None:
+    urdf = args.robot is not None and is_urdf(args.robot)
+    if args.modules is not None and not urdf:
+        raise ScenarioError("--modules goes with --robot PATH.urdf (a user's arm)")
+    if urdf:
+        if args.scenario is not None:
+            raise ScenarioError(
+                "--robot PATH.urdf and --scenario: give the URDF in the scenario's [robot] "
+                "table (robot.urdf) instead"
+            )
+        path = args.robot
+        if not path.startswith("package://"):
+            if not Path(path).is_file():
+                raise ScenarioError(f"--robot {path}: no such URDF file")
+            path = str(Path(path).resolve())
+        robot = RobotSpec(urdf=path, modules=args.modules or "auto")
+        scenario = replace(urdf_scenario(args.task or "sine"), robot=robot)
+    elif args.scenario is not None:
         scenario = load_scenario(args.scenario)
         if args.robot is not None and args.robot != scenario.robot.name:
             raise ScenarioError(
@@ -254,6 +308,7 @@ def main(argv: list[str] | None = None) -> int:
             controller_class(name)
         out = args.out or fresh_folder(Path("runs"), f"{scenario.robot.name}-{scenario.task.kind}")
         robot = resolve_robot(scenario)
+        module_data(scenario, robot)  # module overrides checked against the joints now
         live = None
         if args.viz:
             from cobot_uk.viewer.live import open_viewer

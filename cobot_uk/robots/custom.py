@@ -1,12 +1,15 @@
 """A user's own arm from a URDF file, with a joint module in every joint.
 
 ``urdf_robot(path, modules=...)`` is all an arm needs: the movable joints are taken in the
-URDF's order (or named), each gets a joint module (one name for all, a list, or a table from
-joint to module name, from ``models/joint_modules.toml`` or a file of one's own), its current
-limit set from the URDF's effort limit, and the end-effector frame is the last movable joint's
-child link unless named. ``package://NAME/...`` mesh paths resolve against the URDF's own
-package (the folder above its ``urdf/`` folder, the ROS layout), against ``package_dirs``, or,
-for example-robot-data's robots, against its installed folder. Continuous joints become
+URDF's order (or named), each gets a joint module (``"auto"``: the smallest module that
+delivers the joint's URDF effort limit; or one name for all, a list, or a table from joint to
+module name, from ``models/joint_modules.toml`` or a file of one's own), its current limit set
+from the URDF's effort limit, and the end-effector frame is the last movable joint's
+child link unless named, and the home posture is zero where zero lies 20 degrees inside a
+joint's limits, else the middle of its range, unless given. ``package://NAME/...`` mesh paths
+resolve against the URDF's own package (the folder above its ``urdf/`` folder, the ROS
+layout), against ``package_dirs``, or, for example-robot-data's robots, against its installed
+folder. Continuous joints become
 revolute joints of +-2 pi (Pinocchio gives a continuous joint two coordinates).
 """
 
@@ -25,6 +28,7 @@ from cobot_uk.robots.arms import module_for_limit, robots_dir
 from cobot_uk.robots.description import RobotDescription
 
 ModuleChoice = str | Sequence[str] | Mapping[str, str]
+HOME_MARGIN = np.deg2rad(20.0)  # default home: zero when it lies this far inside the limits
 
 
 def _resolve_packages(text: str, path: Path, package_dirs: Sequence[str | Path]) -> str:
@@ -47,10 +51,27 @@ def _resolve_packages(text: str, path: Path, package_dirs: Sequence[str | Path])
     return re.sub(r"package://([^/]+)/", sub, text)
 
 
+ERD_PREFIX = "package://example-robot-data/robots/"
+
+
+def urdf_path(path: str | Path) -> Path:
+    """A URDF path; ``package://example-robot-data/robots/...`` names one of the robots that
+    example-robot-data installs."""
+    text = str(path)
+    if text.startswith(ERD_PREFIX):
+        return robots_dir() / text[len(ERD_PREFIX) :]
+    if text.startswith("package://"):
+        raise ScenarioError(
+            f"robot.urdf {text!r}: only package://example-robot-data/robots/... is known; give "
+            "other URDFs as file paths"
+        )
+    return Path(path)
+
+
 def urdf_robot(
     path: str | Path,
     *,
-    modules: ModuleChoice = "tbm6025_csf17",
+    modules: ModuleChoice = "auto",
     joints: Sequence[str] | None = None,
     fixed_joints: Sequence[str] = (),
     home: Sequence[float] | None = None,
@@ -61,7 +82,7 @@ def urdf_robot(
     name: str | None = None,
 ) -> RobotDescription:
     """The arm of the URDF at ``path`` with one joint module per movable joint."""
-    path = Path(path)
+    path = urdf_path(path)
     try:
         text = path.read_text()
     except OSError as exc:
@@ -77,8 +98,11 @@ def urdf_robot(
         raise UnknownNameError("movable joint", unknown[0], movable)
     if not joints:
         raise ModelError(f"{path}: the URDF has no movable joint")
-    names = _module_names(modules, joints)
     library = load_modules() if modules_file is None else load_modules(modules_file)
+    if modules == "auto":
+        names = _auto_modules(library, urdf_tools.joint_efforts(text, joints), joints)
+    else:
+        names = _module_names(modules, joints)
     for m in names:
         if m not in library:
             raise UnknownNameError("joint module", m, list(library))
@@ -87,8 +111,9 @@ def urdf_robot(
         efforts = urdf_tools.joint_efforts(text, joints)
         mods = [module_for_limit(m, e, j) for m, e, j in zip(mods, efforts, joints, strict=True)]
     lower, upper = urdf_tools.joint_limits(text, joints)
-    if home is None:  # zero where the limits allow, else the middle of the range
-        home = np.where((lower <= 0.0) & (upper >= 0.0), 0.0, 0.5 * (lower + upper))
+    if home is None:  # zero where it lies HOME_MARGIN inside the limits, else mid-range
+        inside = (lower + HOME_MARGIN <= 0.0) & (upper - HOME_MARGIN >= 0.0)
+        home = np.where(inside, 0.0, 0.5 * (lower + upper))
     flange = flange or urdf_tools.child_link(text, joints[-1])
     if flange not in urdf_tools.link_names(text):
         raise UnknownNameError("link", flange, urdf_tools.link_names(text))
@@ -101,6 +126,24 @@ def urdf_robot(
         flange_link=flange,
         mesh_dirs=(str(path.parent),),
     )
+
+
+def _auto_modules(library: Mapping, efforts: Sequence[float], joints: Sequence[str]) -> list[str]:
+    """For each joint the module of the library with the smallest peak torque that still
+    delivers the joint's URDF effort limit."""
+    ranked = sorted(library.values(), key=lambda m: m.torque_limit)
+    names = []
+    for joint, effort in zip(joints, efforts, strict=True):
+        fit = [m for m in ranked if min(m.torque_limit, m.reducer.peak_torque) >= effort]
+        if not fit:
+            strongest = ranked[-1]
+            raise ModelError(
+                f"joint {joint!r}: no joint module delivers its URDF effort limit {effort:g} N m "
+                f"(the strongest, {strongest.name!r}, gives {strongest.torque_limit:g} N m); "
+                "give robot.modules and a modules_file with a module that does"
+            )
+        names.append(fit[0].name)
+    return names
 
 
 def _module_names(modules: ModuleChoice, joints: tuple[str, ...]) -> list[str]:

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from cobot_uk.actuators.params import JointModuleParams
-from cobot_uk.errors import InvalidParameterError
+from cobot_uk.errors import InvalidParameterError, UnknownNameError
 from cobot_uk.robots import urdf as urdf_tools
 
 
@@ -67,6 +68,23 @@ class RobotDescription:
     @property
     def reflected_damping(self) -> np.ndarray:
         return np.array([m.reflected_damping for m in self.modules])
+
+
+@functools.lru_cache(maxsize=16)
+def frame_names(urdf: str) -> tuple[str, ...]:
+    """The frames a task, the viewer or the nominal model can name: Pinocchio's frames of the
+    URDF (every link, every joint, fixed or not)."""
+    import pinocchio as pin
+
+    return tuple(f.name for f in pin.buildModelFromXML(urdf).frames)
+
+
+def check_frame(robot: RobotDescription, name: str, what: str = "frame") -> str:
+    """``name`` if it is a frame of ``robot`` (:func:`frame_names`), else an error listing them."""
+    names = frame_names(robot.urdf)
+    if not isinstance(name, str) or name not in names:
+        raise UnknownNameError(what, str(name), [n for n in names if n != "universe"])
+    return name
 
 
 def check_within_limits(robot: RobotDescription, q: np.ndarray, what: str) -> None:

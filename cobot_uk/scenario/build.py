@@ -11,14 +11,17 @@ import numpy as np
 from cobot_uk import validation as v
 from cobot_uk.actuators.friction import make_friction
 from cobot_uk.actuators.joint_module import JointModuleActuator
+from cobot_uk.actuators.params import apply_module_overrides
 from cobot_uk.constraints.base import Constraint, TaskSpaceConstraint
 from cobot_uk.constraints.joint_trajectory import JointTrajectoryConstraint
 from cobot_uk.controllers import ControllerContext, controller_class, make_controller
 from cobot_uk.dynamics.model import KinematicModel, NominalModel
-from cobot_uk.errors import InvalidParameterError, ScenarioError, UnknownNameError
+from cobot_uk.errors import InvalidParameterError, ScenarioError
 from cobot_uk.imports import load_object
 from cobot_uk.robots import RobotDescription, check_within_limits, load_robot
 from cobot_uk.robots import urdf as urdf_tools
+from cobot_uk.robots.custom import urdf_robot
+from cobot_uk.robots.description import check_frame
 from cobot_uk.scenario.schema import Scenario, TaskSpec
 from cobot_uk.scenario.tasks import make_task_constraint, task_ik
 from cobot_uk.sensors.encoder import Encoders
@@ -83,7 +86,22 @@ def split_kappa(controller: str, gains: dict[str, Any], default: float) -> float
 def resolve_robot(scenario: Scenario) -> RobotDescription:
     """The scenario's robot, with its home posture and end-effector frame overrides checked."""
     spec = scenario.robot
-    robot = load_robot(spec.name, **spec.options)
+    if spec.urdf is not None:
+        robot = urdf_robot(
+            spec.urdf,
+            modules=spec.modules,
+            joints=spec.joints,
+            fixed_joints=spec.fixed_joints,
+            flange=spec.flange,
+            modules_file=spec.modules_file,
+            package_dirs=spec.package_dirs,
+            name=spec.name,
+        )
+    else:
+        try:
+            robot = load_robot(spec.name, **spec.options)
+        except TypeError as exc:  # an option the builder does not take
+            raise ScenarioError(f"robot.options of {spec.name!r}: {exc}") from exc
     if spec.home is not None:
         if len(spec.home) != robot.n:
             raise InvalidParameterError(
@@ -91,11 +109,19 @@ def resolve_robot(scenario: Scenario) -> RobotDescription:
             )
         robot = replace(robot, home=np.array(spec.home))  # re-checked against the limits
     if spec.frame is not None:
-        frames = urdf_tools.link_names(robot.urdf)
-        if spec.frame not in frames:
-            raise UnknownNameError("frame", spec.frame, frames)
-        robot = replace(robot, ee_frame=spec.frame)
+        robot = replace(robot, ee_frame=check_frame(robot, spec.frame, "robot.frame"))
     return robot
+
+
+def module_data(scenario: Scenario, robot: RobotDescription):
+    """The joint modules of the truth and of the model (what the drive and the controllers are
+    told): the robot's, with ``plant.modules`` / ``nominal.modules`` applied."""
+    names = robot.joint_names
+    truth = apply_module_overrides(robot.modules, scenario.plant.modules, "plant.modules", names)
+    model = apply_module_overrides(
+        robot.modules, scenario.nominal.modules, "nominal.modules", names
+    )
+    return truth, model
 
 
 STREAMS = ("links", "encoders", "disturbance")
@@ -149,13 +175,14 @@ def build_simulation(
     """
     robot = robot or resolve_robot(scenario)
     plant_spec, nominal_spec, sim = scenario.plant, scenario.nominal, scenario.simulation
+    true_base, drive_modules = module_data(scenario, robot)
     true_modules = [
         m.with_deviation(
             k_t_scale=plant_spec.k_t_scale,
             inertia_scale=plant_spec.rotor_inertia_scale,
             friction_scale=plant_spec.friction_scale,
         )
-        for m in robot.modules
+        for m in true_base
     ]
     mj_model = build_mujoco(
         truth_urdf(scenario, robot),
@@ -181,9 +208,9 @@ def build_simulation(
         disturbance,
         substeps=sim.plant_substeps,
     )
-    actuator = JointModuleActuator(true_modules, sim.dt, drive_modules=robot.modules)
+    actuator = JointModuleActuator(true_modules, sim.dt, drive_modules=drive_modules)
     nominal_modules = [
-        m.with_deviation(friction_scale=nominal_spec.friction_scale) for m in robot.modules
+        m.with_deviation(friction_scale=nominal_spec.friction_scale) for m in drive_modules
     ]
     if nominal_spec.friction_smoothing is not None:
         nominal_modules = [
@@ -219,13 +246,14 @@ def build_simulation(
     model = NominalModel(
         nominal_urdf(scenario, robot),
         robot.joint_names,
-        robot.reflected_inertia,
-        robot.reflected_damping,
+        np.array([m.reflected_inertia for m in nominal_modules]),
+        np.array([m.reflected_damping for m in nominal_modules]),
         make_friction(nominal_spec.friction, [m.friction for m in nominal_modules]),
         frames=task.frames,
     )
     inertia = np.diag(model.update(q0, np.zeros(robot.n)).M).copy()
-    context = ControllerContext(robot.n, sim.dt, robot.torque_limit, inertia)
+    limit = np.array([m.torque_limit for m in nominal_modules])
+    context = ControllerContext(robot.n, sim.dt, limit, inertia)
     ctrl = make_controller(controller, context, chosen)
     return Simulation(
         robot_name=robot.name,

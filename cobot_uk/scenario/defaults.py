@@ -23,3 +23,15 @@ def default_scenario(robot: str, task: str) -> Scenario:
         available = sorted(p.stem.split("_")[-1] for p in SCENARIO_DIR.glob(f"{robot}_*.toml"))
         raise UnknownNameError(f"task for robot {robot!r}", task, available)
     return load_scenario(path)
+
+
+def urdf_scenario(task: str) -> Scenario:
+    """The task a user's arm runs from the command line (``scenarios/urdf/<task>.toml``; its
+    robot is set by the caller)."""
+    if task not in TASK_KINDS:
+        raise UnknownNameError("task", task, list(TASK_KINDS))
+    path = SCENARIO_DIR / "urdf" / f"{task}.toml"
+    if not path.exists():
+        available = sorted(p.stem for p in (SCENARIO_DIR / "urdf").glob("*.toml"))
+        raise UnknownNameError("task for a URDF robot", task, available)
+    return load_scenario(path)

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from cobot_uk import validation as v
+from cobot_uk.actuators.params import check_module_overrides
 from cobot_uk.errors import CobotUKError, InvalidParameterError, ScenarioError
 from cobot_uk.simulation.disturbance import Disturbance
 
@@ -38,14 +39,71 @@ def _number_or_list(name: str, value: Any, *, positive: bool = False) -> Number:
 
 @dataclass(frozen=True)
 class RobotSpec:
-    name: str = "joint_module"
+    """The robot: one registered by ``name`` (with builder ``options``), or a user's arm from
+    ``urdf`` (a file path, relative to the scenario file, or
+    ``package://example-robot-data/robots/...``) with a joint module in every joint:
+    ``modules`` is ``"auto"`` (the smallest module that delivers each joint's URDF effort
+    limit), one module name, one per joint, or a table from joint name to module name, from
+    ``modules_file`` (default: the shipped ``models/joint_modules.toml``). ``joints`` (default:
+    every movable joint, in URDF order), ``fixed_joints`` (held at zero), ``flange`` (the
+    payload's link; default: the last joint's child link) and ``package_dirs`` (where the
+    URDF's ``package://`` meshes lie) complete it."""
+
+    name: str | None = None  # default: "joint_module", or the URDF file's stem
     options: dict[str, Any] = field(default_factory=dict)
     home: tuple[float, ...] | None = None  # overrides the robot's home posture [rad]
     frame: str | None = None  # end-effector frame drawn by the viewer (default: the flange)
+    urdf: str | None = None
+    modules: str | tuple[str, ...] | dict[str, str] = "auto"
+    modules_file: str | None = None
+    joints: tuple[str, ...] | None = None
+    fixed_joints: tuple[str, ...] = ()
+    flange: str | None = None
+    package_dirs: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        if self.urdf is not None and not (isinstance(self.urdf, str) and self.urdf):
+            raise InvalidParameterError(f"robot.urdf must be a path, got {self.urdf!r}")
+        if self.name is None:
+            stem = Path(self.urdf).stem if self.urdf is not None else "joint_module"
+            object.__setattr__(self, "name", stem)
         if not isinstance(self.name, str):
             raise InvalidParameterError(f"robot.name must be a string, got {self.name!r}")
+        own = {
+            "modules": self.modules != "auto",
+            "modules_file": self.modules_file is not None,
+            "joints": self.joints is not None,
+            "fixed_joints": bool(self.fixed_joints),
+            "flange": self.flange is not None,
+            "package_dirs": bool(self.package_dirs),
+        }
+        if self.urdf is None and any(own.values()):
+            used = [k for k, on in own.items() if on]
+            raise InvalidParameterError(
+                f"robot.{used[0]} goes with robot.urdf (a user's arm); a registered robot takes "
+                "robot.options"
+            )
+        if self.urdf is not None and self.options:
+            raise InvalidParameterError(
+                "robot.options are for registered robots; an arm from robot.urdf takes modules, "
+                "joints, fixed_joints, flange, home, frame, modules_file, package_dirs"
+            )
+        if not isinstance(self.modules, (str, tuple, list, dict)) or (
+            not isinstance(self.modules, (str, dict))
+            and not all(isinstance(m, str) for m in self.modules)
+        ):
+            raise InvalidParameterError(
+                "robot.modules must be 'auto', a module name, a list of names (one per joint) "
+                f"or a table joint = module name, got {self.modules!r}"
+            )
+        for key in ("joints", "fixed_joints", "package_dirs"):
+            value = getattr(self, key)
+            if value is not None and not all(isinstance(x, str) for x in value):
+                raise InvalidParameterError(f"robot.{key} must be a list of names, got {value!r}")
+        for key in ("modules_file", "flange"):
+            value = getattr(self, key)
+            if value is not None and not isinstance(value, str):
+                raise InvalidParameterError(f"robot.{key} must be a string, got {value!r}")
         if self.home is not None:
             object.__setattr__(self, "home", tuple(v.vector("robot.home", list(self.home))))
         if self.frame is not None and not isinstance(self.frame, str):
@@ -162,8 +220,12 @@ class PlantSpec:
     k_t_scale: float = 1.0  # true motor torque constant / nominal
     rotor_inertia_scale: float = 1.0  # true rotor inertia / nominal
     disturbance: Disturbance = field(default_factory=Disturbance)
+    # module fields of the truth (ratio, R, k_t, f_c, ...: a number or one per joint), in SI
+    # units, replacing the robot's module data before the scale factors above apply
+    modules: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "modules", check_module_overrides("plant.modules", self.modules))
         v.nonnegative("plant.payload_kg", self.payload_kg)
         v.positive("plant.mass_scale", self.mass_scale)
         v.in_range("plant.mass_spread", self.mass_spread, 0.0, 0.9)
@@ -192,8 +254,13 @@ class NominalSpec:
     friction_scale: float = 1.0
     # width of the tanh replacing sgn(qdot) in the Coulomb term [rad/s]; default: the module's
     friction_smoothing: float | None = None
+    # module fields the controllers and the drive are told (as plant.modules); a field set in
+    # plant.modules and not here is a mismatch between truth and model
+    modules: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        modules = check_module_overrides("nominal.modules", self.modules)
+        object.__setattr__(self, "modules", modules)
         v.nonnegative("nominal.payload_kg", self.payload_kg)
         if self.friction not in NOMINAL_FRICTION_KINDS:
             raise InvalidParameterError(
@@ -238,8 +305,31 @@ def _section(cls: type, data: Any, where: str) -> Any:
     return v.from_table(cls, data, f"[{where}]")
 
 
-def scenario_from_mapping(data: dict[str, Any], where: str = "scenario") -> Scenario:
-    """Build a :class:`Scenario` from parsed TOML (or any nested mapping)."""
+def _relative_to(base: Path | None, robot: Any) -> Any:
+    """A scenario file's relative robot paths (urdf, modules_file, package_dirs) made relative
+    to the file's folder."""
+    if base is None or not isinstance(robot, dict):
+        return robot
+    robot = dict(robot)
+
+    def fix(p: Any) -> Any:
+        if not isinstance(p, str) or p.startswith("package://") or Path(p).is_absolute():
+            return p
+        return str(base / p)
+
+    for key in ("urdf", "modules_file"):
+        if key in robot:
+            robot[key] = fix(robot[key])
+    if isinstance(robot.get("package_dirs"), list):
+        robot["package_dirs"] = [fix(p) for p in robot["package_dirs"]]
+    return robot
+
+
+def scenario_from_mapping(
+    data: dict[str, Any], where: str = "scenario", base: Path | None = None
+) -> Scenario:
+    """Build a :class:`Scenario` from parsed TOML (or any nested mapping); relative robot
+    paths are taken relative to ``base`` (the scenario file's folder) where given."""
     from cobot_uk.controllers import controller_class
 
     top = ["name", "description", "robot", "task", "plant", "nominal", "simulation",
@@ -267,7 +357,7 @@ def scenario_from_mapping(data: dict[str, Any], where: str = "scenario") -> Scen
         return Scenario(
             name=str(data.get("name", "unnamed")),
             description=str(data.get("description", "")),
-            robot=_section(RobotSpec, data.get("robot", {}), "robot"),
+            robot=_section(RobotSpec, _relative_to(base, data.get("robot", {})), "robot"),
             task=_section(TaskSpec, data.get("task", {}), "task"),
             plant=_section(PlantSpec, plant, "plant"),
             nominal=_section(NominalSpec, data.get("nominal", {}), "nominal"),
@@ -286,4 +376,7 @@ def scenario_from_mapping(data: dict[str, Any], where: str = "scenario") -> Scen
 
 def load_scenario(path: str | Path) -> Scenario:
     """Read a scenario TOML file."""
-    return scenario_from_mapping(v.read_toml(path, "scenario"), where=str(path))
+    path = Path(path)
+    return scenario_from_mapping(
+        v.read_toml(path, "scenario"), where=str(path), base=path.resolve().parent
+    )

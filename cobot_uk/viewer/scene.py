@@ -15,8 +15,8 @@ import numpy as np
 import pinocchio as pin
 
 from cobot_uk.dynamics.model import velocity_indices
-from cobot_uk.errors import ModelError, UnknownNameError
-from cobot_uk.robots.description import RobotDescription
+from cobot_uk.errors import ModelError
+from cobot_uk.robots.description import RobotDescription, check_frame
 
 try:  # pinocchio >= 3 ships coal, older releases hppfcl
     import coal as _fcl
@@ -72,9 +72,7 @@ class RobotScene:
         self.data = self.model.createData()
         self.visual_data = pin.GeometryData(self.visual)
         self.idx = velocity_indices(self.model, robot.joint_names)
-        if not self.model.existFrame(robot.ee_frame):
-            names = [f.name for f in self.model.frames]
-            raise UnknownNameError("frame", robot.ee_frame, names)
+        check_frame(robot, robot.ee_frame)
         self.ee_frame = self.model.getFrameId(robot.ee_frame)
         self.objects: list[tuple[str, object, np.ndarray | None, int]] = []
         for i, obj in enumerate(self.visual.geometryObjects):
