@@ -1,9 +1,13 @@
 """Objects named by import path, ``"package.module:Name"``: a user's controller, constraint
-or factory, from a scenario file or the command line, without editing the library."""
+or factory, from a scenario file or the command line, without editing the library. Modules
+are looked up on the Python path (``PYTHONPATH``, installed packages) and in the current
+folder."""
 
 from __future__ import annotations
 
 import importlib
+import os
+import sys
 from typing import Any
 
 from cobot_uk.errors import ScenarioError
@@ -20,6 +24,8 @@ def load_object(path: str, what: str) -> Any:
     module_name, _, attr = path.partition(":")
     if not module_name or not attr:
         raise ScenarioError(f"{what} {path!r}: expected an import path 'package.module:Name'")
+    if os.getcwd() not in sys.path and "" not in sys.path:  # as `python -m` would: the
+        sys.path.append(os.getcwd())  # current folder's modules can be named too
     try:
         module = importlib.import_module(module_name)
     except ImportError as exc:

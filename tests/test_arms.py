@@ -115,7 +115,7 @@ def test_unknown_robot_and_home_outside_limits():
     )
     with pytest.raises(InvalidParameterError, match=r"home posture .*panda_joint4=0.5 \(allowed"):
         build_simulation(bad_home, "pid")
-    with pytest.raises(UnknownNameError, match=r"unknown robot.frame 'hand'; available: .*panda_link8"):
+    with pytest.raises(UnknownNameError, match=r"unknown robot\.frame 'hand'; available: .*link8"):
         build_simulation(
             replace(default_scenario("panda", "sine"), robot=RobotSpec("panda", frame="hand")),
             "pid",

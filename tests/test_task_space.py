@@ -175,5 +175,5 @@ def test_conflicting_constraints_and_unknown_frames_are_refused():
         ik.start(panda.home)
     sc = scenario_from_mapping({"robot": {"name": "panda", "frame": "gripper"},
                                 "task": {"kind": "circle"}})  # fmt: skip
-    with pytest.raises(UnknownNameError, match="unknown robot.frame 'gripper'"):
+    with pytest.raises(UnknownNameError, match=r"unknown robot\.frame 'gripper'"):
         build_simulation(sc, "uk-arc")

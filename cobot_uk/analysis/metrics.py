@@ -149,6 +149,16 @@ def joint_limit_margin(result: RunResult, lower, upper) -> tuple[str, float]:
 
 
 TASK_UNITS = {"position": "mm", "orientation": "deg", "residual": "m/s or rad/s (SI)"}
+# a constraint with no error coordinates is measured by its residual alone
+RESIDUAL_UNITS = {"residual": "SI (A qdot - b)"}
+
+
+def metrics_unit(result: RunResult):
+    """The unit entry of a run's metrics: "deg" (joint task), :data:`TASK_UNITS` (rows with
+    error coordinates) or :data:`RESIDUAL_UNITS` (a constraint measured by its residual)."""
+    if result.task is None:
+        return "deg"
+    return TASK_UNITS if len(result.task.units) else RESIDUAL_UNITS
 
 
 def tracking_metrics(

@@ -15,10 +15,10 @@ from dataclasses import replace
 from pathlib import Path
 
 from cobot_uk.analysis.metrics import (
-    TASK_UNITS,
     joint_limit_margin,
     json_default,
     metrics_document,
+    metrics_unit,
     tracking_metrics,
 )
 from cobot_uk.cli.progress import ProgressBar
@@ -133,9 +133,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", type=Path, help="scenario TOML file (see scenarios/)")
     p.add_argument(
         "--controller",
-        default=DEFAULT_CONTROLLERS,
-        help=f"comma-separated controllers (default {DEFAULT_CONTROLLERS}); "
-        f"available: {', '.join(CONTROLLERS)}",
+        help="comma-separated controllers (default: those with a [controllers.NAME] table in "
+        f"the scenario, else {DEFAULT_CONTROLLERS}); available: {', '.join(CONTROLLERS)}, or "
+        "a class of your own by import path package.module:Class",
     )
     p.add_argument(
         "--payload",
@@ -277,7 +277,10 @@ def fresh_folder(base: Path, stem: str) -> Path:
 def print_table(doc: dict, stream=None) -> None:
     stream = stream or sys.stdout
     unit = doc["unit"]
-    if isinstance(unit, dict):  # an end-effector task
+    if isinstance(unit, dict) and "position" not in unit:  # a constraint's residual alone
+        cols = [("rms_error", "rms residual"), ("max_error", "max residual"),
+                ("steady_error", "steady resid."), ("sigma_min", "sigma_min")]  # fmt: skip
+    elif isinstance(unit, dict):  # an end-effector task
         cols = [("rms_error", "rms pos [mm]"), ("max_error", "max pos [mm]"),
                 ("steady_error", "steady [mm]")]  # fmt: skip
         if any("orientation_max_deg" in m for m in doc["controllers"].values()):
@@ -301,7 +304,10 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         scenario = resolve_scenario(args)
-        names = [c.strip() for c in args.controller.split(",") if c.strip()]
+        chosen = args.controller
+        if chosen is None:
+            chosen = ",".join(scenario.controllers) or DEFAULT_CONTROLLERS
+        names = [c.strip() for c in chosen.split(",") if c.strip()]
         if not names:
             raise ScenarioError("--controller needs at least one controller name")
         for name in names:
@@ -348,7 +354,7 @@ def main(argv: list[str] | None = None) -> int:
             scenario.robot.name,
             scenario.task.kind,
             metrics,
-            unit=TASK_UNITS if results[0].task is not None else "deg",
+            unit=metrics_unit(results[0]),
             scenario=scenario.name,
             duration_s=scenario.task.duration_s,
             dt=scenario.simulation.dt,

@@ -25,10 +25,21 @@ Gain = float | tuple[float, ...]
 
 @dataclass(frozen=True)
 class ControllerContext:
-    """What a controller may know besides its gains.
+    """What a controller may know besides its gains, fixed for the run.
 
-    ``inertia`` is the diagonal of the nominal inertia matrix at the initial posture
-    [kg m^2], used by the gain rule of torque-space controllers (PID).
+    ``n`` joints; ``dt`` the control period [s]; ``torque_limit`` each joint's largest torque
+    [N m] (n,) by the nominal module data (the actuator saturates there whatever is commanded);
+    ``inertia`` the diagonal of the nominal inertia matrix at the initial posture [kg m^2]
+    (n,), used by the gain rule of torque-space controllers (PID).
+
+    At every step a controller reads, besides this context and its gains, only what
+    :meth:`Controller.compute` is given: the nominal-model :class:`RobotState` (measured ``q``,
+    estimated ``qdot``, ``M``, ``chol`` / ``solve``, ``h``, ``Cqdot``, ``G``, the nominal
+    friction ``F``, and the pose ``p``, ``R``, Jacobian ``J`` and ``Jdot_qdot`` of every frame
+    the task names), the time, and the task (:class:`~cobot_uk.constraints.base.Constraint`:
+    ``evaluate`` gives ``A``, ``b``, ``c``; ``joint_reference(t)`` the joint reference where
+    the task has one; ``task_terms`` the error coordinates of a task-space constraint). The
+    true plant (payload, friction, disturbance) stays hidden from it.
     """
 
     n: int
@@ -90,7 +101,16 @@ def check_gain(name: str, value: Gain, *, positive: bool = True) -> None:
 
 
 class Controller(ABC):
-    """Joint-torque controller; subclasses set ``name`` and ``Gains``."""
+    """Joint-torque controller; subclasses set ``name`` and ``Gains`` and implement
+    :meth:`compute`.
+
+    A controller of one's own is a subclass anywhere on the Python path: register it in
+    ``CONTROLLERS`` to call it by name, or name it by import path (``"package.module:Class"``)
+    on the command line and in scenario files. ``search_space`` (a tuple of
+    :class:`~cobot_uk.controllers.parameter.Parameter`) makes it tunable by the project's rule;
+    ``test_gains`` are the gains the generated tests run it with. Allocate buffers in
+    ``__init__`` and write into them in ``compute`` (it runs once per control period).
+    """
 
     name: ClassVar[str]
     Gains: ClassVar[type[Gains]]
@@ -122,7 +142,9 @@ class Controller(ABC):
 
     @abstractmethod
     def compute(self, state: RobotState, t: float, task: Constraint) -> np.ndarray:
-        """Joint torque command [N m], shape (n,) (a buffer reused by the next call)."""
+        """Joint torque command [N m], shape (n,) (a buffer reused by the next call), from the
+        nominal-model ``state`` at time ``t`` [s] and the ``task`` (see
+        :class:`ControllerContext` for what each carries)."""
 
     def diagnostics(self) -> dict[str, np.ndarray]:
         """Internal signals worth logging (e.g. ``rho``, ``iota``); arrays are copied by the log."""

@@ -12,7 +12,7 @@ from cobot_uk import validation as v
 from cobot_uk.actuators.friction import make_friction
 from cobot_uk.actuators.joint_module import JointModuleActuator
 from cobot_uk.actuators.params import apply_module_overrides
-from cobot_uk.constraints.base import Constraint, TaskSpaceConstraint
+from cobot_uk.constraints.base import Constraint, TaskSpaceConstraint, check_constraint
 from cobot_uk.constraints.joint_trajectory import JointTrajectoryConstraint
 from cobot_uk.controllers import ControllerContext, controller_class, make_controller
 from cobot_uk.dynamics.model import KinematicModel, NominalModel
@@ -167,8 +167,9 @@ def build_simulation(
     given).
 
     ``task``: a constraint of your own in place of the scenario's, or a factory that makes one
-    from the robot description (the scenario still gives the robot, plant, start and duration;
-    the run starts at the scenario task's start). It is also what the run measures (its rows'
+    from the robot description (the scenario still gives the robot, the plant, the initial
+    offset and the duration; the run starts at home, or at the constraint's joint reference at
+    t = 0 where it has one, plus the initial offset). It is also what the run measures (its rows'
     error where it is a task-space constraint, its residual ``||A qdot - b||`` otherwise);
     only controllers that run task-space rows (uk-*, osc) can follow one that gives no joint
     reference.
@@ -223,26 +224,22 @@ def build_simulation(
     constraint = task
     if constraint is None and scenario.task.constraint is not None:
         constraint = load_object(scenario.task.constraint, "task.constraint")
-        options = dict(scenario.task.constraint_options)
-        constraint = _factory(constraint, options)
-    if scenario.task.task_space:
-        task, q0, measurement = _end_effector_task(scenario, robot, controller, kappa)
-    elif scenario.task.kind == "custom":
+        constraint = _factory(constraint, dict(scenario.task.constraint_options))
+    if constraint is not None:  # a task of one's own: from home (or its joint reference)
+        if callable(constraint) and not isinstance(constraint, Constraint):
+            constraint = constraint(robot)
+        task, measurement = _own_constraint(constraint, robot, controller)
+        ref = task.joint_reference(0.0)
         offset = _per_joint_deg("task.initial_offset_deg", scenario.task.initial_offset_deg,
                                 robot.n)  # fmt: skip
-        q0 = robot.home + offset
-        check_within_limits(robot, q0, "initial (home + initial offset)")
-        task = None
+        q0 = (robot.home if ref is None else np.asarray(ref.q, dtype=float)) + offset
+        check_within_limits(robot, q0, "initial (home or the reference at t=0, + offset)")
+    elif scenario.task.task_space:
+        task, q0, measurement = _end_effector_task(scenario, robot, controller, kappa)
     else:
         traj = make_trajectory(scenario.task, robot)
         task = JointTrajectoryConstraint(traj, kappa)
         q0 = initial_state(scenario.task, robot, traj)
-    if constraint is None and task is None:
-        raise ScenarioError("task.kind 'custom' needs a constraint (task.constraint or task=)")
-    if constraint is not None:
-        if callable(constraint) and not isinstance(constraint, Constraint):
-            constraint = constraint(robot)
-        task, measurement = _own_constraint(constraint, robot, controller)
     model = NominalModel(
         nominal_urdf(scenario, robot),
         robot.joint_names,
@@ -251,7 +248,9 @@ def build_simulation(
         make_friction(nominal_spec.friction, [m.friction for m in nominal_modules]),
         frames=task.frames,
     )
-    inertia = np.diag(model.update(q0, np.zeros(robot.n)).M).copy()
+    state0 = model.update(q0, np.zeros(robot.n))
+    check_constraint(task, state0, 0.0)  # the task's m, n and shapes, before any run
+    inertia = np.diag(state0.M).copy()
     limit = np.array([m.torque_limit for m in nominal_modules])
     context = ControllerContext(robot.n, sim.dt, limit, inertia)
     ctrl = make_controller(controller, context, chosen)
