@@ -239,5 +239,7 @@ def update_frames(model, data, frame_ids, state, pq, pv, idx, identity_order) ->
         f.R[:] = placement.rotation
         J = pin.getFrameJacobian(model, data, fid, LWA)
         dJ = pin.getFrameJacobianTimeVariation(model, data, fid, LWA)
+        if J.ndim == 1:  # one joint: the (6, 1) matrices come back as vectors
+            J, dJ = J[:, None], dJ[:, None]
         np.matmul(dJ, pv, out=f.Jdot_qdot)
         f.J[:] = J if identity_order else J[:, idx]

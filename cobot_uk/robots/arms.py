@@ -66,11 +66,19 @@ def module_for_limit(
     return replace(module, motor=replace(module.motor, i_max=i_max))
 
 
-def arm_robot(name: str, modules_file: str | Path | None = None) -> RobotDescription:
+def arm_robot(
+    name: str, modules_file: str | Path | None = None, modules: list[str] | None = None
+) -> RobotDescription:
+    """The arm ``name`` of ``models/arms.toml``; ``modules`` (one module name per joint) and
+    ``modules_file`` (a joint-module data file of one's own) replace its module choice."""
     arms = _arms()
     if name not in arms:
         raise UnknownNameError("robot", name, arm_names())
-    cfg = arms[name]
+    cfg = dict(arms[name])
+    if modules is not None:
+        if isinstance(modules, str) or not all(isinstance(m, str) for m in modules):
+            raise ModelError(f"robot.options.modules of {name!r} must be a list of module names")
+        cfg["modules"] = list(modules)
     v.check_keys(f"{ARMS_FILE.name} [{name}]", cfg, _KEYS)
     root = robots_dir()
     path = root / cfg["urdf"]
@@ -84,7 +92,9 @@ def arm_robot(name: str, modules_file: str | Path | None = None) -> RobotDescrip
     library = load_modules() if modules_file is None else load_modules(modules_file)
     joints = tuple(cfg["joints"])
     if len(cfg["modules"]) != len(joints):
-        raise ModelError(f"{name}: {len(joints)} joints but {len(cfg['modules'])} modules")
+        raise ModelError(
+            f"{name}: {len(joints)} joints ({', '.join(joints)}) but {len(cfg['modules'])} modules"
+        )
     unknown = [m for m in cfg["modules"] if m not in library]
     if unknown:
         raise UnknownNameError("joint module", unknown[0], list(library))
@@ -106,11 +116,15 @@ def arm_robot(name: str, modules_file: str | Path | None = None) -> RobotDescrip
     )
 
 
-def panda() -> RobotDescription:
+def panda(
+    modules: list[str] | None = None, modules_file: str | Path | None = None
+) -> RobotDescription:
     """Franka Emika Panda, 7 joints, gripper fixed closed."""
-    return arm_robot("panda")
+    return arm_robot("panda", modules_file, modules)
 
 
-def ur5() -> RobotDescription:
+def ur5(
+    modules: list[str] | None = None, modules_file: str | Path | None = None
+) -> RobotDescription:
     """Universal Robots UR5, 6 joints."""
-    return arm_robot("ur5")
+    return arm_robot("ur5", modules_file, modules)

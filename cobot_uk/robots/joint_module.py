@@ -12,6 +12,7 @@ import math
 
 from cobot_uk import validation as v
 from cobot_uk.actuators.params import JointModuleParams, load_module
+from cobot_uk.errors import InvalidParameterError
 from cobot_uk.robots.description import RobotDescription
 
 DEFAULT_MODULE = "tbm6025_csf17"
@@ -54,7 +55,15 @@ def joint_module_robot(
     module: JointModuleParams | str = DEFAULT_MODULE,
 ) -> RobotDescription:
     """The single joint module test bench as a :class:`RobotDescription` (n = 1)."""
-    params = load_module(module) if isinstance(module, str) else module
+    if isinstance(module, str):
+        params = load_module(module)
+    elif isinstance(module, JointModuleParams):
+        params = module
+    else:
+        raise InvalidParameterError(
+            "robot.options.module must be a module name of models/joint_modules.toml, got "
+            f"{type(module).__name__}; set single fields in [plant.modules] / [nominal.modules]"
+        )
     return RobotDescription(
         name="joint_module",
         urdf=single_joint_urdf(link_length, link_mass),

@@ -98,10 +98,7 @@ def resolve_robot(scenario: Scenario) -> RobotDescription:
             name=spec.name,
         )
     else:
-        try:
-            robot = load_robot(spec.name, **spec.options)
-        except TypeError as exc:  # an option the builder does not take
-            raise ScenarioError(f"robot.options of {spec.name!r}: {exc}") from exc
+        robot = load_robot(spec.name, **spec.options)
     if spec.home is not None:
         if len(spec.home) != robot.n:
             raise InvalidParameterError(
@@ -274,6 +271,7 @@ def build_simulation(
         dt=sim.dt,
         max_speed=sim.max_speed,
         measurement=measurement,
+        check_every_step=sim.check_task_every_step,
     )
 
 

@@ -277,8 +277,15 @@ class SimulationSpec:
     dt: float = 1e-3  # control period [s]
     plant_substeps: int = 1  # MuJoCo steps per control period
     max_speed: float = 50.0  # joint speed taken as divergence [rad/s]
+    # the task's m, n and the shapes of A, b, c are checked before the run; true: every step
+    check_task_every_step: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.check_task_every_step, bool):
+            raise InvalidParameterError(
+                "simulation.check_task_every_step must be true or false, got "
+                f"{self.check_task_every_step!r}"
+            )
         v.in_range("simulation.dt", self.dt, 0.0, 0.01, low_open=True)
         v.positive_int("simulation.plant_substeps", self.plant_substeps)
         v.positive("simulation.max_speed", self.max_speed)
