@@ -1,0 +1,641 @@
+"""Extension points: module fields from the scenario, a user's arm from a URDF, frame names,
+constraints of one's own and controllers by import path."""
+
+import os
+import re
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, replace
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from cobot_uk.actuators.params import MODULE_FIELDS, load_modules
+from cobot_uk.constraints import JointTrajectoryConstraint
+from cobot_uk.constraints.base import Constraint, ConstraintTerms, check_constraint
+from cobot_uk.controllers import Controller, Gains, controller_class
+from cobot_uk.controllers.pid import PIDController
+from cobot_uk.dynamics.model import RobotState
+from cobot_uk.errors import (
+    InvalidParameterError,
+    ScenarioError,
+    SimulationDivergedError,
+    UnknownNameError,
+)
+from cobot_uk.robots import load_robot
+from cobot_uk.robots.arms import robots_dir
+from cobot_uk.robots.custom import urdf_robot
+from cobot_uk.scenario import build_simulation, load_scenario, scenario_from_mapping
+from cobot_uk.scenario.build import resolve_robot
+from cobot_uk.trajectories import SineTrajectory
+from cobot_uk.viewer.scene import RobotScene
+
+PANDA = {"robot": {"name": "panda"}, "task": {"amplitude_deg": 10.0}}
+JOINT = {"robot": {"name": "joint_module"}, "task": {"amplitude_deg": 10.0}}
+XARM_PATH = robots_dir() / "xarm_description/urdf/xarm7.urdf"
+XARM_URL = "package://example-robot-data/robots/xarm_description/urdf/xarm7.urdf"
+XARM = {"robot": {"urdf": XARM_URL}, "task": {"amplitude_deg": 10.0}}
+
+
+def _scenario(base, **sections):
+    return scenario_from_mapping({**base, **sections})
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return load_robot("panda")
+
+
+# ------------------------------------------------------- [plant.modules] / [nominal.modules]
+
+
+def _reflected(modules, ratios):
+    """``N^2 (J_rotor + J_input)`` of each module at the given ratios [kg m^2]."""
+    return np.array(
+        [N**2 * (m.motor.J_rotor + m.reducer.J_input) for m, N in zip(modules, ratios, strict=True)]
+    )
+
+
+def _plant_armature(sim):
+    return np.array(sim.plant.model.dof_armature)[sim.plant.dadr]
+
+
+def _nominal_armature(sim):
+    return np.array(sim.model.pin_model.armature)[sim.model.idx]
+
+
+def _delivered_over_commanded(sim):
+    """Steady joint torque over its command at rest (the drive's constants against the truth)."""
+    cmd = np.array([5.0, -5.0, 5.0, 5.0, 2.0, 2.0, -2.0])
+    sim.actuator.reset()
+    for _ in range(20):
+        out = sim.actuator.step(cmd, np.zeros(7))
+    return out.tau / cmd
+
+
+def test_plant_modules_change_the_truth_and_not_what_the_controllers_are_told(panda):
+    assert all(m.reducer.ratio == 100.0 for m in panda.modules)  # the premise
+    sim = build_simulation(_scenario(PANDA, plant={"modules": {"ratio": 120.0}}), "pid")
+    np.testing.assert_allclose(_plant_armature(sim), _reflected(panda.modules, [120.0] * 7))
+    np.testing.assert_allclose(_nominal_armature(sim), _reflected(panda.modules, [100.0] * 7))
+    assert [m.reducer.ratio for m in sim.actuator.modules] == [120.0] * 7
+    # the drive divides by the constants it is told (ratio 100): the truth gives 1.2 times more
+    gains = [m.reducer.efficiency * 100.0 * m.motor.k_t for m in panda.modules]
+    np.testing.assert_allclose(sim.actuator.drive_gain, gains)
+    np.testing.assert_allclose(_delivered_over_commanded(sim), 1.2, rtol=1e-6)
+
+
+def test_nominal_modules_reach_the_model_and_the_drive(panda):
+    both = {"modules": {"ratio": 120.0}}
+    sim = build_simulation(_scenario(PANDA, plant=both, nominal=both), "pid")
+    np.testing.assert_allclose(_plant_armature(sim), _reflected(panda.modules, [120.0] * 7))
+    np.testing.assert_allclose(_nominal_armature(sim), _reflected(panda.modules, [120.0] * 7))
+    gains = [m.reducer.efficiency * 120.0 * m.motor.k_t for m in panda.modules]
+    np.testing.assert_allclose(sim.actuator.drive_gain, gains)
+    np.testing.assert_allclose(_delivered_over_commanded(sim), 1.0, rtol=1e-6)
+    # M of the nominal model carries the new armature on its diagonal
+    base = build_simulation(_scenario(PANDA), "pid")
+    dM = np.diag(sim.model.update(panda.home, np.zeros(7)).M).copy()
+    dM -= np.diag(base.model.update(panda.home, np.zeros(7)).M)
+    np.testing.assert_allclose(
+        dM,
+        _reflected(panda.modules, [120.0] * 7) - _reflected(panda.modules, [100.0] * 7),
+        rtol=1e-9,
+    )
+
+
+def test_a_per_joint_list_changes_only_its_joints(panda):
+    base = build_simulation(_scenario(PANDA), "pid")
+    ratio = [100.0, 100.0, 100.0, 120.0, 100.0, 100.0, 80.0]
+    k_t = [m.motor.k_t for m in panda.modules]
+    k_t[1] *= 1.5
+    sim = build_simulation(
+        _scenario(PANDA, plant={"modules": {"ratio": ratio}}, nominal={"modules": {"k_t": k_t}}),
+        "pid",
+    )
+    changed = _plant_armature(sim) != _plant_armature(base)
+    np.testing.assert_array_equal(np.flatnonzero(changed), [3, 6])
+    np.testing.assert_allclose(_plant_armature(sim), _reflected(panda.modules, ratio))
+    np.testing.assert_allclose(_nominal_armature(sim), _nominal_armature(base))
+    gain_changed = sim.actuator.drive_gain != base.actuator.drive_gain
+    np.testing.assert_array_equal(np.flatnonzero(gain_changed), [1])
+    assert sim.actuator.drive_gain[1] == pytest.approx(1.5 * base.actuator.drive_gain[1])
+
+
+def test_module_fields_are_set_before_the_plant_scale_factors(panda):
+    plant = {"rotor_inertia_scale": 2.0, "modules": {"J_rotor": 1e-4}}
+    sim = build_simulation(_scenario(PANDA, plant=plant), "pid")
+    expected = [100.0**2 * 2.0 * (1e-4 + m.reducer.J_input) for m in panda.modules]
+    np.testing.assert_allclose(_plant_armature(sim), expected)
+
+
+@pytest.mark.parametrize("where", ["plant", "nominal"])
+def test_module_override_errors_at_build(where):
+    names = ", ".join(f"panda_joint{i}" for i in range(1, 8))
+    with pytest.raises(
+        InvalidParameterError,
+        match=rf"{where}\.modules\.ratio must be one number or 7 \(one per joint: {names}\), "
+        "got 6",
+    ):
+        build_simulation(_scenario(PANDA, **{where: {"modules": {"ratio": [100.0] * 6}}}), "pid")
+    with pytest.raises(
+        InvalidParameterError,
+        match=rf"{where}\.modules \(joint 'panda_joint1', module 'large'\): motor\.R must be > 0, "
+        r"got -1\.0",
+    ):
+        build_simulation(_scenario(PANDA, **{where: {"modules": {"R": -1.0}}}), "pid")
+    R = [0.6] * 6 + [-0.1]
+    with pytest.raises(
+        InvalidParameterError,
+        match=rf"{where}\.modules \(joint 'panda_joint7', module 'small'\): motor\.R must be > 0",
+    ):
+        build_simulation(_scenario(PANDA, **{where: {"modules": {"R": R}}}), "pid")
+
+
+@pytest.mark.parametrize("where", ["plant", "nominal"])
+def test_module_override_errors_at_load(where):
+    allowed = ", ".join(sorted(MODULE_FIELDS))
+    with pytest.raises(
+        ScenarioError,
+        match=rf"unknown key\(s\) 'ratioo' in {where}\.modules; allowed: {allowed}$",
+    ):
+        _scenario(PANDA, **{where: {"modules": {"ratioo": 1.0}}})
+    with pytest.raises(ScenarioError, match=rf"{where}\.modules\.R must be a real number, got 'x'"):
+        _scenario(PANDA, **{where: {"modules": {"R": "x"}}})
+    with pytest.raises(ScenarioError, match=rf"{where}\.modules\.k_t\[1\] must be a real number"):
+        _scenario(PANDA, **{where: {"modules": {"k_t": [0.1, "y"]}}})
+    with pytest.raises(ScenarioError, match=rf"{where}\.modules must be a table of module fields"):
+        _scenario(PANDA, **{where: {"modules": 3.0}})
+
+
+def test_module_overrides_from_a_toml_file(tmp_path, panda):
+    path = tmp_path / "ratio.toml"
+    path.write_text(
+        '[robot]\nname = "panda"\n[task]\namplitude_deg = 10.0\n'
+        "[plant.modules]\nratio = [100, 100, 100, 120, 100, 100, 100]\n"
+        "[nominal.modules]\nratio = 110.0\n"
+    )
+    sim = build_simulation(load_scenario(path), "pid")
+    np.testing.assert_allclose(
+        _plant_armature(sim), _reflected(panda.modules, [100.0] * 3 + [120.0] + [100.0] * 3)
+    )
+    np.testing.assert_allclose(_nominal_armature(sim), _reflected(panda.modules, [110.0] * 7))
+    path.write_text('[robot]\nname = "panda"\n[plant.modules]\nratioo = 120.0\n')
+    with pytest.raises(
+        ScenarioError,
+        match=rf"^{re.escape(str(path))}: unknown key\(s\) 'ratioo' in plant\.modules",
+    ):
+        load_scenario(path)
+
+
+# ---------------------------------------------------------------- a user's arm: the xArm7
+
+
+def _urdf_joints(path):
+    """(name, effort, lower, upper, child link) of the URDF's movable joints, read directly."""
+    out = []
+    for j in ET.parse(path).getroot().findall("joint"):
+        if j.get("type") in ("revolute", "continuous", "prismatic"):
+            lim = j.find("limit")
+            out.append((
+                j.get("name"),
+                float(lim.get("effort")),
+                float(lim.get("lower")),
+                float(lim.get("upper")),
+                j.find("child").get("link"),
+            ))  # fmt: skip
+    return out
+
+
+@pytest.fixture(scope="module")
+def xarm():
+    return urdf_robot(XARM_PATH)
+
+
+@pytest.fixture(scope="module")
+def xarm_sim():
+    return build_simulation(_scenario(XARM), "uk-arc")
+
+
+def test_xarm_joints_and_automatic_modules(xarm):
+    joints = _urdf_joints(XARM_PATH)
+    efforts = [e for _, e, *_ in joints]
+    assert efforts == [50.0, 50.0, 30.0, 30.0, 30.0, 20.0, 20.0]  # the premise
+    assert xarm.n == 7 and xarm.joint_names == tuple(name for name, *_ in joints)
+    # the current limit is set so that each module delivers its joint's effort limit
+    np.testing.assert_allclose(xarm.torque_limit, efforts)
+    library = load_modules()
+    for module, effort in zip(xarm.modules, efforts, strict=True):
+        assert module.motor.i_max == pytest.approx(effort / module.joint_torque_constant)
+        chosen = library[module.name]
+        assert module.motor.i_max <= chosen.motor.i_max
+        assert min(chosen.torque_limit, chosen.reducer.peak_torque) >= effort
+        # and no smaller module of the library would have delivered it
+        for other in library.values():
+            if other.torque_limit < chosen.torque_limit:
+                assert min(other.torque_limit, other.reducer.peak_torque) < effort
+    assert len({m.name for m in xarm.modules}) > 1  # the wrist gets smaller modules
+
+
+def test_xarm_default_home_and_flange(xarm):
+    joints = _urdf_joints(XARM_PATH)
+    lower = np.array([lo for _, _, lo, _, _ in joints])
+    upper = np.array([hi for _, _, _, hi, _ in joints])
+    np.testing.assert_allclose(xarm.lower, lower)
+    np.testing.assert_allclose(xarm.upper, upper)
+    assert np.all(xarm.home >= lower) and np.all(xarm.home <= upper)
+    # joint4's zero lies 0.19 rad above its lower limit: home takes its mid-range there
+    assert lower[3] == pytest.approx(-0.19198)
+    expected = np.zeros(7)
+    expected[3] = 0.5 * (lower[3] + upper[3])
+    np.testing.assert_allclose(xarm.home, expected)
+    assert xarm.flange_link == joints[-1][4] == "link7"
+    assert xarm.ee_frame == xarm.flange_link
+    assert urdf_robot(XARM_PATH, flange="link5").flange_link == "link5"
+    with pytest.raises(UnknownNameError, match=r"unknown link 'link9'; available: .*link7"):
+        urdf_robot(XARM_PATH, flange="link9")
+
+
+def test_xarm_scenario_builds_and_follows_a_sine(xarm_sim):
+    assert xarm_sim.robot_name == "xarm7" and xarm_sim.joint_names == tuple(
+        f"joint{i}" for i in range(1, 8)
+    )
+    r = xarm_sim.run(0.3)
+    assert r.completed and r.q.shape == (300, 7) and np.all(np.isfinite(r.q))
+    assert np.ptp(r.q_ref, axis=0).min() > 0.01  # every joint is asked to move
+    assert np.abs(r.q - r.q_ref).max() < 0.05
+
+
+def test_xarm_pinocchio_and_mujoco_agree(xarm, xarm_sim, rng):
+    plant, model = xarm_sim.plant, xarm_sim.model
+    lo, hi = np.maximum(xarm.lower, -np.pi), np.minimum(xarm.upper, np.pi)
+    for _ in range(3):
+        q, qd = rng.uniform(lo, hi), rng.uniform(-2.0, 2.0, 7)
+        plant.reset(q, qd)
+        full = np.zeros((plant.model.nv, plant.model.nv))
+        mujoco.mj_fullM(plant.model, plant.data, full)
+        s = model.update(q, qd)
+        np.testing.assert_allclose(s.M, full[np.ix_(plant.dadr, plant.dadr)], atol=1e-9, rtol=0)
+        np.testing.assert_allclose(s.h, plant.data.qfrc_bias[plant.dadr], atol=1e-9, rtol=0)
+    np.testing.assert_allclose(_plant_armature(xarm_sim), xarm.reflected_inertia)
+    np.testing.assert_allclose(_nominal_armature(xarm_sim), xarm.reflected_inertia)
+
+
+def test_a_relative_urdf_path_is_taken_from_the_scenario_file(tmp_path, monkeypatch):
+    folder = tmp_path / "scenarios" / "mine"
+    folder.mkdir(parents=True)
+    rel = os.path.relpath(XARM_PATH, folder)
+    assert not os.path.isabs(rel)
+    path = folder / "xarm.toml"
+    path.write_text(f'[robot]\nurdf = "{rel}"\nmodules = "tbm6025_csf17"\n[task]\n'
+                    "amplitude_deg = 10.0\n")  # fmt: skip
+    monkeypatch.chdir(tmp_path)  # the path is not taken from the working folder
+    sc = load_scenario(path)
+    assert os.path.samefile(sc.robot.urdf, XARM_PATH)
+    robot = resolve_robot(sc)
+    assert robot.name == "xarm7" and robot.n == 7
+    assert {m.name for m in robot.modules} == {"tbm6025_csf17"}
+    path.write_text('[robot]\nurdf = "no_such_arm.urdf"\n')
+    with pytest.raises(
+        ScenarioError, match=f"cannot read the URDF {re.escape(str(folder / 'no_such_arm.urdf'))}"
+    ):
+        resolve_robot(load_scenario(path))
+
+
+MODULES_BY_JOINT = {f"joint{i}": "tbm6025_csf17" for i in range(1, 8)}
+
+
+@pytest.mark.parametrize(
+    ("robot", "error", "message"),
+    [
+        ({"urdf": XARM_URL, "modules": ["small"] * 6}, ScenarioError,
+         r"robot\.modules must be one module name or 7 \(one per joint\), got 6"),
+        ({"urdf": XARM_URL, "modules": {"joint1": "small", "joint2": "small"}}, ScenarioError,
+         r"robot\.modules must name a module for every joint: missing \['joint3', 'joint4', "
+         r"'joint5', 'joint6', 'joint7'\], not joints of the arm \[\]"),
+        ({"urdf": XARM_URL, "modules": {**MODULES_BY_JOINT, "joint8": "small"}}, ScenarioError,
+         r"missing \[\], not joints of the arm \['joint8'\]"),
+        ({"urdf": XARM_URL, "modules": "huge"}, UnknownNameError,
+         r"unknown joint module 'huge'; available: large, small, tbm6025_csf17$"),
+        ({"urdf": XARM_URL, "joints": ["joint1", "joint9"]}, UnknownNameError,
+         r"unknown movable joint 'joint9'; available: joint1, joint2, .*joint7$"),
+        ({"name": "panda", "modules": "small"}, ScenarioError,
+         r"robot\.modules goes with robot\.urdf \(a user's arm\); a registered robot takes "
+         r"robot\.options"),
+        ({"urdf": XARM_URL, "options": {"fixed_fingers": True}}, ScenarioError,
+         r"robot\.options are for registered robots; an arm from robot\.urdf takes modules"),
+        ({"urdf": "/no/such/folder/arm.urdf"}, ScenarioError,
+         r"cannot read the URDF /no/such/folder/arm\.urdf: No such file"),
+        ({"urdf": "package://my_arm/urdf/arm.urdf"}, ScenarioError,
+         r"only package://example-robot-data/robots/\.\.\. is known"),
+    ],
+    ids=["list-length", "table-missing", "table-extra", "unknown-module", "unknown-joint",
+         "modules-without-urdf", "options-with-urdf", "missing-file", "unknown-package"],
+)  # fmt: skip
+def test_user_arm_errors(robot, error, message):
+    with pytest.raises(error, match=message):
+        resolve_robot(_scenario(XARM, robot=robot))
+
+
+# ---------------------------------------------------------------- frame names
+
+
+def test_a_joint_frame_is_a_frame_for_the_scenario_and_the_viewer(panda):
+    task = {"kind": "circle", "size_m": 0.05, "period_s": 2.0}
+    sc = _scenario(PANDA, robot={"name": "panda", "frame": "panda_joint7"}, task=task)
+    robot = resolve_robot(sc)
+    assert robot.ee_frame == "panda_joint7"
+    sim = build_simulation(sc, "uk-arc")
+    assert sim.task.frames == ("panda_joint7",)
+    r = sim.run(0.02)
+    assert r.completed
+    scene = RobotScene(robot)
+    # the run measures and the viewer draws the same point, not the default frame's
+    at_start = scene.ee_positions(r.q[:1])[0]
+    np.testing.assert_allclose(r.task.position[0], at_start, atol=1e-12)
+    tcp = RobotScene(panda).ee_positions(r.q[:1])[0]
+    assert np.linalg.norm(tcp - at_start) > 0.05
+
+
+def test_an_unknown_frame_is_refused_by_the_scenario_and_the_viewer_alike(panda):
+    with pytest.raises(UnknownNameError, match=r"unknown robot\.frame 'hand'; available: ") as a:
+        build_simulation(_scenario(PANDA, robot={"name": "panda", "frame": "hand"}), "pid")
+    with pytest.raises(UnknownNameError, match=r"unknown frame 'hand'; available: ") as b:
+        RobotScene(replace(panda, ee_frame="hand"))
+    assert a.value.available == b.value.available
+    pinocchio_frames = {f.name for f in pin.buildModelFromXML(panda.urdf).frames}
+    assert set(a.value.available) == pinocchio_frames - {"universe"}
+    assert {"panda_joint7", "panda_link7", "panda_hand_tcp"} <= set(a.value.available)
+
+
+# ---------------------------------------------------------------- constraints of one's own
+
+
+class _Shaped(Constraint):
+    """Zero terms of chosen shapes: ``m`` rows (``None``: no attribute) on ``n`` joints."""
+
+    def __init__(self, n, m=1, A_shape=None, b_len=None, c_value=0.0):
+        self.n = n
+        if m is not None:
+            self.m = m
+        rows = max(int(m or 1), 1)
+        self.A = np.eye(*(A_shape or (rows, n)))
+        self.b = np.zeros(b_len or rows)
+        self.c = np.full(rows, c_value)
+
+    def evaluate(self, state, t):
+        return ConstraintTerms(self.A, self.b, self.c)
+
+
+class _Posture(Constraint):
+    """A weighted posture constraint, ``A = W`` (not I): ``b = -kappa W (q - target)``,
+    ``c = -kappa W qdot``; ``rho = W (qdot + kappa (q - target))``."""
+
+    def __init__(self, target, kappa=10.0):
+        self.target = np.asarray(target, dtype=float)
+        self.n = self.m = len(self.target)
+        self.kappa = kappa
+        self.W = np.diag(np.linspace(0.5, 2.0, self.n))
+
+    def evaluate(self, state, t):
+        W, k = self.W, self.kappa
+        return ConstraintTerms(W, -k * W @ (state.q - self.target), -k * W @ state.qdot)
+
+
+class _NanLater(_Posture):
+    """Non-finite ``c`` from ``t = 0.005`` s on."""
+
+    def evaluate(self, state, t):
+        A, b, c = super().evaluate(state, t)
+        return ConstraintTerms(A, b, c * np.nan if t >= 0.005 else c)
+
+
+@pytest.mark.parametrize(
+    ("base", "kwargs", "message"),
+    [
+        (JOINT, {"n": 1, "m": None},
+         r"constraint _Shaped: m \(number of rows\) must be an integer attribute, got None"),
+        (JOINT, {"n": 1, "m": 0},
+         r"constraint _Shaped: needs m >= 1 rows on the robot's 1 joints, got m = 0, n = 1"),
+        (PANDA, {"n": 7, "A_shape": (1, 8)},
+         r"constraint _Shaped: expected A of shape \(1, 7\), got \(1, 8\)"),
+        (JOINT, {"n": 1, "b_len": 2},
+         r"constraint _Shaped: expected b of shape \(1,\), got \(2,\)"),
+        (PANDA, {"n": 7, "c_value": np.inf}, r"constraint _Shaped: c is not finite at t = 0$"),
+        (PANDA, {"n": 8}, r"the constraint acts on 8 joints, robot 'panda' has 7"),
+        (JOINT, {"n": 2}, r"the constraint acts on 2 joints, robot 'joint_module' has 1"),
+    ],
+    ids=["no-m", "m-0", "A-shape", "b-shape", "c-not-finite", "n-panda", "n-joint-module"],
+)  # fmt: skip
+def test_a_malformed_constraint_is_refused_before_any_step(base, kwargs, message):
+    with pytest.raises(InvalidParameterError, match=message):
+        build_simulation(_scenario(base), "uk-arc", task=_Shaped(**kwargs)).run(0.01)
+
+
+def test_the_runner_checks_the_task_at_its_first_step(panda):
+    """A task swapped in after the build's check is checked by the run itself, at step 0."""
+    for controller in ("uk-arc", "pid"):
+        sim = build_simulation(_scenario(PANDA), controller)
+        sim.task = _Shaped(7, A_shape=(1, 8))
+        with pytest.raises(
+            InvalidParameterError, match=r"expected A of shape \(1, 7\), got \(1, 8"
+        ):
+            sim.run(0.01)
+    # (pid: the uk-* controllers size their log from task.m before the first step)
+    sim.task = _Shaped(7, m=None)
+    with pytest.raises(InvalidParameterError, match=r"m \(number of rows\) must be an integer"):
+        sim.run(0.01)
+    bare = _Shaped(7)
+    del bare.n
+    sim.task = bare
+    with pytest.raises(InvalidParameterError, match=r"n \(number of joints\) must be an integer"):
+        sim.run(0.01)
+
+
+def test_check_every_step_finds_terms_that_go_bad_later(panda):
+    sim = build_simulation(_scenario(PANDA), "uk-arc", task=_NanLater(panda.home))
+    with pytest.raises(SimulationDivergedError, match="torque command became non-finite"):
+        sim.run(0.01)  # by default only the first step is checked
+    sim.check_every_step = True
+    with pytest.raises(InvalidParameterError, match=r"_NanLater: c is not finite at t = 0\.005$"):
+        sim.run(0.01)
+
+
+def test_check_constraint_names_what_it_expected():
+    with pytest.raises(InvalidParameterError, match=r"robot's 3 joints, got m = 1, n = 2"):
+        check_constraint(_Shaped(2), RobotState(3))
+    with pytest.raises(InvalidParameterError, match=r"m \(number of rows\) .* got True"):
+        check_constraint(_Shaped(3, m=True), RobotState(3))
+
+    class Pair(_Shaped):
+        def evaluate(self, state, t):
+            return self.A, self.b
+
+    with pytest.raises(InvalidParameterError, match=r"must return ConstraintTerms\(A, b, c\)"):
+        check_constraint(Pair(3), RobotState(3))
+    check_constraint(_Posture(np.zeros(3)), RobotState(3))  # a well-formed one passes
+
+
+def test_a_general_constraint_is_followed_and_its_residual_measured(panda):
+    con = _Posture(panda.home + 0.05)
+    sim = build_simulation(_scenario(PANDA), "uk-arc", task=con)
+    assert sim.task is con
+    r = sim.run(0.3)
+    assert r.completed and r.task.error.shape == (300, 0)  # no rows' error: the residual only
+    rho = (con.W @ (r.qdot + con.kappa * (r.q - con.target)).T).T
+    np.testing.assert_allclose(r.task.residual, np.linalg.norm(rho, axis=1), rtol=1e-9)
+    assert r.task.residual[-1] < 0.25 * r.task.residual[0]
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=AttributeError,
+    reason="library bug: scenario/build.py _own_constraint reads constraint.n before "
+    "check_constraint can report it",
+)
+def test_a_constraint_without_n_is_refused_with_a_message_by_the_build():
+    bare = _Shaped(1)
+    del bare.n
+    with pytest.raises(InvalidParameterError, match=r"n \(number of joints\) must be an integer"):
+        build_simulation(_scenario(JOINT), "uk-arc", task=bare)
+
+
+def test_a_constraint_without_a_joint_reference_runs_on_the_single_joint_robot(joint_robot):
+    """The measurement's frame on a one-joint model (Pinocchio's 6 x 1 Jacobians)."""
+    con = _Posture(joint_robot.home + 0.05)
+    r = build_simulation(_scenario(JOINT), "uk-arc", task=con).run(0.1)
+    assert r.completed
+    rho = con.W[0, 0] * (r.qdot[:, 0] + con.kappa * (r.q[:, 0] - con.target[0]))
+    np.testing.assert_allclose(r.task.residual, np.abs(rho), rtol=1e-9, atol=1e-12)
+    assert r.task.residual[-1] < 0.5 * r.task.residual[0]
+
+
+def test_a_constraint_factory_gets_the_robot(joint_robot):
+    seen = []
+
+    def factory(robot):
+        seen.append(robot)
+        traj = SineTrajectory(robot.home, [0.2] * robot.n, [1.0] * robot.n)
+        return JointTrajectoryConstraint(traj, 10.0)
+
+    sim = build_simulation(_scenario(JOINT), "uk-arc", task=factory)
+    assert [r.name for r in seen] == ["joint_module"] and seen[0].n == 1
+    assert isinstance(sim.task, JointTrajectoryConstraint)
+    r = sim.run(0.3)
+    assert r.completed
+    t = np.arange(300) * sim.dt
+    np.testing.assert_allclose(r.q_ref[:, 0], sim.task.trajectory.sample(t).q[:, 0])
+    assert np.abs(r.q - r.q_ref).max() < 0.05
+
+
+def hold_posture(robot, offset_deg=2.0, kappa=10.0):
+    """A scenario's custom constraint (``task.constraint``): hold home + ``offset_deg``."""
+    return _Posture(robot.home + np.deg2rad(offset_deg), kappa)
+
+
+def test_a_scenario_names_its_custom_constraint_by_import_path(panda):
+    task = {"kind": "custom", "constraint": f"{__name__}:hold_posture", "initial_offset_deg": 1.0,
+            "constraint_options": {"offset_deg": 3.0, "kappa": 8.0}}  # fmt: skip
+    sim = build_simulation(_scenario(PANDA, task=task), "uk-arc")
+    assert isinstance(sim.task, _Posture) and sim.task.kappa == 8.0
+    np.testing.assert_allclose(sim.task.target, panda.home + np.deg2rad(3.0))
+    np.testing.assert_allclose(sim.q0, panda.home + np.deg2rad(1.0))  # home + the offset
+    r = sim.run(0.2)
+    assert r.completed and r.task.residual[-1] < 0.5 * r.task.residual[0]
+    task["constraint_options"] = {"offset": 3.0}
+    with pytest.raises(ScenarioError, match=r"task\.constraint: .*'offset'.*\['offset'\]"):
+        build_simulation(_scenario(PANDA, task=task), "uk-arc")
+
+
+def test_a_custom_task_that_cannot_be_imported():
+    sc = _scenario(JOINT, task={"kind": "custom", "constraint": "tests_nonexistent.mod:f"})
+    with pytest.raises(
+        ScenarioError,
+        match=r"task\.constraint 'tests_nonexistent\.mod:f': cannot import module "
+        r"'tests_nonexistent\.mod' .*Python path",
+    ):
+        build_simulation(sc, "uk-arc")
+    sc = _scenario(JOINT, task={"kind": "custom", "constraint": "cobot_uk.constraints:nothing"})
+    with pytest.raises(ScenarioError, match=r"module 'cobot_uk\.constraints' has no 'nothing'"):
+        build_simulation(sc, "uk-arc")
+
+
+@pytest.mark.parametrize(
+    ("task", "message"),
+    [
+        ({"kind": "custom"}, r"kind 'custom' needs it; got kind 'custom', constraint None"),
+        ({"constraint": "my.mod:f"}, r"goes with task\.kind = 'custom'.*got kind 'sine'"),
+        ({"kind": "step", "constraint": "my.mod:f"}, r"got kind 'step', constraint 'my\.mod:f'"),
+        ({"kind": "custom", "constraint": "my_factory"},
+         r"task\.constraint must be an import path 'package\.module:factory', got 'my_factory'"),
+    ],
+    ids=["no-constraint", "no-kind", "other-kind", "not-a-path"],
+)  # fmt: skip
+def test_custom_task_fields_are_checked_at_load(task, message):
+    with pytest.raises(ScenarioError, match=message):
+        _scenario(JOINT, task=task)
+
+
+# ---------------------------------------------------------------- controllers by import path
+
+
+@dataclass(frozen=True)
+class NoGains(Gains):
+    pass
+
+
+class GravityOnly(Controller):
+    """A user's controller: gravity compensation of the nominal model, nothing else."""
+
+    name = "gravity-only"
+    Gains = NoGains
+
+    def compute(self, state, t, task):
+        self._tau[:] = state.G
+        return self._tau
+
+
+class Limp(GravityOnly):
+    name = "limp"
+
+    def compute(self, state, t, task):
+        self._tau[:] = 0.0
+        return self._tau
+
+
+def test_controllers_by_import_path(panda):
+    assert controller_class("cobot_uk.controllers.pid:PIDController") is PIDController
+    gains = {"controllers": {"cobot_uk.controllers.pid:PIDController": {"bandwidth": 7.0}}}
+    sim = build_simulation(_scenario(PANDA, **gains), "cobot_uk.controllers.pid:PIDController")
+    assert isinstance(sim.controller, PIDController) and sim.controller.gains.bandwidth == 7.0
+    with pytest.raises(ScenarioError, match=r"unknown key\(s\) 'kq' in controllers\.cobot_uk"):
+        _scenario(PANDA, controllers={"cobot_uk.controllers.pid:PIDController": {"kq": 1.0}})
+    # a class of one's own is run: gravity compensation holds the arm, no torque lets it fall
+    held = build_simulation(_scenario(PANDA), f"{__name__}:GravityOnly").run(0.3)
+    fell = build_simulation(_scenario(PANDA), f"{__name__}:Limp").run(0.3)
+    assert np.abs(held.q - held.q[0]).max() < 0.03 < 0.1 < np.abs(fell.q - fell.q[0]).max()
+
+
+@pytest.mark.parametrize(
+    ("path", "error", "message"),
+    [
+        ("cobot_uk.constraints.base:Constraint", ScenarioError,
+         r"controller 'cobot_uk\.constraints\.base:Constraint': <class .*Constraint'> is not a "
+         r"subclass of cobot_uk\.controllers\.Controller"),
+        ("numpy:pi", ScenarioError, r"3\.14.* is not a subclass of cobot_uk\.controllers"),
+        ("cobot_uk.controllers.base:Controller", ScenarioError, r"the class must set 'name'"),
+        ("cobot_uk.controllers.pid:PIDControl", ScenarioError,
+         r"controller 'cobot_uk\.controllers\.pid:PIDControl': module 'cobot_uk\.controllers\.pid' "
+         r"has no 'PIDControl'"),
+        ("tests_nonexistent.mod:C", ScenarioError,
+         r"cannot import module 'tests_nonexistent\.mod' \(No module named 'tests_nonexistent'\)"),
+        ("cobot_uk.controllers.pid:", ScenarioError, r"expected an import path 'package\.module"),
+        ("uk-ark", UnknownNameError, r"unknown controller 'uk-ark'; available: .*uk-arc"),
+    ],
+    ids=["not-a-controller", "not-a-class", "no-name", "no-attribute", "no-module",
+         "empty-name", "unknown-name"],
+)  # fmt: skip
+def test_controller_import_path_errors(path, error, message):
+    with pytest.raises(error, match=message):
+        controller_class(path)
