@@ -1,0 +1,78 @@
+"""What every command-line script shares: its exit statuses and how errors reach the user.
+
+    0   done
+    1   a run failed or diverged (its log is kept)
+    2   bad input (a flag, a scenario file, module data, an output folder): one error line
+        naming the field, before any output is made
+    130 interrupted (Ctrl-C): one line; what had finished is kept
+
+:func:`guarded` wraps a script's ``main`` so that no traceback reaches the user for any of
+these, and so that every script says the same thing the same way.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import sys
+from collections.abc import Callable
+from concurrent.futures.process import BrokenProcessPool
+
+from cobot_uk.errors import CobotUKError
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+
+EXIT_STATUS_HELP = (
+    "exit status: 0 done, 1 a run failed or diverged (its log is kept), 2 bad input (one error "
+    "naming the field, nothing written), 130 interrupted (what finished is kept)"
+)
+
+
+class RunFailedError(CobotUKError):
+    """A run failed after its input was accepted (exit status 1)."""
+
+
+def error(message: str) -> None:
+    print(f"error: {message}", file=sys.stderr, flush=True)
+
+
+def guarded(main: Callable[[list[str] | None], int]) -> Callable[[list[str] | None], int]:
+    """``main`` with the exit statuses above: bad input (``CobotUKError``, an ``OSError`` on a
+    named path) is 2, a :class:`RunFailedError` 1, Ctrl-C 130; each with one line on stderr."""
+
+    @functools.wraps(main)
+    def wrapper(argv: list[str] | None = None) -> int:
+        try:
+            return main(argv)
+        except KeyboardInterrupt:
+            print("\ninterrupted", file=sys.stderr, flush=True)
+            return EXIT_INTERRUPTED
+        except RunFailedError as exc:
+            error(str(exc))
+            return EXIT_FAILED
+        except CobotUKError as exc:
+            error(str(exc))
+            return EXIT_BAD_INPUT
+        except BrokenProcessPool as exc:
+            error(f"a worker process died ({exc}); nothing of it could be kept")
+            return EXIT_FAILED
+
+    return wrapper
+
+
+def positive_int(flag: str, *, minimum: int = 1):
+    """An argparse type: an integer >= ``minimum``, the error naming ``flag``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag} must be an integer, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{flag} must be >= {minimum}, got {value}")
+        return value
+
+    return parse
