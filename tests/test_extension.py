@@ -417,14 +417,14 @@ class _NanLater(_Posture):
         (JOINT, {"n": 1, "m": None},
          r"constraint _Shaped: m \(number of rows\) must be an integer attribute, got None"),
         (JOINT, {"n": 1, "m": 0},
-         r"constraint _Shaped: needs m >= 1 rows on the robot's 1 joints, got m = 0, n = 1"),
+         r"constraint _Shaped: needs m >= 1 rows, got m = 0"),
         (PANDA, {"n": 7, "A_shape": (1, 8)},
          r"constraint _Shaped: expected A of shape \(1, 7\), got \(1, 8\)"),
         (JOINT, {"n": 1, "b_len": 2},
          r"constraint _Shaped: expected b of shape \(1,\), got \(2,\)"),
         (PANDA, {"n": 7, "c_value": np.inf}, r"constraint _Shaped: c is not finite at t = 0$"),
-        (PANDA, {"n": 8}, r"the constraint acts on 8 joints, robot 'panda' has 7"),
-        (JOINT, {"n": 2}, r"the constraint acts on 2 joints, robot 'joint_module' has 1"),
+        (PANDA, {"n": 8}, r"constraint _Shaped acts on n = 8 joints, the robot has 7"),
+        (JOINT, {"n": 2}, r"constraint _Shaped acts on n = 2 joints, the robot has 1"),
     ],
     ids=["no-m", "m-0", "A-shape", "b-shape", "c-not-finite", "n-panda", "n-joint-module"],
 )  # fmt: skip
@@ -463,7 +463,7 @@ def test_check_every_step_finds_terms_that_go_bad_later(panda):
 
 
 def test_check_constraint_names_what_it_expected():
-    with pytest.raises(InvalidParameterError, match=r"robot's 3 joints, got m = 1, n = 2"):
+    with pytest.raises(InvalidParameterError, match=r"acts on n = 2 joints, the robot has 3"):
         check_constraint(_Shaped(2), RobotState(3))
     with pytest.raises(InvalidParameterError, match=r"m \(number of rows\) .* got True"):
         check_constraint(_Shaped(3, m=True), RobotState(3))
@@ -488,12 +488,6 @@ def test_a_general_constraint_is_followed_and_its_residual_measured(panda):
     assert r.task.residual[-1] < 0.25 * r.task.residual[0]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AttributeError,
-    reason="library bug: scenario/build.py _own_constraint reads constraint.n before "
-    "check_constraint can report it",
-)
 def test_a_constraint_without_n_is_refused_with_a_message_by_the_build():
     bare = _Shaped(1)
     del bare.n

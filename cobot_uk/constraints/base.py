@@ -81,13 +81,16 @@ class Constraint(ABC):
         )
 
 
-def check_constraint(constraint: Constraint, state: RobotState, t: float = 0.0) -> None:
+def check_dimensions(constraint: Constraint, n_joints: int) -> None:
     """Raise :class:`~cobot_uk.errors.InvalidParameterError` unless ``constraint`` has integer
-    ``m >= 1`` and ``n`` (the state's joints) and gives finite ``A`` (m, n), ``b`` (m,), ``c``
-    (m,) at ``state``: every message names the constraint and what was expected."""
+    attributes ``m >= 1`` (rows) and ``n`` equal to the robot's ``n_joints``."""
     from cobot_uk.errors import InvalidParameterError
 
     name = type(constraint).__name__
+    if not isinstance(constraint, Constraint):
+        raise InvalidParameterError(
+            f"a task must be a cobot_uk Constraint, got {type(constraint).__name__}"
+        )
     for attr in ("m", "n"):
         value = getattr(constraint, attr, None)
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
@@ -96,11 +99,23 @@ def check_constraint(constraint: Constraint, state: RobotState, t: float = 0.0) 
                 f"must be an integer attribute, got {value!r}"
             )
     m, n = int(constraint.m), int(constraint.n)
-    if m < 1 or n != state.n:
+    if n != n_joints:
         raise InvalidParameterError(
-            f"constraint {name}: needs m >= 1 rows on the robot's {state.n} joints, got m = {m}, "
-            f"n = {n}"
+            f"constraint {name} acts on n = {n} joints, the robot has {n_joints}"
         )
+    if m < 1:
+        raise InvalidParameterError(f"constraint {name}: needs m >= 1 rows, got m = {m}")
+
+
+def check_constraint(constraint: Constraint, state: RobotState, t: float = 0.0) -> None:
+    """Raise :class:`~cobot_uk.errors.InvalidParameterError` unless ``constraint`` has integer
+    ``m >= 1`` and ``n`` (the state's joints) and gives finite ``A`` (m, n), ``b`` (m,), ``c``
+    (m,) at ``state``: every message names the constraint and what was expected."""
+    from cobot_uk.errors import InvalidParameterError
+
+    check_dimensions(constraint, state.n)
+    m, n = int(constraint.m), int(constraint.n)
+    name = type(constraint).__name__
     terms = constraint.evaluate(state, t)
     if not (isinstance(terms, tuple) and len(terms) == 3):
         raise InvalidParameterError(

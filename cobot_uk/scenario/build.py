@@ -12,7 +12,12 @@ from cobot_uk import validation as v
 from cobot_uk.actuators.friction import make_friction
 from cobot_uk.actuators.joint_module import JointModuleActuator
 from cobot_uk.actuators.params import apply_module_overrides
-from cobot_uk.constraints.base import Constraint, TaskSpaceConstraint, check_constraint
+from cobot_uk.constraints.base import (
+    Constraint,
+    TaskSpaceConstraint,
+    check_constraint,
+    check_dimensions,
+)
 from cobot_uk.constraints.joint_trajectory import JointTrajectoryConstraint
 from cobot_uk.controllers import ControllerContext, controller_class, make_controller
 from cobot_uk.dynamics.model import KinematicModel, NominalModel
@@ -292,14 +297,7 @@ def _factory(obj, options: dict):
 
 def _own_constraint(constraint: Constraint, robot: RobotDescription, controller: str):
     """A user's constraint as the control task, and as the measured one."""
-    if not isinstance(constraint, Constraint):
-        raise InvalidParameterError(
-            f"constraint must be a cobot_uk Constraint, got {type(constraint).__name__}"
-        )
-    if constraint.n != robot.n:
-        raise InvalidParameterError(
-            f"the constraint acts on {constraint.n} joints, robot {robot.name!r} has {robot.n}"
-        )
+    check_dimensions(constraint, robot.n)
     if constraint.joint_reference(0.0) is not None:  # a joint task: logged as one
         return constraint, None
     cls = controller_class(controller)

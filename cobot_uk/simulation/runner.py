@@ -9,7 +9,7 @@ import numpy as np
 
 from cobot_uk import validation as v
 from cobot_uk.actuators.joint_module import JointModuleActuator
-from cobot_uk.constraints.base import Constraint, check_constraint
+from cobot_uk.constraints.base import Constraint, check_constraint, check_dimensions
 from cobot_uk.controllers.base import Controller
 from cobot_uk.dynamics.model import NominalModel
 from cobot_uk.errors import SimulationDivergedError
@@ -85,6 +85,7 @@ class Simulation:
             self.actuator,
             self.model,
         )
+        check_dimensions(task, len(self.joint_names))  # before the log is sized from it
         has_ref = task.joint_reference(0.0) is not None
         log = RunResult.allocate(
             ctrl.name,
