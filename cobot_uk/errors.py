@@ -2,6 +2,12 @@
 
 Every error the package raises on purpose derives from :class:`CobotUKError`, so a caller can
 catch the package's errors without catching unrelated ones.
+
+Every :class:`CobotUKError` pickles as itself, whatever its ``__init__`` takes (an
+``UnknownNameError(kind, name, available)`` included): the base class keeps the arguments it was
+built with and rebuilds the error from them, then restores its attributes. So an error raised
+in a worker process (``run_campaign``'s 'process' and 'ray' engines) reaches the caller with its
+own type, message and attributes; a subclass of one's own gets this without doing anything.
 """
 
 from __future__ import annotations
@@ -9,8 +15,22 @@ from __future__ import annotations
 from typing import Any
 
 
+def _rebuild(cls: type, args: tuple, kwargs: dict[str, Any]) -> BaseException:
+    return cls(*args, **kwargs)
+
+
 class CobotUKError(Exception):
     """Base class of every error raised by cobot_uk."""
+
+    def __new__(cls, *args: Any, **kwargs: Any):
+        self = super().__new__(cls, *args)
+        self._init_args = (args, kwargs)  # what __reduce__ rebuilds the error from
+        return self
+
+    def __reduce__(self):
+        args, kwargs = self.__dict__.get("_init_args", (self.args, {}))
+        state = {k: v for k, v in self.__dict__.items() if k != "_init_args"}
+        return (_rebuild, (type(self), args, kwargs), state)
 
 
 class InvalidParameterError(CobotUKError, ValueError):
@@ -45,6 +65,29 @@ class SimulationDivergedError(CobotUKError, RuntimeError):
     def __init__(self, message: str, result: Any = None):
         super().__init__(message)
         self.result = result
+
+
+class ViewerUnavailableError(CobotUKError, RuntimeError):
+    """The live meshcat viewer could not be started or reached in time, or stopped answering.
+
+    ``zmq_url`` is the server's address (None when a server of our own failed to start).
+    """
+
+    def __init__(self, message: str, zmq_url: str | None = None):
+        super().__init__(message)
+        self.zmq_url = zmq_url
+
+
+class WorkerError(CobotUKError, RuntimeError):
+    """An exception raised in a worker process that could not be sent back as itself (it does
+    not pickle); ``type_name`` and ``message`` are the original's, ``remote_traceback`` its
+    traceback as text."""
+
+    def __init__(self, type_name: str, message: str, remote_traceback: str = ""):
+        super().__init__(f"{type_name}: {message}" if message else type_name)
+        self.type_name = type_name
+        self.message = message
+        self.remote_traceback = remote_traceback
 
 
 class SingularityWarning(UserWarning):

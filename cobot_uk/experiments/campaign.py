@@ -2,20 +2,30 @@
 
 A :class:`Job` is data (a scenario, a controller, optional gains); :func:`run_campaign` returns
 one :class:`JobResult` per job, in the order given, whichever engine ran them.
+
+A job that raises (an unknown controller, a bad gain, a controller's own bug) stops the
+campaign, whichever engine ran it: the exception reaches the caller with its own type, message
+and attributes (not as a ``BrokenProcessPool`` or a ``RayTaskError``), with a note naming the
+job (scenario and controller), and the jobs still running or queued are stopped. A diverged run
+is not an error: its :class:`JobResult` keeps the partial log and the message.
 """
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
+import pickle
+import traceback
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from cobot_uk.errors import InvalidParameterError, SimulationDivergedError
+from cobot_uk.errors import InvalidParameterError, SimulationDivergedError, WorkerError
 from cobot_uk.scenario import Scenario, build_simulation
 from cobot_uk.simulation.result import RunResult
 
@@ -69,6 +79,31 @@ def run_job(job: Job) -> JobResult:
     )
 
 
+def _run_job_in_worker(job: Job) -> JobResult:
+    """:func:`run_job` in a worker process: an exception that would not come back as itself
+    (one that does not pickle, or does not unpickle) is sent back as a :class:`WorkerError`
+    with its type, message and traceback, so the pool is not broken by it."""
+    try:
+        return run_job(job)
+    except Exception as exc:
+        try:
+            pickle.loads(pickle.dumps(exc))
+        except Exception:
+            raise WorkerError(
+                f"{type(exc).__module__}.{type(exc).__qualname__}", str(exc), traceback.format_exc()
+            ) from None
+        raise
+
+
+def _note_job(exc: BaseException, index: int, job: Job) -> BaseException:
+    label = f", label {job.label!r}" if job.label and job.label != job.controller else ""
+    exc.add_note(
+        f"raised by job {index}: scenario {job.scenario.name!r}, controller {job.controller!r}"
+        f"{label}"
+    )
+    return exc
+
+
 def default_workers() -> int:
     return max(1, min(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1, 8))
 
@@ -80,7 +115,11 @@ def run_campaign(
     workers: int | None = None,
     progress: Callable[[int, int, JobResult], None] | None = None,
 ) -> list[JobResult]:
-    """Run every job; ``progress(done, total, job_result)`` is called as each finishes."""
+    """Run every job; ``progress(done, total, job_result)`` is called as each finishes.
+
+    A job's exception is re-raised here as itself with a note naming the job (see the module
+    docstring); the other jobs are stopped first.
+    """
     if engine not in ENGINES:
         raise InvalidParameterError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
     workers = workers or default_workers()
@@ -94,16 +133,53 @@ def run_campaign(
 
     if engine == "serial" or workers == 1 or len(jobs) == 1:
         for i, job in enumerate(jobs):
-            done(i, run_job(job))
+            try:
+                r = run_job(job)
+            except Exception as exc:
+                _note_job(exc, i, job)
+                raise
+            done(i, r)
     elif engine == "process":
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            futures = {pool.submit(run_job, job): i for i, job in enumerate(jobs)}
-            for fut in as_completed(futures):
-                done(futures[fut], fut.result())
+        _run_processes(jobs, workers, done)
     else:
         _run_ray(jobs, workers, done)
     return out  # type: ignore[return-value]
+
+
+def _run_processes(jobs: list[Job], workers: int, done: Callable[[int, JobResult], None]) -> None:
+    ctx = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx)
+    try:
+        futures = {pool.submit(_run_job_in_worker, job): i for i, job in enumerate(jobs)}
+        for fut in as_completed(futures):
+            i = futures[fut]
+            try:
+                r = fut.result()
+            except BrokenProcessPool:
+                raise  # a worker died: which job killed it is not known
+            except Exception as exc:
+                _note_job(exc, i, jobs[i])
+                raise
+            done(i, r)
+    except BaseException:
+        _stop_pool(pool)
+        raise
+    pool.shutdown()
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel the queued jobs and end the running ones now (not after they finish)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        if p.is_alive():
+            p.terminate()
+    for p in processes:
+        p.join(timeout=5.0)
+        if p.is_alive():
+            p.kill()
+            p.join(timeout=5.0)
+    pool.shutdown(wait=True)
 
 
 def _run_ray(jobs: list[Job], workers: int, done: Callable[[int, JobResult], None]) -> None:
@@ -116,13 +192,27 @@ def _run_ray(jobs: list[Job], workers: int, done: Callable[[int, JobResult], Non
     started_here = not ray.is_initialized()
     if started_here:  # a local cluster unless RAY_ADDRESS points at one
         ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+    pending: dict[Any, int] = {}
     try:
-        remote = ray.remote(run_job)
+        remote = ray.remote(_run_job_in_worker)
         pending = {remote.remote(job): i for i, job in enumerate(jobs)}
         while pending:
             ready, _ = ray.wait(list(pending), num_returns=1)
             for ref in ready:
-                done(pending.pop(ref), ray.get(ref))
+                i = pending.pop(ref)
+                try:
+                    r = ray.get(ref)
+                except ray.exceptions.RayTaskError as exc:
+                    cause = getattr(exc, "cause", None)
+                    if not isinstance(cause, BaseException) or cause is exc:
+                        raise
+                    raise _note_job(cause, i, jobs[i]) from exc
+                done(i, r)
+    except BaseException:
+        for ref in pending:
+            with contextlib.suppress(Exception):  # already finished, or the cluster is gone
+                ray.cancel(ref, force=True)
+        raise
     finally:
         if started_here:
             ray.shutdown()
