@@ -55,6 +55,10 @@ def positive_int(name: str, value: Any) -> int:
 
 def vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
     """Return ``value`` as a finite 1-D float array (of length ``size`` if given)."""
+    if isinstance(value, (str, bytes)) or (
+        isinstance(value, (list, tuple)) and any(isinstance(x, (str, bytes, bool)) for x in value)
+    ):
+        raise InvalidParameterError(f"{name} must be a number or a list of numbers, got {value!r}")
     try:
         arr = np.array(value, dtype=float, ndmin=1)
     except (TypeError, ValueError) as exc:
@@ -89,15 +93,40 @@ def from_table(cls: type, data: Any, where: str) -> Any:
         return cls(**data)
     except TypeError as exc:
         raise ScenarioError(f"{where}: {exc}") from exc
+    except InvalidParameterError as exc:  # the field's own check: say where it sits
+        message, bare = str(exc), where.strip("[]")
+        if message.startswith((bare, where)):
+            raise
+        head, _, last = bare.rpartition(".")
+        if message.startswith(f"{last}.") and head:  # "motor.R ..." in modules.large.motor
+            raise InvalidParameterError(f"{head}.{message}") from exc
+        raise InvalidParameterError(f"{bare}: {message}") from exc
 
 
 def read_toml(path: str | Path, what: str) -> dict[str, Any]:
     """Parse a TOML file; a missing or malformed file is a :class:`ScenarioError`."""
     path = Path(path)
+    if not str(path):
+        raise ScenarioError(f"{what} file: the path is empty")
     try:
         with path.open("rb") as fh:
-            return tomllib.load(fh)
+            raw = fh.read()
     except FileNotFoundError as exc:
         raise ScenarioError(f"{what} file not found: {path}") from exc
+    except IsADirectoryError as exc:
+        raise ScenarioError(f"{what} file {path} is a directory, not a TOML file") from exc
+    except OSError as exc:
+        raise ScenarioError(f"cannot read the {what} file {path}: {exc.strerror or exc}") from exc
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            f"{path}: not a UTF-8 text file (byte {exc.start}); a {what} file is TOML text"
+        ) from exc
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML: {exc}") from exc
+    if not data:
+        raise ScenarioError(f"{path}: the {what} file is empty")
+    return data

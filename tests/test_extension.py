@@ -181,7 +181,7 @@ def test_module_overrides_from_a_toml_file(tmp_path, panda):
         _plant_armature(sim), _reflected(panda.modules, [100.0] * 3 + [120.0] + [100.0] * 3)
     )
     np.testing.assert_allclose(_nominal_armature(sim), _reflected(panda.modules, [110.0] * 7))
-    path.write_text('[robot]\nname = "panda"\n[plant.modules]\nratioo = 120.0\n')
+    path.write_text('[robot]\nname = "panda"\n[task]\nkind = "sine"\n[plant.modules]\nratioo = 120.0\n')
     with pytest.raises(
         ScenarioError,
         match=rf"^{re.escape(str(path))}: unknown key\(s\) 'ratioo' in plant\.modules",
@@ -296,7 +296,7 @@ def test_a_relative_urdf_path_is_taken_from_the_scenario_file(tmp_path, monkeypa
     robot = resolve_robot(sc)
     assert robot.name == "xarm7" and robot.n == 7
     assert {m.name for m in robot.modules} == {"tbm6025_csf17"}
-    path.write_text('[robot]\nurdf = "no_such_arm.urdf"\n')
+    path.write_text('[robot]\nurdf = "no_such_arm.urdf"\n[task]\nkind = "sine"\n')
     with pytest.raises(
         ScenarioError, match=f"cannot read the URDF {re.escape(str(folder / 'no_such_arm.urdf'))}"
     ):

@@ -26,8 +26,12 @@ def _run(name, controller, duration):
 
 
 def test_p1_alone_does_not_remove_the_initial_offset():
-    r = _run("paper_sine", "uk-p1", 3.0)
+    sc = _scenario("paper_sine", 3.0)
+    unbounded = replace(sc, simulation=replace(sc.simulation, max_joint_error_deg=720.0))
+    r = build_simulation(unbounded, "uk-p1").run(3.0)
     assert np.rad2deg(np.abs(r.error[-500:, 0])).min() > 5.0  # still far off after 2.5 s
+    # it drifts beyond a quarter turn: with the default bound the run is stopped as diverged
+    assert np.rad2deg(np.abs(r.error[:, 0])).max() > 90.0
 
 
 def test_p2_removes_the_initial_offset():

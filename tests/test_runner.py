@@ -25,9 +25,9 @@ def test_nan_command_stops_the_run_and_keeps_the_log():
     with pytest.raises(SimulationDivergedError, match="torque command became non-finite") as info:
         sim.run(1.0)
     log = info.value.result
-    assert not log.completed and "t = 0.0500 s" in log.message
-    assert log.steps == 51  # every step up to and including the one that failed
-    assert np.all(np.isfinite(log.q)) and np.isnan(log.tau_cmd[-1]).all()
+    assert not log.completed and "t = 0.0500 s" in log.message and "[nan]" in log.message
+    assert log.steps == 50  # every step that finished; the failed one is in the message
+    assert np.all(np.isfinite(log.q)) and np.all(np.isfinite(log.tau_cmd))
 
 
 class FullTorque(ComputedTorqueController):
@@ -51,10 +51,12 @@ def test_runaway_speed_is_divergence(tmp_path):
     sim = build_simulation(default_scenario("joint_module", "sine"), "ctc")
     sim.controller = FullTorque(sim.controller.context)
     sim.max_speed = 0.5
-    with pytest.raises(SimulationDivergedError, match=r"\|qdot\| > 0.5 rad/s") as info:
+    with pytest.raises(
+        SimulationDivergedError, match=r"'joint1' reached .* \(max_speed 0.5\)"
+    ) as info:
         sim.run(5.0)
     log = info.value.result
-    assert np.abs(log.qdot[-1]).max() > 0.5
+    assert 0.4 < np.abs(log.qdot[-1]).max() <= 0.5  # the last finished step, just below
     assert log.save_csv(tmp_path / "log.csv").stat().st_size > 0  # the partial log is writable
 
 

@@ -79,5 +79,5 @@ def test_divergence_messages_name_the_state():
     sim.max_speed = 0.2
     with pytest.raises(SimulationDivergedError) as info:
         sim.run(1.0)
-    assert "joint state" in str(info.value) and "q=[" in str(info.value)
-    assert ", qdot=[" in str(info.value)
+    assert "diverged at t = " in str(info.value) and "reached" in str(info.value)
+    assert "max_speed 0.2" in str(info.value)

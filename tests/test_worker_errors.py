@@ -132,13 +132,24 @@ def test_process_engine_raises_the_workers_own_error_quickly():
     _assert_unknown_controller(err)
 
 
-def _workers() -> set[int]:
-    """This process's children but multiprocessing's resource tracker (it stays, by design)."""
-    return {
-        p.pid
-        for p in psutil.Process().children(recursive=True)
-        if "resource_tracker" not in " ".join(p.cmdline())
-    }
+def _workers(wait_s: float = 5.0) -> set[int]:
+    """This process's live children but multiprocessing's resource tracker (it stays, by
+    design); a child that has exited but is not yet reaped (a zombie) is given ``wait_s``."""
+    deadline = time.monotonic() + wait_s
+    while True:
+        live, zombies = set(), False
+        for p in psutil.Process().children(recursive=True):
+            try:
+                if p.status() == psutil.STATUS_ZOMBIE:
+                    zombies = True
+                    continue
+                if "resource_tracker" not in " ".join(p.cmdline()):
+                    live.add(p.pid)
+            except (psutil.NoSuchProcess, psutil.ZombieProcess):
+                zombies = True
+        if not zombies or time.monotonic() > deadline:
+            return live
+        time.sleep(0.05)
 
 
 def test_process_engine_stops_the_other_jobs():

@@ -212,8 +212,15 @@ def module_from_mapping(name: str, data: dict[str, Any]) -> JointModuleParams:
 def load_modules(path: str | Path = DEFAULT_MODULES_FILE) -> dict[str, JointModuleParams]:
     """Read every module of a joint-module data file."""
     raw = v.read_toml(path, "joint-module")
-    v.check_keys(str(path), raw, ["modules"])
-    return {name: module_from_mapping(name, table) for name, table in raw["modules"].items()}
+    try:
+        v.check_keys(str(path), raw, ["modules"])
+        if not isinstance(raw.get("modules"), dict):
+            raise ScenarioError("needs a table [modules.NAME] per module")
+        return {name: module_from_mapping(name, table) for name, table in raw["modules"].items()}
+    except (ScenarioError, InvalidParameterError) as exc:
+        if str(exc).startswith(str(path)):
+            raise
+        raise type(exc)(f"{path}: {exc}") from exc
 
 
 def load_module(name: str, path: str | Path = DEFAULT_MODULES_FILE) -> JointModuleParams:

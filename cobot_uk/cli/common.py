@@ -13,9 +13,12 @@ these, and so that every script says the same thing the same way.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
+import signal
 import sys
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Iterator
 from concurrent.futures.process import BrokenProcessPool
 
 from cobot_uk.errors import CobotUKError
@@ -35,8 +38,11 @@ class RunFailedError(CobotUKError):
     """A run failed after its input was accepted (exit status 1)."""
 
 
-def error(message: str) -> None:
-    print(f"error: {message}", file=sys.stderr, flush=True)
+def error(message: str | BaseException) -> None:
+    """One line on stderr; an exception's notes (where it was raised) in brackets."""
+    notes = getattr(message, "__notes__", None)
+    text = str(message) + (f" ({'; '.join(notes)})" if notes else "")
+    print(f"error: {text}", file=sys.stderr, flush=True)
 
 
 def guarded(main: Callable[[list[str] | None], int]) -> Callable[[list[str] | None], int]:
@@ -51,10 +57,10 @@ def guarded(main: Callable[[list[str] | None], int]) -> Callable[[list[str] | No
             print("\ninterrupted", file=sys.stderr, flush=True)
             return EXIT_INTERRUPTED
         except RunFailedError as exc:
-            error(str(exc))
+            error(exc)
             return EXIT_FAILED
         except CobotUKError as exc:
-            error(str(exc))
+            error(exc)
             return EXIT_BAD_INPUT
         except BrokenProcessPool as exc:
             error(f"a worker process died ({exc}); nothing of it could be kept")
@@ -76,3 +82,20 @@ def positive_int(flag: str, *, minimum: int = 1):
         return value
 
     return parse
+
+
+@contextlib.contextmanager
+def deferred_interrupt() -> Iterator[None]:
+    """Hold Ctrl-C back while a step that must not be cut in half runs (writing a log), then
+    raise it: a file is either written whole or not begun."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda sig, frame: caught.append(sig))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        raise KeyboardInterrupt

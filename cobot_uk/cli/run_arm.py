@@ -11,6 +11,7 @@ import math
 import re
 import sys
 import time
+from contextlib import ExitStack
 from dataclasses import replace
 from pathlib import Path
 
@@ -21,14 +22,23 @@ from cobot_uk.analysis.metrics import (
     metrics_unit,
     tracking_metrics,
 )
+from cobot_uk.cli.common import (
+    EXIT_OK,
+    EXIT_STATUS_HELP,
+    RunFailedError,
+    deferred_interrupt,
+    guarded,
+)
 from cobot_uk.cli.progress import ProgressBar
 from cobot_uk.controllers import CONTROLLERS, controller_class
-from cobot_uk.errors import CobotUKError, ScenarioError, SimulationDivergedError
+from cobot_uk.errors import ScenarioError, SimulationDivergedError
+from cobot_uk.outputs import INCOMPLETE_FILE, OutputFolder
 from cobot_uk.robots import ROBOTS
 from cobot_uk.scenario import Scenario, build_simulation, load_scenario
 from cobot_uk.scenario.build import module_data, resolve_robot
 from cobot_uk.scenario.defaults import default_scenario, urdf_scenario
 from cobot_uk.scenario.schema import TASK_KINDS, RobotSpec
+from cobot_uk.simulation.runner import SimulationInterruptedError
 
 DEFAULT_CONTROLLERS = "uk-arc,uk-arc-bl,pid,smc,asmc,ctc"
 DEFAULT_ROBOT = "panda"
@@ -112,6 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="run_arm.py",
         description="Simulate a joint-module robot in MuJoCo under the UK adaptive robust "
         "controller and baselines; print and write metrics, logs and plots.",
+        epilog=EXIT_STATUS_HELP,
     )
     p.add_argument(
         "--robot",
@@ -191,6 +202,8 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="DIR",
         help="output folder (default: a fresh folder under runs/)",
     )
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace a non-empty --out folder whole (else it is refused)")  # fmt: skip
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument(
         "--no-animation",
@@ -237,6 +250,10 @@ def resolve_scenario(args: argparse.Namespace) -> Scenario:
     else:
         scenario = default_scenario(args.robot or DEFAULT_ROBOT, args.task or "sine")
     task, plant = scenario.task, scenario.plant
+    if args.amplitude is not None and task.kind != "sine":
+        raise ScenarioError(f"--amplitude applies to the sine task, not to {task.kind!r}")
+    if args.period is not None and task.kind in ("step", "p2p", "custom"):
+        raise ScenarioError(f"--period applies to sine and end-effector tasks, not {task.kind!r}")
     if args.amplitude is not None:
         task = replace(task, amplitude_deg=args.amplitude)
     if args.period is not None:
@@ -290,98 +307,166 @@ def print_table(doc: dict, stream=None) -> None:
         cols = [("rms_error", f"rms err [{unit}]"), ("max_error", f"max err [{unit}]"),
                 ("steady_error", f"steady [{unit}]")]  # fmt: skip
     cols += [("rms_current_A", "rms i_q [A]"), ("current_tv_A_per_s", "TV i_q [A/s]")]
-    head = f"{'controller':10s} " + " ".join(f"{label:>14s}" for _, label in cols)
+    width = max([10, *map(len, doc["controllers"])])
+    head = f"{'controller':{width}s} " + " ".join(f"{label:>14s}" for _, label in cols)
     print(f"\n{doc['robot']} / {doc['task']}  ({doc['scenario']})", file=stream)
     print(head, file=stream)
     print("-" * len(head), file=stream)
     for name, m in doc["controllers"].items():
         vals = " ".join(f"{m.get(key, float('nan')):14.4g}" for key, _ in cols)
-        flag = "" if m["completed"] else "  DIVERGED"
-        print(f"{name:10s} {vals}{flag}", file=stream)
+        flag = "" if m["completed"] else f"  STOPPED after {m.get('steps', '?')} steps"
+        print(f"{name:{width}s} {vals}{flag}", file=stream)
 
 
+def _json(doc) -> str:
+    """JSON text in which a missing number is ``null``, never ``NaN`` or a stand-in zero."""
+
+    def clean(x):
+        if isinstance(x, dict):
+            return {k: clean(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            return [clean(v) for v in x]
+        if isinstance(x, float) and not math.isfinite(x):
+            return None
+        return x
+
+    return json.dumps(clean(json.loads(json.dumps(doc, default=json_default))), indent=2,
+                      allow_nan=False)  # fmt: skip
+
+
+def controller_names(args: argparse.Namespace, scenario: Scenario) -> list[str]:
+    chosen = args.controller
+    if chosen is None:
+        chosen = ",".join(scenario.controllers) or DEFAULT_CONTROLLERS
+    names = [c.strip() for c in chosen.split(",") if c.strip()]
+    if not names:
+        raise ScenarioError("--controller needs at least one controller name")
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise ScenarioError(f"--controller names {', '.join(repeated)} more than once")
+    for name in names:
+        controller_class(name)
+    return names
+
+
+def write_results(out: Path, scenario: Scenario, robot, runs: list, gains: dict,
+                  not_run: list[str]) -> dict:  # fmt: skip
+    """metrics.json and scenario.json of the runs so far (``runs``: (name, sim, result))."""
+    metrics = {}
+    for name, sim, result in runs:
+        step = None
+        if scenario.task.kind in ("step", "p2p") and result.steps:
+            step = (sim.q0, sim.task.trajectory.evaluate(scenario.task.duration_s).q.copy())
+        m = tracking_metrics(result, step=step)
+        joint, margin = joint_limit_margin(result, robot.lower, robot.upper)
+        m.extra.update(closest_joint_limit_deg=margin, closest_joint=joint)
+        metrics[name] = m
+    doc = metrics_document(
+        scenario.robot.name,
+        scenario.task.kind,
+        metrics,
+        unit=metrics_unit(runs[0][2]) if runs else "deg",
+        scenario=scenario.name,
+        duration_s=scenario.task.duration_s,
+        dt=scenario.simulation.dt,
+    )
+    doc["status"] = "complete" if not not_run and all(r.completed for _, _, r in runs) else (
+        "incomplete")  # fmt: skip
+    doc["not_run"] = list(not_run)
+    for name, _, result in runs:
+        entry = doc["controllers"][name]
+        entry["gains"] = gains[name]
+        entry["steps"] = result.steps
+        if not result.completed:
+            entry["message"] = result.message
+    (out / "metrics.json").write_text(_json(doc))
+    (out / "scenario.json").write_text(_json(scenario.to_dict()))
+    return doc
+
+
+@guarded
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    try:
-        scenario = resolve_scenario(args)
-        chosen = args.controller
-        if chosen is None:
-            chosen = ",".join(scenario.controllers) or DEFAULT_CONTROLLERS
-        names = [c.strip() for c in chosen.split(",") if c.strip()]
-        if not names:
-            raise ScenarioError("--controller needs at least one controller name")
-        for name in names:
-            controller_class(name)
-        out = args.out or fresh_folder(Path("runs"), f"{scenario.robot.name}-{scenario.task.kind}")
-        robot = resolve_robot(scenario)
-        module_data(scenario, robot)  # module overrides checked against the joints now
+    # everything is checked before any folder is made or any viewer started
+    scenario = resolve_scenario(args)
+    names = controller_names(args, scenario)
+    robot = resolve_robot(scenario)
+    module_data(scenario, robot)  # module overrides checked against the joints now
+    sims = {}
+    for name in names:
+        sims[name] = build_simulation(scenario, name, robot=robot)
+        sims[name].check_memory(scenario.task.duration_s)
+    out = args.out if args.out is not None else fresh_folder(
+        Path("runs"), f"{safe_name(scenario.robot.name)}-{scenario.task.kind}")  # fmt: skip
+    folder = OutputFolder(out, overwrite=args.overwrite)
+    with ExitStack() as stack:
         live = None
         if args.viz:
-            from cobot_uk.viewer.live import open_viewer
+            from cobot_uk.viewer.live import live_viewer
             from cobot_uk.viewer.scene import RobotScene
 
-            live = (open_viewer(), RobotScene(robot))
-            live[1].draw(live[0])
-            live[1].set_camera(live[0])
-            print("meshcat viewer (open it now to watch the runs):", live[0].url(), flush=True)
-        (out / "logs").mkdir(parents=True, exist_ok=True)
-        results, metrics, failures, gains = [], {}, [], {}
-        for name in names:
-            sim = build_simulation(scenario, name, robot=robot)
-            gains[name] = sim.effective_gains()
-            try:
-                result = sim.run(scenario.task.duration_s, progress=ProgressBar(name))
-            except SimulationDivergedError as exc:
-                result = exc.result
-                failures.append(str(exc))
-                print(f"\n{name}: {exc}", file=sys.stderr)
-            result.save_csv(out / "logs" / f"{safe_name(name)}.csv")
-            results.append(result)
-            if live is not None:
-                from cobot_uk.viewer.live import stream
+            vis = stack.enter_context(live_viewer())
+            live = (vis, RobotScene(robot))
+            live[1].draw(vis)
+            live[1].set_camera(vis)
+            print("meshcat viewer (open it now to watch the runs):", vis.url(), flush=True)
+        tmp = stack.enter_context(folder)
+        (tmp / "logs").mkdir()
+        runs, gains, failures = [], {}, []
+        try:
+            for name in names:
+                sim = sims[name]
+                gains[name] = sim.effective_gains()
+                try:
+                    result = sim.run(scenario.task.duration_s, progress=ProgressBar(name))
+                except SimulationDivergedError as exc:
+                    result = exc.result
+                    failures.append(name)
+                    print(f"\n{name}: {exc}", file=sys.stderr)
+                except SimulationInterruptedError as exc:
+                    with deferred_interrupt():
+                        exc.result.save_csv(tmp / "logs" / f"{safe_name(name)}.csv")
+                        runs.append((name, sim, exc.result))
+                    folder.incomplete(f"{name} interrupted after {exc.result.steps} steps")
+                    raise KeyboardInterrupt from None
+                with deferred_interrupt():  # a finished run is kept whole
+                    result.save_csv(tmp / "logs" / f"{safe_name(name)}.csv")
+                    runs.append((name, sim, result))
+                if live is not None:
+                    from cobot_uk.viewer.live import stream
 
-                print(f"streaming {name} to the viewer at real time ...", flush=True)
-                stream(live[0], live[1], result)
-            step = None
-            if scenario.task.kind in ("step", "p2p"):
-                q0 = sim.q0
-                step = (q0, sim.task.trajectory.evaluate(scenario.task.duration_s).q.copy())
-            metrics[name] = tracking_metrics(result, step=step)
-            joint, margin = joint_limit_margin(result, robot.lower, robot.upper)
-            metrics[name].extra.update(closest_joint_limit_deg=margin)
-            metrics[name].extra["closest_joint"] = joint
-        doc = metrics_document(
-            scenario.robot.name,
-            scenario.task.kind,
-            metrics,
-            unit=metrics_unit(results[0]),
-            scenario=scenario.name,
-            duration_s=scenario.task.duration_s,
-            dt=scenario.simulation.dt,
-        )
-        for name in names:
-            doc["controllers"][name]["gains"] = gains[name]
-        (out / "metrics.json").write_text(json.dumps(doc, indent=2, default=json_default))
-        (out / "scenario.json").write_text(
-            json.dumps(scenario.to_dict(), indent=2, default=json_default)
-        )
+                    print(f"streaming {name} to the viewer at real time ...", flush=True)
+                    stream(live[0], live[1], result)
+        except KeyboardInterrupt:
+            done = {n for n, _, _ in runs}
+            not_run = [n for n in names if n not in done]
+            with deferred_interrupt():
+                write_results(tmp, scenario, robot, runs, gains, not_run)
+            if not_run:
+                folder.incomplete(f"interrupted (Ctrl-C); not run: {', '.join(not_run)}")
+            print(f"\ninterrupted: what finished is in {out}/ (marked {INCOMPLETE_FILE})",
+                  file=sys.stderr)  # fmt: skip
+            raise
+        doc = write_results(tmp, scenario, robot, runs, gains, [])
+        for name in failures:
+            folder.incomplete(f"{name} diverged: {doc['controllers'][name]['message']}")
+        results = [r for _, _, r in runs]
         if not args.no_plots:
             from cobot_uk.analysis.plots import plot_all
 
-            plot_all(results, out)
+            plot_all(results, tmp)
         if not args.no_animation:
             from cobot_uk.viewer import save_animation
 
-            save_animation(robot, results[0], out / "animation.html")
-        print_table(doc)
-        print(f"\nresults written to {out}/")
-        if failures:
-            print(f"error: {len(failures)} run(s) diverged; their logs are kept", file=sys.stderr)
-            return 1
-        return 0
-    except CobotUKError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+            save_animation(robot, results[0], tmp / "animation.html")
+    print_table(doc)
+    print(f"\nresults written to {out}/")
+    if failures:
+        raise RunFailedError(
+            f"{len(failures)} run(s) diverged ({', '.join(failures)}); their logs are kept and "
+            f"{out}/{INCOMPLETE_FILE} says so"
+        )
+    return EXIT_OK
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ from cobot_uk.controllers.udwadia_kalaba import (
     UKP1Controller,
     UKP1P2Controller,
 )
-from cobot_uk.errors import ScenarioError, UnknownNameError
+from cobot_uk.errors import InvalidParameterError, ScenarioError, UnknownNameError
 from cobot_uk.imports import is_import_path, load_object
 
 CONTROLLERS: dict[str, type[Controller]] = {
@@ -61,8 +61,15 @@ def controller_class(name: str) -> type[Controller]:
 def make_controller(
     name: str, context: ControllerContext, gains: Mapping[str, Any] | Gains | None = None
 ) -> Controller:
-    """Build the controller registered as ``name``."""
-    return controller_class(name)(context, gains)
+    """Build the controller registered as ``name``; an error in its gains names
+    ``controllers.NAME``."""
+    cls = controller_class(name)
+    try:
+        return cls(context, gains)
+    except InvalidParameterError as exc:
+        if str(exc).startswith(f"controllers.{name}"):
+            raise
+        raise InvalidParameterError(f"controllers.{name}: {exc}") from exc
 
 
 __all__ = [

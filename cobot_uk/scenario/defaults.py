@@ -5,7 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from cobot_uk.errors import UnknownNameError
-from cobot_uk.scenario.schema import TASK_KINDS, Scenario, load_scenario
+from cobot_uk.scenario.schema import TASK_KINDS, Scenario, load_scenario, scenario_from_mapping
+from cobot_uk.validation import read_toml
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
 
@@ -34,4 +35,6 @@ def urdf_scenario(task: str) -> Scenario:
     if not path.exists():
         available = sorted(p.stem for p in (SCENARIO_DIR / "urdf").glob("*.toml"))
         raise UnknownNameError("task for a URDF robot", task, available)
-    return load_scenario(path)
+    data = read_toml(path, "scenario")
+    data.setdefault("robot", {})  # the caller sets it
+    return scenario_from_mapping(data, where=str(path), base=path.parent)

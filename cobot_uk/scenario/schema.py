@@ -279,8 +279,21 @@ class SimulationSpec:
     max_speed: float = 50.0  # joint speed taken as divergence [rad/s]
     # the task's m, n and the shapes of A, b, c are checked before the run; true: every step
     check_task_every_step: bool = False
+    # a run also diverges when a commanded torque stays beyond max_torque_ratio x the joint's
+    # limit for torque_fault_s, or its tracking error exceeds max_joint_error_deg on a joint
+    # (joint tasks) / max_task_error_mm of position error (end-effector tasks)
+    max_torque_ratio: float = 10.0
+    torque_fault_s: float = 1.0
+    max_joint_error_deg: float = 90.0
+    max_task_error_mm: float = 500.0
+    max_log_gb: float = 4.0  # the largest log a run may allocate [GB]
 
     def __post_init__(self) -> None:
+        v.positive("simulation.max_torque_ratio", self.max_torque_ratio)
+        v.positive("simulation.torque_fault_s", self.torque_fault_s)
+        v.positive("simulation.max_joint_error_deg", self.max_joint_error_deg)
+        v.positive("simulation.max_task_error_mm", self.max_task_error_mm)
+        v.positive("simulation.max_log_gb", self.max_log_gb)
         if not isinstance(self.check_task_every_step, bool):
             raise InvalidParameterError(
                 "simulation.check_task_every_step must be true or false, got "
@@ -303,6 +316,38 @@ class Scenario:
     controllers: dict[str, dict[str, Any]] = field(default_factory=dict)
     gains_note: str = ""  # how the gains were obtained (hand-written scenarios)
     tuning: dict[str, Any] = field(default_factory=dict)  # provenance written by tune_gains.py
+
+    def __post_init__(self) -> None:
+        for key in ("name", "description", "gains_note"):
+            if not isinstance(getattr(self, key), str):
+                raise InvalidParameterError(
+                    f"{key} must be a string, got {type(getattr(self, key)).__name__}"
+                )
+        dt, task = self.simulation.dt, self.task
+        steps = round(task.duration_s / dt)
+        if steps < 1:
+            raise InvalidParameterError(
+                f"task.duration_s = {task.duration_s:g} s is shorter than the control period "
+                f"simulation.dt = {dt:g} s"
+            )
+        if abs(steps * dt - task.duration_s) > 1e-9 * max(1.0, task.duration_s):
+            raise InvalidParameterError(
+                f"task.duration_s = {task.duration_s:g} s is not a whole number of control periods "
+                f"simulation.dt = {dt:g} s (nearest: {steps * dt:g} s)"
+            )
+        if task.kind == "sine" or task.task_space:
+            shortest = float(np.min(task.period_s))
+            if shortest <= 2.0 * dt:
+                raise InvalidParameterError(
+                    f"task.period_s = {shortest:g} s: a reference sampled every simulation.dt = "
+                    f"{dt:g} s can only carry periods above 2 dt = {2 * dt:g} s (the sampling "
+                    "theorem); a shorter one aliases"
+                )
+        if task.kind == "p2p" and task.move_s > task.duration_s:
+            raise InvalidParameterError(
+                f"task.move_s = {task.move_s:g} s is longer than task.duration_s = "
+                f"{task.duration_s:g} s: the move would not finish"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -362,15 +407,15 @@ def scenario_from_mapping(
         if not isinstance(tuning, dict):
             raise ScenarioError("[tuning] must be a table")
         return Scenario(
-            name=str(data.get("name", "unnamed")),
-            description=str(data.get("description", "")),
+            name=data.get("name", "unnamed"),
+            description=data.get("description", ""),
             robot=_section(RobotSpec, _relative_to(base, data.get("robot", {})), "robot"),
             task=_section(TaskSpec, data.get("task", {}), "task"),
             plant=_section(PlantSpec, plant, "plant"),
             nominal=_section(NominalSpec, data.get("nominal", {}), "nominal"),
             simulation=_section(SimulationSpec, data.get("simulation", {}), "simulation"),
             controllers={k: dict(g) for k, g in controllers.items()},
-            gains_note=str(data.get("gains_note", "")),
+            gains_note=data.get("gains_note", ""),
             tuning=dict(tuning),
         )
     except ScenarioError as exc:
@@ -384,6 +429,11 @@ def scenario_from_mapping(
 def load_scenario(path: str | Path) -> Scenario:
     """Read a scenario TOML file."""
     path = Path(path)
-    return scenario_from_mapping(
-        v.read_toml(path, "scenario"), where=str(path), base=path.resolve().parent
-    )
+    data = v.read_toml(path, "scenario")
+    missing = [t for t in ("robot", "task") if t not in data]
+    if missing:
+        raise ScenarioError(
+            f"{path}: a scenario file needs the table(s) {', '.join(f'[{t}]' for t in missing)} "
+            "(defaults are not guessed for a file)"
+        )
+    return scenario_from_mapping(data, where=str(path), base=path.resolve().parent)

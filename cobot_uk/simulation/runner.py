@@ -18,13 +18,24 @@ from cobot_uk.simulation.measurement import TaskMeasurement
 from cobot_uk.simulation.plant import MujocoPlant
 from cobot_uk.simulation.result import RunResult
 
+MAX_LOG_BYTES = 4e9  # the largest log a run may allocate [bytes]
+
 
 class Simulation:
     """One controller on one plant; :meth:`run` returns a :class:`RunResult`.
 
-    A state or command that becomes non-finite, or a joint speed above ``max_speed`` [rad/s],
-    stops the run with :class:`SimulationDivergedError`, whose ``result`` holds the log up to
-    that step.
+    A run stops with :class:`SimulationDivergedError`, whose ``result`` holds the log of the
+    steps that finished (``completed = False``, the cause in ``message``), when
+
+    * the joint state becomes non-finite or a joint speed exceeds ``max_speed`` [rad/s];
+    * the commanded torque becomes non-finite, or exceeds ``max_torque_ratio`` times a joint's
+      torque limit for ``torque_fault_s`` [s] without a break (a runaway, not a transient);
+    * the tracking error exceeds ``max_error``: on any joint [rad] for a joint reference, or
+      the task's position error norm [m] for a measured end-effector task (``None``: no bound).
+
+    Ctrl-C stops it with :class:`SimulationInterruptedError` (a ``KeyboardInterrupt``) that
+    carries the finished steps the same way. A log that would need more than
+    ``max_log_bytes`` is refused before it is allocated.
     """
 
     def __init__(
@@ -44,6 +55,10 @@ class Simulation:
         max_speed: float = 50.0,
         measurement: TaskMeasurement | None = None,
         check_every_step: bool = False,
+        max_torque_ratio: float = 10.0,
+        torque_fault_s: float = 1.0,
+        max_error: float | None = None,
+        max_log_bytes: float = MAX_LOG_BYTES,
     ):
         self.robot_name = robot_name
         self.joint_names = tuple(joint_names)
@@ -61,6 +76,10 @@ class Simulation:
         self.measurement = measurement  # an end-effector task, measured on the true state
         # the task's shapes are checked at the first step; every step as well if asked (debug)
         self.check_every_step = bool(check_every_step)
+        self.max_torque_ratio = v.positive("max_torque_ratio", max_torque_ratio)
+        self.torque_fault_s = v.positive("torque_fault_s", torque_fault_s)
+        self.max_error = None if max_error is None else v.positive("max_error", max_error)
+        self.max_log_bytes = v.positive("max_log_bytes", max_log_bytes)
         if abs(plant.timestep * plant.substeps - self.dt) > 1e-12:
             raise v.InvalidParameterError(
                 f"plant timestep x substeps ({plant.timestep:g} x {plant.substeps}) must equal "
@@ -75,9 +94,42 @@ class Simulation:
             gains["kappa"] = float(kappa[0]) if np.all(kappa == kappa[0]) else kappa.tolist()
         return gains
 
-    def run(self, duration: float, progress: Callable[[float], None] | None = None) -> RunResult:
+    def steps_for(self, duration: float) -> int:
+        """The number of control steps of ``duration`` [s]: a whole number of periods."""
         duration = v.positive("duration", duration)
         steps = round(duration / self.dt)
+        if steps < 1:
+            raise v.InvalidParameterError(
+                f"duration {duration:g} s is shorter than one control period dt = {self.dt:g} s"
+            )
+        if abs(steps * self.dt - duration) > 1e-9 * max(1.0, duration):
+            raise v.InvalidParameterError(
+                f"duration {duration:g} s is not a whole number of control periods "
+                f"dt = {self.dt:g} s (nearest: {steps * self.dt:g} s)"
+            )
+        return steps
+
+    def log_bytes(self, duration: float) -> int:
+        """The memory the log of a run of ``duration`` [s] takes [bytes]."""
+        steps = self.steps_for(duration)
+        n = len(self.joint_names)
+        per_step = 12 * n + sum(self.controller.diagnostic_sizes(self.task).values())
+        if self.measurement is not None:
+            per_step += 5 + 2 * self.task.m
+        return 8 * steps * per_step + steps * n  # float64 columns and one boolean
+
+    def check_memory(self, duration: float) -> None:
+        need = self.log_bytes(duration)
+        if need > self.max_log_bytes:
+            raise v.InvalidParameterError(
+                f"a run of {duration:g} s at dt = {self.dt:g} s needs a log of "
+                f"{need / 1e9:.2f} GB, more than the {self.max_log_bytes / 1e9:.2f} GB allowed; "
+                "shorten the duration (or raise the limit with max_log_bytes)"
+            )
+
+    def run(self, duration: float, progress: Callable[[float], None] | None = None) -> RunResult:
+        steps = self.steps_for(duration)
+        self.check_memory(duration)
         ctrl, task, plant, actuator, model = (
             self.controller,
             self.task,
@@ -107,51 +159,109 @@ class Simulation:
         every = max(1, steps // 100)
         diag = log.diagnostics
         max_speed = self.max_speed
-        for k in range(steps):
-            t = k * self.dt
-            q, qdot = plant.q, plant.qdot
-            log.q[k] = q
-            log.qdot[k] = qdot
-            # a NaN speed fails the comparison too
-            if not (math.isfinite(float(q.sum())) and np.abs(qdot).max() <= max_speed):
-                raise self._diverged(log, k, t, "joint state", q, qdot)
-            if measure is not None:
-                measure.record(log.task, k, q, qdot, t)
-            state = model.update(*sensors.measure(q, qdot), t)
-            if k == 0 or self.check_every_step:
-                check_constraint(task, state, t)
-            tau_cmd = ctrl.compute(state, t, task)
-            if not math.isfinite(float(tau_cmd.sum())):
+        over_limit = self.max_torque_ratio * actuator.torque_limit
+        fault_steps = max(1, round(self.torque_fault_s / self.dt))
+        over = 0  # consecutive steps with a command beyond over_limit
+        bound = self.max_error
+        pos_rows = None
+        if measure is not None and bound is not None:
+            pos_rows = np.array([u == "m" for u in log.task.units], dtype=bool)
+            if not pos_rows.any():
+                pos_rows = None
+        k = 0
+        try:
+            for k in range(steps):
+                t = k * self.dt
+                q, qdot = plant.q, plant.qdot
+                log.q[k] = q
+                log.qdot[k] = qdot
+                if has_ref:
+                    ref = task.joint_reference(t)
+                    log.q_ref[k] = ref.q
+                    log.qdot_ref[k] = ref.qdot
+                if not math.isfinite(float(q.sum() + qdot.sum())):
+                    what = f"the joint state became non-finite: q={q}, qdot={qdot}"
+                    raise self._diverged(log, k, t, what)
+                if np.abs(qdot).max() > max_speed:
+                    j = int(np.argmax(np.abs(qdot)))
+                    what = (
+                        f"joint {self.joint_names[j]!r} reached {qdot[j]:.4g} rad/s "
+                        f"(max_speed {max_speed:g})"
+                    )
+                    raise self._diverged(log, k, t, what)
+                if has_ref and bound is not None:
+                    err = np.abs(log.q_ref[k] - q)
+                    if err.max() > bound:
+                        j = int(np.argmax(err))
+                        what = (
+                            f"joint {self.joint_names[j]!r}'s tracking error {err[j]:.4g} rad "
+                            f"exceeds max_error {bound:g} rad"
+                        )
+                        raise self._diverged(log, k, t, what)
+                if measure is not None:
+                    measure.record(log.task, k, q, qdot, t)
+                    if pos_rows is not None:
+                        e = float(np.linalg.norm(log.task.error[k, pos_rows]))
+                        if e > bound:
+                            what = (
+                                f"the task's position error {e:.4g} m exceeds max_error {bound:g} m"
+                            )
+                            raise self._diverged(log, k, t, what)
+                state = model.update(*sensors.measure(q, qdot), t)
+                if k == 0 or self.check_every_step:
+                    check_constraint(task, state, t)
+                tau_cmd = ctrl.compute(state, t, task)
+                if not math.isfinite(float(tau_cmd.sum())):
+                    what = f"the torque command became non-finite: {tau_cmd}"
+                    raise self._diverged(log, k, t, what)
+                if np.any(np.abs(tau_cmd) > over_limit):
+                    over += 1
+                    if over >= fault_steps:
+                        j = int(np.argmax(np.abs(tau_cmd) / over_limit))
+                        what = (
+                            f"the torque command of joint {self.joint_names[j]!r} stayed beyond "
+                            f"{self.max_torque_ratio:g}x its limit "
+                            f"({over_limit[j] / self.max_torque_ratio:.4g} N m) for "
+                            f"{self.torque_fault_s:g} s (now {tau_cmd[j]:.4g} N m)"
+                        )
+                        raise self._diverged(log, k, t, what)
+                else:
+                    over = 0
+                out = actuator.step(tau_cmd, qdot)  # the motor turns at the true speed
+                plant.step(out.tau)
                 log.tau_cmd[k] = tau_cmd
-                raise self._diverged(log, k, t, "torque command", tau_cmd, None)
-            out = actuator.step(tau_cmd, qdot)  # the motor turns at the true speed
-            plant.step(out.tau)
-            if has_ref:
-                ref = task.joint_reference(t)
-                log.q_ref[k] = ref.q
-                log.qdot_ref[k] = ref.qdot
-            log.tau_cmd[k] = tau_cmd
-            log.tau[k] = out.tau
-            log.current[k] = out.i_q
-            log.current_ref[k] = out.i_q_ref
-            log.voltage[k] = out.u_q
-            log.voltage_saturated[k] = out.voltage_saturated
-            log.friction[k] = plant.friction_torque
-            if diag:
-                for name, value in ctrl.diagnostics().items():
-                    diag[name][k] = value
-            if progress is not None and k % every == 0:
-                progress(k / steps)
+                log.tau[k] = out.tau
+                log.current[k] = out.i_q
+                log.current_ref[k] = out.i_q_ref
+                log.voltage[k] = out.u_q
+                log.voltage_saturated[k] = out.voltage_saturated
+                log.friction[k] = plant.friction_torque
+                if diag:
+                    for name, value in ctrl.diagnostics().items():
+                        diag[name][k] = value
+                if progress is not None and k % every == 0:
+                    progress(k / steps)
+        except KeyboardInterrupt:
+            message = (f"controller {ctrl.name!r} on {self.robot_name!r}: interrupted at "
+                       f"t = {k * self.dt:.4f} s after {k} of {steps} steps")  # fmt: skip
+            raise SimulationInterruptedError(message, log.truncated(k, message)) from None
         if progress is not None:
             progress(1.0)
         return log
 
-    def _diverged(
-        self, log: RunResult, k: int, t: float, what: str, a, b
-    ) -> SimulationDivergedError:
-        detail = f"{a}" if b is None else f"q={a}, qdot={b}"
-        message = (
-            f"controller {self.controller.name!r} on {self.robot_name!r}: {what} became "
-            f"non-finite or absurd (|qdot| > {self.max_speed:g} rad/s) at t = {t:.4f} s: {detail}"
-        )
-        return SimulationDivergedError(message, result=log.truncated(k + 1, message))
+    def _diverged(self, log: RunResult, k: int, t: float, what: str) -> SimulationDivergedError:
+        """The error of a run stopped at step ``k``; its log keeps the ``k`` finished steps."""
+        message = (f"controller {self.controller.name!r} on {self.robot_name!r} diverged at "
+                   f"t = {t:.4f} s (step {k}): {what}")  # fmt: skip
+        return SimulationDivergedError(message, result=log.truncated(k, message))
+
+
+class SimulationInterruptedError(KeyboardInterrupt):
+    """A run stopped by Ctrl-C; ``result`` holds the steps that finished (not completed)."""
+
+    def __init__(self, message: str, result: RunResult | None = None):
+        super().__init__(message)
+        self.result = result
+
+    def __reduce__(self):
+        return (type(self), (str(self), self.result))
