@@ -31,7 +31,7 @@ from cobot_uk.cli.common import (
 )
 from cobot_uk.cli.progress import ProgressBar
 from cobot_uk.controllers import CONTROLLERS, controller_class
-from cobot_uk.errors import ScenarioError, SimulationDivergedError
+from cobot_uk.errors import CobotUKError, ScenarioError, SimulationDivergedError
 from cobot_uk.outputs import INCOMPLETE_FILE, OutputFolder
 from cobot_uk.robots import ROBOTS
 from cobot_uk.scenario import Scenario, build_simulation, load_scenario
@@ -390,12 +390,18 @@ def main(argv: list[str] | None = None) -> int:
     # everything is checked before any folder is made or any viewer started
     scenario = resolve_scenario(args)
     names = controller_names(args, scenario)
-    robot = resolve_robot(scenario)
-    module_data(scenario, robot)  # module overrides checked against the joints now
-    sims = {}
-    for name in names:
-        sims[name] = build_simulation(scenario, name, robot=robot)
-        sims[name].check_memory(scenario.task.duration_s)
+    source = str(args.scenario) if args.scenario is not None else f"scenario {scenario.name!r}"
+    try:  # errors found only now still name the file they come from
+        robot = resolve_robot(scenario)
+        module_data(scenario, robot)  # module overrides checked against the joints now
+        sims = {}
+        for name in names:
+            sims[name] = build_simulation(scenario, name, robot=robot)
+            sims[name].check_memory(scenario.task.duration_s)
+    except CobotUKError as exc:
+        if str(exc).startswith(source):
+            raise
+        raise ScenarioError(f"{source}: {exc}") from exc
     out = args.out if args.out is not None else fresh_folder(
         Path("runs"), f"{safe_name(scenario.robot.name)}-{scenario.task.kind}")  # fmt: skip
     folder = OutputFolder(out, overwrite=args.overwrite)

@@ -25,7 +25,7 @@ from cobot_uk.robots.description import RobotDescription
 ARMS_FILE = MODELS_DIR / "arms.toml"
 PACKAGE_PREFIX = "package://example-robot-data/robots/"
 _KEYS = ("urdf", "joints", "fixed_joints", "modules", "torque_limit_from_urdf", "home", "flange",
-         "payload_offset")  # fmt: skip
+         "payload_offset", "rated_payload_kg")  # fmt: skip
 
 
 @functools.cache
@@ -113,6 +113,7 @@ def arm_robot(
         flange_link=cfg["flange"],
         payload_offset=tuple(cfg["payload_offset"]),
         mesh_dirs=(str(root),),
+        rated_payload_kg=cfg.get("rated_payload_kg"),
     )
 
 

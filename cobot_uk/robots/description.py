@@ -29,6 +29,7 @@ class RobotDescription:
     payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # in the flange link [m]
     mesh_dirs: tuple[str, ...] = field(default_factory=tuple)
     ee_frame: str = ""  # end-effector frame for viewing (default: the flange link)
+    rated_payload_kg: float | None = None  # the maker's rated payload, where one is known
     lower: np.ndarray = field(init=False)
     upper: np.ndarray = field(init=False)
 

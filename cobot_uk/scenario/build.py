@@ -6,6 +6,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import replace
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from cobot_uk import validation as v
@@ -110,9 +111,42 @@ def resolve_robot(scenario: Scenario) -> RobotDescription:
                 f"robot.home must have {robot.n} entries for {robot.name!r}, got {len(spec.home)}"
             )
         robot = replace(robot, home=np.array(spec.home))  # re-checked against the limits
+    if spec.rated_payload_kg is not None:
+        robot = replace(robot, rated_payload_kg=spec.rated_payload_kg)
     if spec.frame is not None:
         robot = replace(robot, ee_frame=check_frame(robot, spec.frame, "robot.frame"))
     return robot
+
+
+def check_payload(scenario: Scenario, robot: RobotDescription) -> None:
+    """Refuse a payload beyond the arm's rated one (where known), stating the rating."""
+    rated = robot.rated_payload_kg
+    for key, value in (("plant.payload_kg", scenario.plant.payload_kg),
+                       ("nominal.payload_kg", scenario.nominal.payload_kg)):  # fmt: skip
+        if rated is not None and value > rated:
+            raise InvalidParameterError(
+                f"{key} = {value:g} kg is beyond the rated payload of {robot.name!r}, "
+                f"{rated:g} kg; set robot.rated_payload_kg to study an overload"
+            )
+
+
+def check_holding_torque(plant, robot: RobotDescription, modules, q0: np.ndarray,
+                         payload: float) -> None:  # fmt: skip
+    """Refuse a plant whose joints cannot even hold it at the start posture: the gravity
+    torque there beyond a joint's torque limit."""
+    data = mujoco.MjData(plant.model)
+    data.qpos[plant.qadr] = q0
+    mujoco.mj_forward(plant.model, data)
+    gravity = data.qfrc_bias[plant.dadr]
+    limit = np.array([m.torque_limit for m in modules])
+    bad = np.flatnonzero(np.abs(gravity) > limit)
+    if bad.size:
+        j = int(bad[np.argmax(np.abs(gravity[bad]) / limit[bad])])
+        raise InvalidParameterError(
+            f"plant.payload_kg = {payload:g} kg: holding the arm at its start posture needs "
+            f"{abs(gravity[j]):.4g} N m at joint {robot.joint_names[j]!r}, beyond its torque "
+            f"limit of {limit[j]:.4g} N m"
+        )
 
 
 def module_data(scenario: Scenario, robot: RobotDescription):
@@ -177,6 +211,7 @@ def build_simulation(
     reference.
     """
     robot = robot or resolve_robot(scenario)
+    check_payload(scenario, robot)
     plant_spec, nominal_spec, sim = scenario.plant, scenario.nominal, scenario.simulation
     true_base, drive_modules = module_data(scenario, robot)
     true_modules = [
@@ -250,6 +285,7 @@ def build_simulation(
         make_friction(nominal_spec.friction, [m.friction for m in nominal_modules]),
         frames=task.frames,
     )
+    check_holding_torque(plant, robot, true_modules, q0, plant_spec.payload_kg)
     state0 = model.update(q0, np.zeros(robot.n))
     check_constraint(task, state0, 0.0)  # the task's m, n and shapes, before any run
     inertia = np.diag(state0.M).copy()

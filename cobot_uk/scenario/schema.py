@@ -60,8 +60,13 @@ class RobotSpec:
     fixed_joints: tuple[str, ...] = ()
     flange: str | None = None
     package_dirs: tuple[str, ...] = ()
+    # the payload a scenario may put on the arm [kg]: the maker's rating (Panda 3, UR5 5) unless
+    # set here (an arm of one's own, or an overload study)
+    rated_payload_kg: float | None = None
 
     def __post_init__(self) -> None:
+        if self.rated_payload_kg is not None:
+            v.positive("robot.rated_payload_kg", self.rated_payload_kg)
         if self.urdf is not None and not (isinstance(self.urdf, str) and self.urdf):
             raise InvalidParameterError(f"robot.urdf must be a path, got {self.urdf!r}")
         if self.name is None:
