@@ -25,7 +25,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from cobot_uk.controllers import CONTROLLERS
+from cobot_uk.cli.common import EXIT_STATUS_HELP, guarded, positive_int
+from cobot_uk.controllers import CONTROLLERS, controller_class
+from cobot_uk.errors import UnknownNameError
 from cobot_uk.robots import ROBOTS
 from cobot_uk.scenario import build_simulation
 from cobot_uk.scenario.defaults import default_scenario
@@ -107,13 +109,20 @@ def bench_task_space(robot: str, steps: int) -> None:
           f"({t_naive / t_p1:.1f}x the p1 above)")  # fmt: skip
 
 
+@guarded
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0], epilog=EXIT_STATUS_HELP)
     p.add_argument("--robot", default="joint_module", help=f"comma list of {', '.join(ROBOTS)}")
     p.add_argument("--controller", default=",".join(CONTROLLERS))
-    p.add_argument("--steps", type=int, default=2000)
+    p.add_argument("--steps", type=positive_int("--steps"), default=2000)
     a = p.parse_args(argv)
-    for robot in a.robot.split(","):
+    robots = [r for r in a.robot.split(",") if r]
+    for robot in robots:  # every name checked before any timing
+        if robot not in ROBOTS:
+            raise UnknownNameError("robot", robot, list(ROBOTS))
+    for name in a.controller.split(","):
+        controller_class(name)
+    for robot in robots:
         bench_robot(robot, a.controller.split(","), a.steps)
         if robot != "joint_module":
             bench_task_space(robot, a.steps)

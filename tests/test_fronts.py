@@ -71,7 +71,8 @@ def test_bad_budget():
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["--budget", "0", "--controller", "ctc"], "--budget >= 1"),
+        (["--budget", "0", "--controller", "ctc"], "--budget must be >= 1, got 0"),
+        (["--population", "1"], "--population must be >= 2, got 1"),
         (["--controller", "pdi"], "unknown controller 'pdi'"),
         (["--replot", "--out", "/nonexistent/fronts"], "fronts file not found"),
     ],
@@ -79,6 +80,10 @@ def test_bad_budget():
 def test_fronts_cli_rejects_bad_input_before_any_run(argv, message, capsys):
     from cobot_uk.cli.fronts import main
 
-    assert main(argv) == 2
+    try:
+        status = main(argv)
+    except SystemExit as exc:  # argparse's own errors exit 2 as well
+        status = exc.code
+    assert status == 2
     captured = capsys.readouterr()
     assert message in captured.err and "searching" not in captured.out

@@ -7,11 +7,11 @@ Panda main job (library defaults) and writes the tables as markdown (``--out``).
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
-from cobot_uk.errors import CobotUKError
+from cobot_uk.cli.common import EXIT_STATUS_HELP, guarded, positive_int
+from cobot_uk.outputs import check_file_target, write_text_atomic
 
 CASES = (
     ("scenarios/paper_sine.toml", "paper_sine: single joint, gains of the fair rule"),
@@ -19,36 +19,34 @@ CASES = (
 )
 
 
+@guarded
 def main(argv: list[str] | None = None) -> int:
     from cobot_uk.experiments.campaign import default_workers
 
-    p = argparse.ArgumentParser(prog="chattering.py", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog="chattering.py", description=__doc__.split("\n")[0],
+                                epilog=EXIT_STATUS_HELP)  # fmt: skip
     p.add_argument("--out", type=Path, default=Path("docs/chattering_runs.md"))
-    p.add_argument("--workers", type=int, default=default_workers())
+    p.add_argument("--workers", type=positive_int("--workers"), default=default_workers())
     a = p.parse_args(argv)
-    try:
-        from cobot_uk.paper import chattering
-        from cobot_uk.scenario import load_scenario
+    check_file_target(a.out)
+    from cobot_uk.paper import chattering
+    from cobot_uk.scenario import load_scenario
 
-        t0 = time.perf_counter()
-        parts = [
-            "# Sources of current roughness, one switched off at a time",
-            "",
-            "Made by `python scripts/chattering.py`; read with docs/chattering.md.",
-            "",
-        ]
-        for path, title in CASES:
-            sc = load_scenario(path)
-            table = chattering.study(sc, workers=a.workers)
-            parts.append(chattering.markdown(title, table, chattering.CONTROLLERS))
-            print(parts[-1], flush=True)
-        a.out.parent.mkdir(parents=True, exist_ok=True)
-        a.out.write_text("\n".join(parts))
-        print(f"wrote {a.out} in {time.perf_counter() - t0:.0f} s")
-        return 0
-    except CobotUKError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    t0 = time.perf_counter()
+    parts = [
+        "# Sources of current roughness, one switched off at a time",
+        "",
+        "Made by `python scripts/chattering.py`; read with docs/chattering.md.",
+        "",
+    ]
+    for path, title in CASES:
+        sc = load_scenario(path)
+        table = chattering.study(sc, workers=a.workers)
+        parts.append(chattering.markdown(title, table, chattering.CONTROLLERS))
+        print(parts[-1], flush=True)
+    write_text_atomic(a.out, "\n".join(parts))
+    print(f"wrote {a.out} in {time.perf_counter() - t0:.0f} s")
+    return 0
 
 
 if __name__ == "__main__":

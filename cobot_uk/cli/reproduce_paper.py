@@ -9,42 +9,68 @@ claims.json, claims.md, ablation.md and ablation.png.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
 
-from cobot_uk.errors import CobotUKError
+from cobot_uk.cli.common import EXIT_STATUS_HELP, guarded, positive_int
+from cobot_uk.errors import ScenarioError
 from cobot_uk.experiments.campaign import ENGINES, default_workers
+from cobot_uk.outputs import OutputFolder
 
 
+@guarded
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="reproduce_paper.py", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog="reproduce_paper.py", description=__doc__.split("\n")[0],
+                                epilog=EXIT_STATUS_HELP)  # fmt: skip
     p.add_argument("--out", type=Path, default=Path("runs/paper"), help="output folder")
+    p.add_argument("--overwrite", action="store_true", help="replace a non-empty --out whole")
     p.add_argument("--engine", choices=ENGINES, default="process")
-    p.add_argument("--workers", type=int, default=default_workers())
-    p.add_argument("--seeds", type=int, default=5, help="plant seeds 0..N-1 (default 5)")
+    p.add_argument("--workers", type=positive_int("--workers"), default=default_workers())
+    p.add_argument("--seeds", type=positive_int("--seeds"), default=5,
+                   help="plant seeds 0..N-1 (default 5)")  # fmt: skip
     p.add_argument("--fronts", type=Path, default=None, help="default: docs/fronts/fronts.json")
     a = p.parse_args(argv)
+    from cobot_uk.analysis.metrics import json_default, tracking_metrics
     from cobot_uk.paper.fronts import FRONTS_FILE
     from cobot_uk.paper.reproduce import reproduce, write_outputs
     from cobot_uk.paper.verdict import DEPENDS, NO, TIE, YES
 
+    fronts = a.fronts or FRONTS_FILE
+    if not Path(fronts).is_file():
+        raise ScenarioError(f"--fronts {fronts}: no such file (make it with scripts/fronts.py)")
+    folder = OutputFolder(a.out, overwrite=a.overwrite)  # checked before any run
     t0 = time.perf_counter()
+    with folder as tmp:
+        finished = (tmp / "jobs.jsonl").open("w")
+        count = [0, 0]
 
-    def progress(done, total, jr):
-        flag = "" if jr.result.completed else "  (diverged: log kept)"
-        print(f"[{done:2d}/{total}] {jr.job.scenario.name:18s} {jr.job.controller:8s}"
-              f" {time.perf_counter() - t0:6.1f} s{flag}", file=sys.stderr, flush=True)  # fmt: skip
+        def progress(done, total, jr):
+            flag = "" if jr.result.completed else "  (diverged: log kept)"
+            print(f"[{done:2d}/{total}] {jr.job.scenario.name:18s} {jr.job.name:14s}"
+                  f" {time.perf_counter() - t0:6.1f} s{flag}", file=sys.stderr,
+                  flush=True)  # fmt: skip
+            entry = {"scenario": jr.job.scenario.name, "run": jr.job.name,
+                     "seed": jr.job.scenario.plant.seed, "completed": jr.result.completed,
+                     "error": jr.error, "gains": jr.gains,
+                     "metrics": tracking_metrics(jr.result).to_dict()}  # fmt: skip
+            finished.write(json.dumps(entry, default=json_default) + "\n")
+            finished.flush()  # a kill loses at most the jobs in flight
+            count[:] = [done, total]
 
-    try:
-        if a.seeds < 1:
-            raise CobotUKError(f"--seeds must be >= 1, got {a.seeds}")
-        rep = reproduce(engine=a.engine, workers=a.workers, seeds=range(a.seeds),
-                        fronts=a.fronts or FRONTS_FILE, progress=progress)  # fmt: skip
-        written = write_outputs(rep, a.out)
-    except CobotUKError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        try:
+            rep = reproduce(engine=a.engine, workers=a.workers, seeds=range(a.seeds),
+                            fronts=Path(fronts), progress=progress)  # fmt: skip
+        except KeyboardInterrupt:
+            finished.close()
+            folder.incomplete(f"interrupted after {count[0]} of {count[1]} jobs; jobs.jsonl "
+                              "holds the metrics of those that finished")  # fmt: skip
+            print(f"\ninterrupted: {count[0]} finished jobs kept in {a.out}/jobs.jsonl",
+                  file=sys.stderr)  # fmt: skip
+            raise
+        finished.close()
+        written = write_outputs(rep, tmp)
     n = {v: sum(c.verdict == v for c in rep.claims) for v in (YES, NO, TIE, DEPENDS)}
     print(f"\n{n[YES]} of {len(rep.claims)} claims of the paper reproduced, {n[NO]} not, "
           f"{n[TIE]} not distinguishable, {n[DEPENDS]} depend on the operating point "
@@ -56,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  [{mark[c.verdict]} | {mark[variant.get(c.id, TIE)]}] {c.claim}")
     if rep.skipped:
         print(f"skipped (no tuned gains in the paper scenarios): {', '.join(rep.skipped)}")
-    print(f"\nwrote {', '.join(p.name for p in written)} into {a.out}/ "
+    print(f"\nwrote {', '.join(p.name for p in written)}, jobs.jsonl into {a.out}/ "
           f"in {time.perf_counter() - t0:.1f} s")  # fmt: skip
     return 0
 

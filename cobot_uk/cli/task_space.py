@@ -10,14 +10,14 @@ without the null-space posture), and writes both tables as markdown (``--out``).
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from cobot_uk.errors import CobotUKError
+from cobot_uk.cli.common import EXIT_STATUS_HELP, guarded, positive_int
+from cobot_uk.outputs import check_file_target, write_text_atomic
 
 CASES = (("panda", "circle"), ("panda", "line"), ("panda", "eight"), ("panda", "plane"),
          ("panda", "pose"), ("ur5", "circle"), ("ur5", "plane"))  # fmt: skip
@@ -32,71 +32,69 @@ def _cell(m) -> str:
     return f"{m.rms_error:.2f} / {m.max_error:.2f}{rot} ({m.current_tv_A_per_s:.3g})"
 
 
+@guarded
 def main(argv: list[str] | None = None) -> int:
     from cobot_uk.experiments.campaign import default_workers
 
-    p = argparse.ArgumentParser(prog="task_space.py", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog="task_space.py", description=__doc__.split("\n")[0],
+                                epilog=EXIT_STATUS_HELP)  # fmt: skip
     p.add_argument("--out", type=Path, default=Path("docs/task_space_results.md"))
-    p.add_argument("--workers", type=int, default=default_workers())
+    p.add_argument("--workers", type=positive_int("--workers"), default=default_workers())
     a = p.parse_args(argv)
-    try:
-        from cobot_uk.analysis.metrics import joint_limit_margin, tracking_metrics
-        from cobot_uk.experiments.campaign import Job, run_campaign
-        from cobot_uk.robots import load_robot
-        from cobot_uk.scenario.defaults import default_scenario
+    check_file_target(a.out)
+    from cobot_uk.analysis.metrics import joint_limit_margin, tracking_metrics
+    from cobot_uk.experiments.campaign import Job, run_campaign
+    from cobot_uk.robots import load_robot
+    from cobot_uk.scenario.defaults import default_scenario
 
-        t0 = time.perf_counter()
-        scenarios = {case: default_scenario(*case) for case in CASES}
-        jobs = [Job(sc, c) for sc in scenarios.values() for c in CONTROLLERS]
-        done = run_campaign(jobs, workers=a.workers)
-        table = {}
-        margins = {}
-        for jr in done:
-            case = (jr.job.scenario.robot.name, jr.job.scenario.task.kind)
-            table[(case, jr.job.controller)] = tracking_metrics(jr.result)
-            robot = load_robot(case[0])
-            margins[(case, jr.job.controller)] = joint_limit_margin(jr.result, robot.lower,
-                                                                     robot.upper)  # fmt: skip
-        lines = [
-            "# End-effector tasks: every controller, the same actuator and limits",
-            "",
-            "Made by `python scripts/task_space.py` (library default gains, an unknown 1 kg "
-            "payload, link masses and inertias off by up to 10 % (seed 0), Stribeck friction, "
-            "encoder-measured state; 10 s each). Each cell: rms / max position error [mm] "
-            "(orientation: max error [deg]) and, in brackets, the current's total variation "
-            "[A/s]. `uk-p1p2` is uk-arc without p3 at the same gains (the ablation). `uk-*` and "
-            "`osc` follow the task's rows; `ctc`, `pid`, `smc`, `asmc` the "
-            "joint reference the task's inverse kinematics gives; every run is measured on the "
-            "same rows, on the true state.",
-            "",
-            "| robot / task | " + " | ".join(CONTROLLERS) + " |",
-            "|---" * (len(CONTROLLERS) + 1) + "|",
-        ]
-        for case in CASES:
-            cells = [_cell(table[(case, c)]) for c in CONTROLLERS]
-            lines.append(f"| {case[0]} / {case[1]} | " + " | ".join(cells) + " |")
-        sigma = {case: min(table[(case, c)].extra.get("sigma_min", np.inf)
-                           for c in ("uk-arc", "osc")) for case in CASES}  # fmt: skip
-        lines += [
-            "",
-            "Smallest singular value of A Mbar^-1/2 over the uk-arc and osc runs, and the "
-            "closest any controller came to a joint limit [deg]:",
-            "",
-            "| robot / task | sigma_min | closest joint limit |",
-            "|---|---|---|",
-        ]
-        for case in CASES:
-            joint, deg = min((margins[(case, c)] for c in CONTROLLERS), key=lambda x: x[1])
-            lines.append(f"| {case[0]} / {case[1]} | {sigma[case]:.3g} | {deg:.1f} ({joint}) |")
-        lines += ["", drift_study(a.workers)]
-        a.out.parent.mkdir(parents=True, exist_ok=True)
-        a.out.write_text("\n".join(lines) + "\n")
-        print("\n".join(lines))
-        print(f"\nwrote {a.out} in {time.perf_counter() - t0:.0f} s")
-        return 0
-    except CobotUKError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    t0 = time.perf_counter()
+    scenarios = {case: default_scenario(*case) for case in CASES}
+    jobs = [Job(sc, c) for sc in scenarios.values() for c in CONTROLLERS]
+    done = run_campaign(jobs, workers=a.workers)
+    table = {}
+    margins = {}
+    for jr in done:
+        case = (jr.job.scenario.robot.name, jr.job.scenario.task.kind)
+        table[(case, jr.job.controller)] = tracking_metrics(jr.result)
+        robot = load_robot(case[0])
+        margins[(case, jr.job.controller)] = joint_limit_margin(jr.result, robot.lower,
+                                                                 robot.upper)  # fmt: skip
+    lines = [
+        "# End-effector tasks: every controller, the same actuator and limits",
+        "",
+        "Made by `python scripts/task_space.py` (library default gains, an unknown 1 kg "
+        "payload, link masses and inertias off by up to 10 % (seed 0), Stribeck friction, "
+        "encoder-measured state; 10 s each). Each cell: rms / max position error [mm] "
+        "(orientation: max error [deg]) and, in brackets, the current's total variation "
+        "[A/s]. `uk-p1p2` is uk-arc without p3 at the same gains (the ablation). `uk-*` and "
+        "`osc` follow the task's rows; `ctc`, `pid`, `smc`, `asmc` the "
+        "joint reference the task's inverse kinematics gives; every run is measured on the "
+        "same rows, on the true state.",
+        "",
+        "| robot / task | " + " | ".join(CONTROLLERS) + " |",
+        "|---" * (len(CONTROLLERS) + 1) + "|",
+    ]
+    for case in CASES:
+        cells = [_cell(table[(case, c)]) for c in CONTROLLERS]
+        lines.append(f"| {case[0]} / {case[1]} | " + " | ".join(cells) + " |")
+    sigma = {case: min(table[(case, c)].extra.get("sigma_min", np.inf)
+                       for c in ("uk-arc", "osc")) for case in CASES}  # fmt: skip
+    lines += [
+        "",
+        "Smallest singular value of A Mbar^-1/2 over the uk-arc and osc runs, and the "
+        "closest any controller came to a joint limit [deg]:",
+        "",
+        "| robot / task | sigma_min | closest joint limit |",
+        "|---|---|---|",
+    ]
+    for case in CASES:
+        joint, deg = min((margins[(case, c)] for c in CONTROLLERS), key=lambda x: x[1])
+        lines.append(f"| {case[0]} / {case[1]} | {sigma[case]:.3g} | {deg:.1f} ({joint}) |")
+    lines += ["", drift_study(a.workers)]
+    write_text_atomic(a.out, "\n".join(lines) + "\n")
+    print("\n".join(lines))
+    print(f"\nwrote {a.out} in {time.perf_counter() - t0:.0f} s")
+    return 0
 
 
 def drift_study(workers: int | None) -> str:

@@ -1,5 +1,17 @@
 """Where a run's results go: a folder written beside its target and renamed into place."""
 
-from cobot_uk.outputs.folder import INCOMPLETE_FILE, OutputFolder, check_target
+from cobot_uk.outputs.folder import (
+    INCOMPLETE_FILE,
+    OutputFolder,
+    check_file_target,
+    check_target,
+    write_text_atomic,
+)
 
-__all__ = ["INCOMPLETE_FILE", "OutputFolder", "check_target"]
+__all__ = [
+    "INCOMPLETE_FILE",
+    "OutputFolder",
+    "check_file_target",
+    "check_target",
+    "write_text_atomic",
+]

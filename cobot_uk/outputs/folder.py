@@ -139,7 +139,7 @@ class OutputFolder:
             return
         if self._incomplete:
             (tmp / INCOMPLETE_FILE).write_text(
-                "This run did not finish; what is here finished (see metrics.json):\n"
+                "This run did not finish. What is here is what finished:\n"
                 + "".join(f"- {r}\n" for r in self._incomplete)
             )
         old = None
@@ -154,3 +154,32 @@ class OutputFolder:
         if self._locked:
             self.lock.unlink(missing_ok=True)
             self._locked = False
+
+
+def check_file_target(path: Path | str, flag: str = "--out") -> Path:
+    """``path`` as an output file: not empty, not a folder, in a place that can be written."""
+    if not str(path).strip():
+        raise ScenarioError(f"{flag}: the file name is empty")
+    path = Path(path)
+    if path.is_dir():
+        raise ScenarioError(f"{flag} {path}: is a folder; give a file name")
+    base = _first_existing(path.parent)
+    if not base.is_dir():
+        raise ScenarioError(f"{flag} {path}: {base} is a file, not a folder")
+    if not os.access(base, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise ScenarioError(f"{flag} {path}: cannot be written (permission denied)")
+    return path
+
+
+def write_text_atomic(path: Path | str, text: str) -> Path:
+    """Write ``text`` to a temporary file beside ``path`` and rename it into place: the file is
+    either the old one or the new one, never half of each."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}"
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
