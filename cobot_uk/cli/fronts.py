@@ -94,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     for jr in run_campaign(jobs, workers=a.workers):
         tuned.setdefault(jr.job.scenario.name, {})[jr.job.controller] = evaluation_of(jr)
     meta = dict(fronts[names[0]].meta)
-    meta["command"] = (f"python scripts/fronts.py --budget {a.budget} --population "
+    meta["command"] = (f"python scripts/fronts.py --overwrite --budget {a.budget} --population "
                        f"{a.population} --seed {a.seed}")  # fmt: skip
     meta["controllers"] = names
     fs = report.FrontSet(per_scenario, tuned, meta)
