@@ -65,6 +65,10 @@ def guarded(main: Callable[[list[str] | None], int]) -> Callable[[list[str] | No
         except BrokenProcessPool as exc:
             error(f"a worker process died ({exc}); nothing of it could be kept")
             return EXIT_FAILED
+        except OSError as exc:  # inputs are checked first: this is the system failing a run
+            where = f"{exc.filename}: " if exc.filename else ""
+            error(f"{where}{exc.strerror or exc} (the run could not write its results)")
+            return EXIT_FAILED
 
     return wrapper
 
