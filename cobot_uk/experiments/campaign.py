@@ -39,6 +39,9 @@ class Job:
     gains: dict[str, Any] | None = None
     duration_s: float | None = None  # default: the scenario's task duration
     label: str = ""  # how results name the run (default: the controller), e.g. an ablation
+    # applied to the JobResult where the job ran (a module-level function, so that it
+    # pickles): only its value comes back, not the whole log (campaigns of many runs)
+    reduce: Callable[[JobResult], Any] | None = None
 
     @property
     def name(self) -> str:
@@ -69,7 +72,7 @@ def run_job(job: Job) -> JobResult:
     except SimulationDivergedError as exc:
         result, error = exc.result, str(exc)
     ref_end = sim.task.joint_reference(duration)
-    return JobResult(
+    jr = JobResult(
         job=job,
         result=result,
         gains=sim.effective_gains(),
@@ -77,6 +80,7 @@ def run_job(job: Job) -> JobResult:
         q_final_ref=None if ref_end is None else ref_end.q.copy(),
         error=error,
     )
+    return jr if job.reduce is None else job.reduce(jr)
 
 
 def _run_job_in_worker(job: Job) -> JobResult:
@@ -114,8 +118,12 @@ def run_campaign(
     engine: str = "process",
     workers: int | None = None,
     progress: Callable[[int, int, JobResult], None] | None = None,
+    address: str | None = None,
 ) -> list[JobResult]:
     """Run every job; ``progress(done, total, job_result)`` is called as each finishes.
+    (A job with ``reduce`` gives its reduced value in place of its :class:`JobResult`.)
+    ``address``: an existing Ray cluster's (engine ``ray``; default: ``RAY_ADDRESS`` or a local
+    one).
 
     A job's exception is re-raised here as itself with a note naming the job (see the module
     docstring); the other jobs are stopped first.
@@ -131,7 +139,7 @@ def run_campaign(
         if progress is not None:
             progress(sum(x is not None for x in out), len(jobs), r)
 
-    if engine == "serial" or workers == 1 or len(jobs) == 1:
+    if engine == "serial" or (engine == "process" and (workers == 1 or len(jobs) == 1)):
         for i, job in enumerate(jobs):
             try:
                 r = run_job(job)
@@ -142,7 +150,7 @@ def run_campaign(
     elif engine == "process":
         _run_processes(jobs, workers, done)
     else:
-        _run_ray(jobs, workers, done)
+        _run_ray(jobs, workers, done, address)
     return out  # type: ignore[return-value]
 
 
@@ -182,7 +190,8 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
     pool.shutdown(wait=True)
 
 
-def _run_ray(jobs: list[Job], workers: int, done: Callable[[int, JobResult], None]) -> None:
+def _run_ray(jobs: list[Job], workers: int, done: Callable[[int, JobResult], None],
+             address: str | None = None) -> None:  # fmt: skip
     try:
         import ray
     except ImportError as exc:
@@ -190,7 +199,9 @@ def _run_ray(jobs: list[Job], workers: int, done: Callable[[int, JobResult], Non
             "engine 'ray' needs Ray: pip install 'cobot_uk[distributed]' (or use 'process')"
         ) from exc
     started_here = not ray.is_initialized()
-    if started_here:  # a local cluster unless RAY_ADDRESS points at one
+    if started_here and address:  # an existing cluster
+        ray.init(address=address, log_to_driver=False)
+    elif started_here:  # a local cluster unless RAY_ADDRESS points at one
         ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
     pending: dict[Any, int] = {}
     try:

@@ -2,6 +2,7 @@
 
 from cobot_uk.outputs.folder import (
     INCOMPLETE_FILE,
+    FolderLock,
     OutputFolder,
     check_file_target,
     check_target,
@@ -10,6 +11,7 @@ from cobot_uk.outputs.folder import (
 
 __all__ = [
     "INCOMPLETE_FILE",
+    "FolderLock",
     "OutputFolder",
     "check_file_target",
     "check_target",

@@ -67,6 +67,45 @@ def _alive(pid: int) -> bool:
     return True
 
 
+class FolderLock:
+    """``.<name>.lock`` beside ``path`` while a run writes there: a second run is refused
+    (naming the first's process); a lock whose process is gone is taken over."""
+
+    def __init__(self, path: Path | str, flag: str = "--out"):
+        self.path = Path(path)
+        self.flag = flag
+        self.lock = self.path.parent / f".{self.path.name}.lock"
+        self._locked = False
+
+    def __enter__(self) -> FolderLock:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        for _ in range(2):
+            try:
+                fd = os.open(self.lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            except FileExistsError:
+                try:
+                    pid = int(self.lock.read_text().strip() or 0)
+                except (OSError, ValueError):
+                    pid = 0
+                if pid and _alive(pid):
+                    raise ScenarioError(
+                        f"{self.flag} {self.path}: another run (process {pid}) is writing "
+                        f"there (lock {self.lock}); wait for it or choose another folder"
+                    ) from None
+                self.lock.unlink(missing_ok=True)  # a stale lock: its process is gone
+                continue
+            with os.fdopen(fd, "w") as fh:
+                fh.write(f"{os.getpid()}\n")
+            self._locked = True
+            return self
+        raise ScenarioError(f"{self.flag} {self.path}: cannot take the lock {self.lock}")
+
+    def __exit__(self, *exc) -> None:
+        if self._locked:
+            self.lock.unlink(missing_ok=True)
+            self._locked = False
+
+
 class OutputFolder:
     """A target folder written through a temporary one; see the module's docstring."""
 
@@ -88,27 +127,8 @@ class OutputFolder:
         return bool(self._incomplete)
 
     def _take_lock(self) -> None:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        for _ in range(2):
-            try:
-                fd = os.open(self.lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-            except FileExistsError:
-                try:
-                    pid = int(self.lock.read_text().strip() or 0)
-                except (OSError, ValueError):
-                    pid = 0
-                if pid and _alive(pid):
-                    raise ScenarioError(
-                        f"{self.flag} {self.path}: another run (process {pid}) is writing "
-                        f"there (lock {self.lock}); wait for it or choose another folder"
-                    ) from None
-                self.lock.unlink(missing_ok=True)  # a stale lock: its process is gone
-                continue
-            with os.fdopen(fd, "w") as fh:
-                fh.write(f"{os.getpid()}\n")
-            self._locked = True
-            return
-        raise ScenarioError(f"{self.flag} {self.path}: cannot take the lock {self.lock}")
+        self._lock = FolderLock(self.path, self.flag).__enter__()
+        self._locked = True
 
     def __enter__(self) -> Path:
         self._take_lock()
@@ -152,7 +172,7 @@ class OutputFolder:
 
     def _release(self) -> None:
         if self._locked:
-            self.lock.unlink(missing_ok=True)
+            self._lock.__exit__(None, None, None)
             self._locked = False
 
 

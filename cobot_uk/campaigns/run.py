@@ -1,0 +1,137 @@
+"""Run a campaign: every controller on every sampled plant, skipping what already finished.
+
+Each run executes where the engine puts it (local processes by default, or Ray) and sends back
+only its metrics (:func:`summarise`); the parent appends them to the store as they arrive, so
+a kill loses at most the runs in flight, and a second call with the same campaign resumes.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from cobot_uk.analysis.metrics import tracking_metrics
+from cobot_uk.campaigns.sampling import PlantSample, sample_plants
+from cobot_uk.campaigns.spec import CampaignSpec
+from cobot_uk.campaigns.store import RunStore, code_version, run_key
+from cobot_uk.controllers import controller_class
+from cobot_uk.experiments.campaign import Job, JobResult, run_campaign
+from cobot_uk.scenario import Scenario, load_scenario
+from cobot_uk.scenario.build import resolve_robot
+from cobot_uk.scenario.defaults import default_scenario
+
+METRICS = ("rms_error", "max_error", "steady_error", "rms_current_A", "current_tv_A_per_s")
+
+
+def _clean(x: Any) -> Any:
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def summarise(jr: JobResult) -> dict:
+    """What comes back from a run (runs where the run ran): its metrics, not its log."""
+    m = tracking_metrics(jr.result)
+    out = {k: _clean(float(getattr(m, k))) for k in METRICS}
+    for k, value in m.extra.items():
+        if isinstance(value, (int, float)):
+            out[k] = _clean(float(value))
+    return {"scenario": jr.job.scenario.name, "controller": jr.job.controller,
+            "completed": bool(jr.result.completed), "steps": int(jr.result.steps),
+            "message": jr.error, "metrics": out}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class PlannedRun:
+    key: str
+    plant: PlantSample
+    controller: str
+    gains: dict
+    duration_s: float
+
+
+def base_scenario(spec: CampaignSpec) -> Scenario:
+    if spec.scenario is not None:
+        return load_scenario(spec.scenario)
+    return default_scenario(spec.robot, spec.task)
+
+
+def plan(spec: CampaignSpec) -> tuple[Scenario, list[PlantSample], list[PlannedRun]]:
+    """The plants and the runs of a campaign (every name checked)."""
+    for c in spec.controllers:
+        controller_class(c)
+    base = base_scenario(spec)
+    robot = resolve_robot(base)
+    plants = sample_plants(spec, base, robot)
+    duration = spec.duration_s or base.task.duration_s
+    runs = []
+    for p in plants:
+        sc = p.scenario.to_dict()
+        for c in spec.controllers:
+            gains = dict(base.controllers.get(c, {}))
+            runs.append(PlannedRun(run_key(sc, c, gains, duration), p, c, gains, duration))
+    return base, plants, runs
+
+
+@dataclass
+class CampaignRun:
+    spec: CampaignSpec
+    plants: list[PlantSample]
+    planned: list[PlannedRun]
+    records: list[dict]
+    ran_now: int
+    wall_s: float
+    workers: int
+    cut_lines: int = 0  # lines of the store cut short by a kill (ignored; their runs redone)
+
+    @property
+    def complete(self) -> bool:
+        done = {r["key"] for r in self.records}
+        return all(p.key in done for p in self.planned)
+
+
+def run_robustness(
+    spec: CampaignSpec,
+    folder: Path,
+    *,
+    engine: str = "process",
+    workers: int | None = None,
+    address: str | None = None,
+    progress: Callable[[int, int, dict, float], None] | None = None,
+) -> CampaignRun:
+    """Run the campaign's missing runs into ``folder`` (its store); see the module docstring."""
+    from cobot_uk.experiments.campaign import default_workers
+
+    _, plants, planned = plan(spec)
+    Path(folder).mkdir(parents=True, exist_ok=True)
+    store = RunStore(folder)
+    done = store.done()
+    todo = [p for p in planned if p.key not in done]
+    jobs = [Job(p.plant.scenario, p.controller, p.gains, p.duration_s, reduce=summarise)
+            for p in todo]  # fmt: skip
+    workers = workers or default_workers()
+    t0 = time.perf_counter()
+    count = [0]
+    # a finished job is matched to its run by (plant scenario name, controller): both unique
+    lookup = {(p.plant.scenario.name, p.controller): p for p in todo}
+
+    def finished(n_done: int, total: int, summary: dict) -> None:
+        p = lookup[(summary["scenario"], summary["controller"])]
+        record = {"key": p.key, "plant": p.plant.index, "plant_seed": p.plant.seed,
+                  "controller": p.controller, "gains": p.gains, "duration_s": p.duration_s,
+                  "code": code_version()}  # fmt: skip
+        record.update({k: summary[k] for k in ("completed", "steps", "message", "metrics")})
+        store.append(record)
+        count[0] += 1
+        if progress is not None:
+            progress(n_done, total, record, time.perf_counter() - t0)
+
+    if jobs:
+        run_campaign(jobs, engine=engine, workers=workers, progress=finished, address=address)
+    records = [r for r in store.records() if r["key"] in {p.key for p in planned}]
+    return CampaignRun(spec, plants, planned, records, count[0], time.perf_counter() - t0,
+                       workers, store.skipped_lines)  # fmt: skip

@@ -1,0 +1,172 @@
+"""A campaign as data: which arm, task and controllers, how many plants, and how each uncertain
+parameter of the plant is distributed.
+
+Every distribution is ``uniform`` between ``low`` and ``high``. ``payload_kg`` may give
+``high = "rated"`` (the arm's rated payload). The ``*_scale`` parameters multiply the nominal
+value, drawn for every joint (``friction_scale``, ``R_scale``, ``L_scale``, ``k_t_scale``) or
+for every link (``link_mass_scale``: each link's mass and inertia), independently. The
+disturbance is a sine on every joint with a drawn amplitude [N m], frequency [Hz] and phase.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from cobot_uk import validation as v
+from cobot_uk.errors import InvalidParameterError, ScenarioError
+
+# parameter -> (what it acts on, per joint / per link / once, unit)
+PARAMETERS: dict[str, tuple[str, str, str]] = {
+    "payload_kg": ("plant.payload_kg", "once", "kg"),
+    "link_mass_scale": ("each link's mass and inertia", "per link", "-"),
+    "friction_scale": ("plant.modules f_c, f_s, f_v", "per joint", "-"),
+    "R_scale": ("plant.modules R", "per joint", "-"),
+    "L_scale": ("plant.modules L", "per joint", "-"),
+    "k_t_scale": ("plant.modules k_t", "per joint", "-"),
+    "disturbance_amplitude": (
+        "plant.disturbance amplitude (a sine on every joint)",
+        "once",
+        "N m",
+    ),
+    "disturbance_frequency_hz": ("plant.disturbance frequency", "once", "Hz"),
+}
+# the issue's ranges: payload 0 to rated, links +-20 %, friction +-50 %, motor +-10 %
+DEFAULTS: dict[str, tuple[float | str, float | str]] = {
+    "payload_kg": (0.0, "rated"),
+    "link_mass_scale": (0.8, 1.2),
+    "friction_scale": (0.5, 1.5),
+    "R_scale": (0.9, 1.1),
+    "L_scale": (0.9, 1.1),
+    "k_t_scale": (0.9, 1.1),
+    "disturbance_amplitude": (0.0, 1.0),
+    "disturbance_frequency_hz": (0.2, 2.0),
+}
+
+
+@dataclass(frozen=True)
+class Distribution:
+    """``uniform(low, high)``; ``high = "rated"`` for the payload (the arm's rating)."""
+
+    low: float
+    high: float | str
+
+    def bounds(self, rated: float | None, name: str) -> tuple[float, float]:
+        high = self.high
+        if high == "rated":
+            if rated is None:
+                raise InvalidParameterError(
+                    f"distributions.{name}: high = 'rated', but the arm has no rated payload; "
+                    "give a number"
+                )
+            high = rated
+        return float(self.low), float(high)
+
+
+def _distribution(name: str, data: Any, where: str) -> Distribution:
+    key = f"{where}distributions.{name}"
+    if name not in PARAMETERS:
+        raise ScenarioError(f"unknown key {name!r} in {key.rsplit('.', 1)[0]}; allowed: "
+                            f"{', '.join(PARAMETERS)}")  # fmt: skip
+    if isinstance(data, dict):
+        v.check_keys(key, data, ["low", "high"])
+        low, high = data.get("low"), data.get("high")
+    elif isinstance(data, (list, tuple)) and len(data) == 2:
+        low, high = data
+    else:
+        raise ScenarioError(f"{key} must be [low, high] or {{ low = ..., high = ... }}, got "
+                            f"{data!r}")  # fmt: skip
+    low = v.real(f"{key}.low", low)
+    if high != "rated":
+        high = v.real(f"{key}.high", high)
+        if high < low:
+            raise InvalidParameterError(f"{key}: high {high:g} is below low {low:g}")
+    elif name != "payload_kg":
+        raise InvalidParameterError(f"{key}.high = 'rated' is for payload_kg only")
+    if name.endswith("_scale") and low <= 0:
+        raise InvalidParameterError(f"{key}.low must be > 0 (a scale factor), got {low:g}")
+    if name in ("payload_kg", "disturbance_amplitude") and low < 0:
+        raise InvalidParameterError(f"{key}.low must be >= 0, got {low:g}")
+    if name == "disturbance_frequency_hz" and low <= 0:
+        raise InvalidParameterError(f"{key}.low must be > 0 Hz, got {low:g}")
+    return Distribution(low, high)
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """What a campaign runs; see the module docstring for the distributions."""
+
+    robot: str = "panda"
+    task: str = "sine"
+    controllers: tuple[str, ...] = ("uk-arc", "uk-arc-bl", "pid", "smc", "asmc", "ctc")
+    samples: int = 20
+    seed: int = 0
+    scenario: str | None = None  # a scenario file in place of scenarios/<robot>_<task>.toml
+    duration_s: float | None = None  # default: the scenario's
+    # a run whose max error exceeds this (deg for joint tasks, mm for end-effector tasks)
+    # counts as failed, as does a diverged one
+    error_bound: float = 5.0
+    distributions: dict[str, Distribution] = field(
+        default_factory=lambda: {k: Distribution(*b) for k, b in DEFAULTS.items()}
+    )
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.robot, str) or not isinstance(self.task, str):
+            raise InvalidParameterError("campaign.robot and campaign.task must be names")
+        if (
+            isinstance(self.controllers, str)
+            or not self.controllers
+            or not all(isinstance(c, str) and c for c in self.controllers)
+        ):
+            raise InvalidParameterError(
+                f"campaign.controllers must be a list of controller names, got {self.controllers!r}"
+            )
+        repeated = sorted({c for c in self.controllers if self.controllers.count(c) > 1})
+        if repeated:
+            raise InvalidParameterError(f"campaign.controllers names {repeated} twice")
+        v.positive_int("campaign.samples", self.samples)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise InvalidParameterError(f"campaign.seed must be an integer >= 0, got {self.seed!r}")
+        if self.duration_s is not None:
+            v.positive("campaign.duration_s", self.duration_s)
+        v.positive("campaign.error_bound", self.error_bound)
+        if not math.isfinite(self.error_bound):
+            raise InvalidParameterError("campaign.error_bound must be finite")
+
+
+def campaign_from_mapping(data: dict[str, Any], where: str = "") -> CampaignSpec:
+    """A :class:`CampaignSpec` from ``{"campaign": {...}, "distributions": {...}}``."""
+    prefix = f"{where}: " if where else ""
+    try:
+        v.check_keys(where or "campaign file", data, ["campaign", "distributions"])
+        top = data.get("campaign", {})
+        if not isinstance(top, dict):
+            raise ScenarioError("[campaign] must be a table")
+        dists = dict(DEFAULTS)
+        given = data.get("distributions", {})
+        if not isinstance(given, dict):
+            raise ScenarioError("[distributions] must be a table")
+        out = {k: Distribution(*b) for k, b in dists.items()}
+        for name, value in given.items():
+            out[name] = _distribution(name, value, "")
+        kwargs = dict(top)
+        if "controllers" in kwargs and isinstance(kwargs["controllers"], list):
+            kwargs["controllers"] = tuple(kwargs["controllers"])
+        v.check_keys("[campaign]", kwargs, ["robot", "task", "controllers", "samples", "seed",
+                                            "scenario", "duration_s", "error_bound"])  # fmt: skip
+        return CampaignSpec(**kwargs, distributions=out)
+    except (ScenarioError, InvalidParameterError) as exc:
+        raise ScenarioError(f"{prefix}{exc}") from exc
+
+
+def load_campaign(path: str | Path) -> CampaignSpec:
+    """Read a campaign TOML file (``[campaign]`` and ``[distributions]``)."""
+    path = Path(path)
+    spec = campaign_from_mapping(v.read_toml(path, "campaign"), where=str(path))
+    if spec.scenario is not None and not Path(spec.scenario).is_absolute():
+        from dataclasses import replace
+
+        spec = replace(spec, scenario=str(path.resolve().parent / spec.scenario))
+    return spec

@@ -1,0 +1,96 @@
+"""The finished runs of a campaign, one JSON line each, appended as they finish.
+
+A run is keyed by a hash of what it ran: the plant's scenario, the controller, its gains, the
+duration and the code's version (a hash of the package's source), so that a resumed campaign
+redoes nothing that finished and never mixes in a run made by other code or another plant.
+A line cut short by a kill is ignored (and said so) when the store is read back.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import cobot_uk
+
+STORE_FILE = "runs.jsonl"
+
+
+# parts of the package that do not change a run's numbers: the command lines, the viewer, the
+# reports of a campaign
+NOT_IN_VERSION = ("cli", "viewer", "campaigns/report.py")
+
+
+@functools.cache
+def code_version() -> str:
+    """The package version and a hash of the package's source files that make a run's numbers
+    (all but :data:`NOT_IN_VERSION`)."""
+    root = Path(cobot_uk.__file__).resolve().parent
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        rel = path.relative_to(root).as_posix()
+        if any(rel == part or rel.startswith(f"{part}/") for part in NOT_IN_VERSION):
+            continue
+        h.update(str(path.relative_to(root)).encode())
+        h.update(path.read_bytes())
+    return f"{getattr(cobot_uk, '__version__', '0')}+{h.hexdigest()[:12]}"
+
+
+def _canonical(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _canonical(v) for k, v in sorted(obj.items())}
+    if isinstance(obj, (list, tuple)):
+        return [_canonical(v) for v in obj]
+    if isinstance(obj, float):
+        return repr(obj)
+    return obj
+
+
+def run_key(scenario_dict: dict, controller: str, gains: dict, duration_s: float) -> str:
+    doc = {"scenario": scenario_dict, "controller": controller, "gains": gains,
+           "duration_s": duration_s, "code": code_version()}  # fmt: skip
+    text = json.dumps(_canonical(doc), sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+class RunStore:
+    """``runs.jsonl`` in a campaign folder: :meth:`done` keys, :meth:`append` a finished run."""
+
+    def __init__(self, folder: Path):
+        self.path = Path(folder) / STORE_FILE
+        self.skipped_lines = 0
+
+    def records(self) -> list[dict]:
+        if not self.path.exists():
+            return []
+        out, self.skipped_lines = [], 0
+        with self.path.open() as fh:
+            for line in fh:
+                try:
+                    rec = json.loads(line)
+                except json.JSONDecodeError:  # a line cut by a kill
+                    self.skipped_lines += 1
+                    continue
+                if isinstance(rec, dict) and "key" in rec:
+                    out.append(rec)
+        return out
+
+    def done(self) -> set[str]:
+        return {r["key"] for r in self.records()}
+
+    def append(self, record: dict) -> None:
+        line = json.dumps(record, allow_nan=False) + "\n"
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if self.path.exists() and self.path.stat().st_size:
+            with self.path.open("rb") as fh:  # a line cut by a kill: start on a fresh line
+                fh.seek(-1, os.SEEK_END)
+                if fh.read(1) != b"\n":
+                    line = "\n" + line
+        with self.path.open("a") as fh:
+            fh.write(line)
+            fh.flush()
+            os.fsync(fh.fileno())

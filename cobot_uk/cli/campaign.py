@@ -1,0 +1,187 @@
+"""``campaign.py``: a robustness campaign, every controller on N sampled uncertain plants.
+
+    python scripts/campaign.py --robot panda --task sine --samples 200 --out runs/campaign
+    python scripts/campaign.py --campaign scenarios/campaigns/panda_sine.toml --out DIR
+
+The plants' distributions are data (a campaign file, or the defaults: payload 0 to the arm's
+rating, links +-20 %, friction +-50 %, motor R, L, k_t +-10 %, a sine disturbance of drawn
+amplitude and frequency, the encoders' offsets from each plant's seed). Runs are appended to
+``DIR/runs.jsonl`` as they finish: running the same command again resumes, redoing nothing
+that finished (a run is keyed by its plant, controller, gains and the code's version).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import time
+from dataclasses import asdict, replace
+from pathlib import Path
+
+from cobot_uk.cli.common import EXIT_STATUS_HELP, guarded, positive_int
+from cobot_uk.errors import ScenarioError
+from cobot_uk.outputs import FolderLock, write_text_atomic
+
+BACKENDS = ("process", "ray", "serial")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from cobot_uk.experiments.campaign import default_workers
+
+    p = argparse.ArgumentParser(prog="campaign.py", description=__doc__.split("\n")[0],
+                                epilog=EXIT_STATUS_HELP)  # fmt: skip
+    p.add_argument("--campaign", type=Path, help="campaign TOML file ([campaign], "
+                   "[distributions]); the flags below override it")  # fmt: skip
+    p.add_argument("--robot")
+    p.add_argument("--task")
+    p.add_argument("--controllers", help="comma-separated (default: uk-arc,uk-arc-bl,pid,smc,"
+                   "asmc,ctc)")  # fmt: skip
+    p.add_argument("--samples", type=positive_int("--samples"), help="plants (default 20)")
+    p.add_argument("--seed", type=positive_int("--seed", minimum=0), help="campaign seed")
+    p.add_argument("--duration", type=float, help="seconds per run (default: the scenario's)")
+    p.add_argument(
+        "--error-bound",
+        type=float,
+        help="max error beyond which a run counts as failed (deg or mm; default 5)",
+    )
+    p.add_argument("--out", type=Path, required=True, help="campaign folder (resumed if it "
+                   "holds this campaign)")  # fmt: skip
+    p.add_argument("--overwrite", action="store_true",
+                   help="start afresh in a folder that holds another campaign")  # fmt: skip
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="process",
+        help="local processes on all cores (default), Ray, or one process",
+    )
+    p.add_argument("--address", help="with --backend ray: an existing cluster's address")
+    p.add_argument("--workers", type=positive_int("--workers"), default=default_workers())
+    p.add_argument("--no-plots", action="store_true")
+    return p
+
+
+def resolve_spec(a: argparse.Namespace):
+    from cobot_uk.campaigns import CampaignSpec, load_campaign
+
+    spec = load_campaign(a.campaign) if a.campaign is not None else CampaignSpec()
+    changes = {}
+    for flag, key in (("robot", "robot"), ("task", "task"), ("samples", "samples"),
+                      ("seed", "seed"), ("duration", "duration_s"),
+                      ("error_bound", "error_bound")):  # fmt: skip
+        if getattr(a, flag) is not None:
+            changes[key] = getattr(a, flag)
+    if a.controllers is not None:
+        changes["controllers"] = tuple(c.strip() for c in a.controllers.split(",") if c.strip())
+    try:
+        spec = replace(spec, **changes)
+    except Exception as exc:  # the spec's own checks, named by their field
+        raise ScenarioError(f"campaign: {exc}") from exc
+    if a.address and a.backend != "ray":
+        raise ScenarioError("--address goes with --backend ray")
+    return spec
+
+
+def _spec_doc(spec) -> dict:
+    doc = asdict(spec)
+    doc["distributions"] = {k: asdict(d) for k, d in spec.distributions.items()}
+    return json.loads(json.dumps(doc))  # as it reads back from campaign.json
+
+
+def prepare_folder(out: Path, spec, overwrite: bool) -> str:
+    """``out`` ready for ``spec``: new, or resumed (the same campaign, perhaps more plants);
+    another campaign there is refused unless ``overwrite``."""
+    doc = _spec_doc(spec)
+    meta = out / "campaign.json"
+    if out.exists() and not out.is_dir():
+        raise ScenarioError(f"--out {out}: exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()):
+        if not meta.is_file():
+            if not overwrite:
+                raise ScenarioError(f"--out {out}: the folder is not empty and holds no campaign; "
+                                    "choose another or add --overwrite")  # fmt: skip
+        else:
+            old = json.loads(meta.read_text())
+            same = {k: v for k, v in old.items() if k != "samples"} == {
+                k: v for k, v in doc.items() if k != "samples"}  # fmt: skip
+            if same:
+                return "resume"
+            if not overwrite:
+                diff = sorted(k for k in doc if old.get(k) != doc[k])
+                raise ScenarioError(f"--out {out} holds another campaign (it differs in "
+                                    f"{', '.join(diff)}); choose another folder or add "
+                                    "--overwrite to start afresh")  # fmt: skip
+        shutil.rmtree(out)
+    out.mkdir(parents=True, exist_ok=True)
+    return "new"
+
+
+@guarded
+def main(argv: list[str] | None = None) -> int:
+    a = build_parser().parse_args(argv)
+    from cobot_uk.campaigns.report import write_report
+    from cobot_uk.campaigns.run import plan, run_robustness
+    from cobot_uk.campaigns.store import RunStore
+
+    spec = resolve_spec(a)
+    _, plants, planned = plan(spec)  # every name, distribution and plant checked first
+    unit = "mm" if planned and planned[0].plant.scenario.task.task_space else "deg"
+    with FolderLock(a.out):
+        mode = prepare_folder(a.out, spec, a.overwrite)
+        write_text_atomic(a.out / "campaign.json", json.dumps(_spec_doc(spec), indent=2))
+        done = len(RunStore(a.out).done() & {p.key for p in planned})
+        total = len(planned)
+        print(
+            f"{spec.robot} / {spec.task}: {spec.samples} plants x {len(spec.controllers)} "
+            f"controllers = {total} runs, {a.backend} backend, {a.workers} workers"
+            + (f"; resuming: {done} already done" if mode == "resume" else ""),
+            flush=True,
+        )
+        todo = total - done
+        t0 = time.perf_counter()
+
+        def progress(k, n, record, elapsed):
+            left = elapsed / k * (n - k)
+            m = record["metrics"]
+            flag = "" if record["completed"] else "  (diverged)"
+            print(
+                f"[{done + k}/{total}] plant {record['plant']:4d} {record['controller']:10s} "
+                f"max {m.get('max_error') or float('nan'):8.3g} {unit}{flag}   "
+                f"{elapsed:6.0f} s, ~{left:.0f} s left",
+                file=sys.stderr,
+                flush=True,
+            )
+
+        try:
+            run = run_robustness(spec, a.out, engine=a.backend, workers=a.workers,
+                                 address=a.address, progress=progress)  # fmt: skip
+        except KeyboardInterrupt:
+            from cobot_uk.campaigns.run import CampaignRun
+
+            records = [r for r in RunStore(a.out).records() if r["key"] in
+                       {p.key for p in planned}]  # fmt: skip
+            partial = CampaignRun(spec, plants, planned, records, 0, 0.0, a.workers)
+            if records:
+                write_report(partial, a.out, unit, plots=False)
+            print(f"\ninterrupted: {len(records)} of {total} runs are kept in {a.out}/"
+                  "runs.jsonl; run the same command to resume", file=sys.stderr)  # fmt: skip
+            raise
+        wall = time.perf_counter() - t0
+        if run.cut_lines:
+            print(f"note: {run.cut_lines} line(s) of runs.jsonl cut short by a kill were ignored "
+                  "and their runs redone", file=sys.stderr)  # fmt: skip
+        written = write_report(run, a.out, unit, plots=not a.no_plots)
+    print((a.out / "summary.md").read_text())
+    if run.ran_now:
+        rate = run.ran_now / wall * 60.0
+        print(f"{run.ran_now} plant-runs in {wall:.0f} s: {rate:.1f} plant-runs per minute with "
+              f"{a.workers} worker(s) ({a.backend})")  # fmt: skip
+    else:
+        print(f"nothing to run: all {total} runs were done ({todo} left)")
+    print(f"wrote {', '.join(p.name for p in written)} into {a.out}/")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

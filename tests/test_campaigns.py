@@ -1,0 +1,199 @@
+"""Robustness campaigns: the same plants for every controller, failures counted, resumable,
+the same numbers on every backend."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cobot_uk.campaigns import CampaignSpec, Distribution, sample_plants
+from cobot_uk.campaigns.report import summary, write_report
+from cobot_uk.campaigns.run import plan, run_robustness
+from cobot_uk.campaigns.spec import DEFAULTS, campaign_from_mapping
+from cobot_uk.campaigns.store import RunStore
+from cobot_uk.errors import CobotUKError, ScenarioError
+from cobot_uk.scenario.build import build_simulation, resolve_robot
+from cobot_uk.scenario.defaults import default_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _spec(**kw):
+    dist = {k: Distribution(*b) for k, b in DEFAULTS.items()}
+    dist["payload_kg"] = Distribution(0.0, 1.0)  # the bench has no maker's rating
+    base = dict(robot="joint_module", task="sine", controllers=("uk-arc", "pid"), samples=4,
+                duration_s=0.5, distributions=dist)  # fmt: skip
+    base.update(kw)
+    return CampaignSpec(**base)
+
+
+def test_plants_are_drawn_within_their_ranges_and_do_not_depend_on_the_sample_count():
+    sc = default_scenario("panda", "sine")
+    robot = resolve_robot(sc)
+    spec = CampaignSpec(samples=30)
+    plants = sample_plants(spec, sc, robot)
+    keys = ("payload_kg", "disturbance_amplitude", "disturbance_frequency_hz")
+    p = np.array([[x.parameters[k] for k in keys] for x in plants])
+    assert p[:, 0].min() >= 0 and p[:, 0].max() <= 3.0 and p[:, 0].max() > 1.5  # 0 to rated
+    assert p[:, 2].min() >= 0.2 and p[:, 2].max() <= 2.0
+    fr = [v for x in plants for k, v in x.parameters.items() if k.startswith("friction_scale.")]
+    ms = [v for x in plants for k, v in x.parameters.items() if k.startswith("link_mass_scale.")]
+    assert 0.5 <= min(fr) < 0.6 and 1.4 < max(fr) <= 1.5  # +-50 %
+    assert 0.8 <= min(ms) < 0.85 and 1.15 < max(ms) <= 1.2  # +-20 %
+    again = sample_plants(replace(spec, samples=5), sc, robot)
+    assert [x.parameters for x in again] == [x.parameters for x in plants[:5]]
+    assert len({x.seed for x in plants}) == 30  # each plant its own seed
+
+
+def test_the_drawn_parameters_are_the_plant_that_runs():
+    sc = default_scenario("panda", "sine")
+    robot = resolve_robot(sc)
+    plant = sample_plants(CampaignSpec(samples=1), sc, robot)[0]
+    sim = build_simulation(plant.scenario, "pid")
+    base = build_simulation(sc, "pid")
+    for j, name in enumerate(robot.joint_names):
+        s = plant.parameters[f"friction_scale.{name}"]
+        assert sim.actuator.modules[j].friction.f_c == pytest.approx(
+            base.actuator.modules[j].friction.f_c / sc.plant.friction_scale * s)  # fmt: skip
+        k = plant.parameters[f"k_t_scale.{name}"]
+        assert sim.actuator.modules[j].motor.k_t == pytest.approx(robot.modules[j].motor.k_t * k)
+    # the controllers are told the nominal model: the drive constants are the robot's
+    assert [m.motor.k_t for m in sim.actuator.drive_modules] == [m.motor.k_t for m in
+                                                                  robot.modules]  # fmt: skip
+    assert sim.plant.disturbance.kind == "sine"
+    assert sim.plant.disturbance.amplitude == pytest.approx(
+        plant.parameters["disturbance_amplitude"]
+    )
+
+
+def test_every_controller_meets_the_same_plants_and_a_resume_redoes_nothing(tmp_path):
+    spec = _spec()
+    run = run_robustness(spec, tmp_path, engine="serial")
+    assert run.ran_now == 8 and run.complete
+    by = {}
+    for r in run.records:
+        by.setdefault(r["plant"], set()).add((r["plant_seed"], r["controller"]))
+    assert all(len({s for s, _ in v}) == 1 and len(v) == 2 for v in by.values())
+    again = run_robustness(replace(spec, samples=6), tmp_path, engine="serial")
+    assert again.ran_now == 4 and len(again.records) == 12  # only the two new plants ran
+    lines = (tmp_path / "runs.jsonl").read_text().splitlines()
+    assert len(lines) == 12
+
+
+def test_a_line_cut_by_a_kill_is_reported_and_the_run_is_redone(tmp_path):
+    spec = _spec(samples=2)
+    run_robustness(spec, tmp_path, engine="serial")
+    store = tmp_path / "runs.jsonl"
+    lines = store.read_text().splitlines()
+    store.write_text("\n".join(lines[:-1]) + "\n" + lines[-1][:40])  # the last write cut short
+    again = run_robustness(spec, tmp_path, engine="serial")
+    assert again.cut_lines == 1 and again.ran_now == 1  # the cut run is redone, only it
+    assert len(RunStore(tmp_path).records()) == 4 and again.complete
+
+
+def test_failures_are_counted_and_listed_not_dropped(tmp_path):
+    spec = _spec(error_bound=1e-3)  # no run tracks a 60 deg sine within a thousandth of a degree
+    run = run_robustness(spec, tmp_path, engine="serial")
+    stats = summary(run)
+    assert stats["pid"]["failed"] == 4 and stats["pid"]["failure_rate"] == 1.0
+    assert (
+        stats["pid"]["failed_plants"] == [0, 1, 2, 3] and stats["pid"]["stats"]["rms_error"] is None
+    )
+    loose = summary(replace(run, spec=replace(spec, error_bound=1e3)))
+    assert loose["pid"]["failed"] == 0 and loose["pid"]["stats"]["rms_error"]["worst"] > 0
+    written = {p.name for p in write_report(run, tmp_path, plots=False)}
+    assert {"runs.csv", "plants.csv", "summary.json", "summary.md"} <= written
+    rows = (tmp_path / "runs.csv").read_text().splitlines()
+    assert len(rows) == 1 + 8 and all(",True," in r for r in rows[1:])  # failed, still listed
+
+
+def test_process_and_serial_give_the_same_numbers(tmp_path):
+    spec = _spec(samples=2)
+    a = run_robustness(spec, tmp_path / "a", engine="serial")
+    b = run_robustness(spec, tmp_path / "b", engine="process", workers=2)
+    key = lambda rs: {(r["plant"], r["controller"]): r["metrics"] for r in rs}  # noqa: E731
+    assert key(a.records) == key(b.records)
+
+
+@pytest.mark.slow
+def test_ray_gives_the_same_numbers_as_local_processes(tmp_path):
+    pytest.importorskip("ray", reason="Ray is the optional engine")
+    spec = _spec(samples=2)
+    a = run_robustness(spec, tmp_path / "a", engine="process", workers=2)
+    b = run_robustness(spec, tmp_path / "b", engine="ray", workers=2)
+    key = lambda rs: {(r["plant"], r["controller"]): r["metrics"] for r in rs}  # noqa: E731
+    assert key(a.records) == key(b.records) and len(a.records) == 4
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        ({"campaign": {"samples": 0}}, "campaign.samples must be a positive integer"),
+        ({"campaign": {"controllers": ["pid", "pid"]}}, "names \\['pid'\\] twice"),
+        ({"distributions": {"payload": [0, 1]}}, "unknown key 'payload'"),
+        ({"distributions": {"friction_scale": [1.5, 0.5]}}, "high 0.5 is below low 1.5"),
+        ({"distributions": {"R_scale": [0.0, 1.1]}}, "R_scale.low must be > 0"),
+        ({"distributions": {"L_scale": [0.9, "rated"]}}, "'rated' is for payload_kg only"),
+        ({"campaign": {"robto": "x"}}, "unknown key\\(s\\) 'robto'"),
+    ],
+)
+def test_bad_campaign_files_name_the_field(data, message):
+    with pytest.raises(ScenarioError, match=message):
+        campaign_from_mapping(data)
+
+
+def test_unknown_controller_is_refused_before_any_run(tmp_path):
+    with pytest.raises(CobotUKError, match="unknown controller 'pdi'"):
+        plan(_spec(controllers=("pdi",)))
+
+
+def _cli(*args, **kw):
+    return subprocess.run([sys.executable, str(ROOT / "scripts" / "campaign.py"), *args],
+                          capture_output=True, text=True, **kw)  # fmt: skip
+
+
+def test_the_cli_runs_resumes_and_refuses_another_campaign_in_the_folder(tmp_path):
+    out = tmp_path / "c"
+    common = ["--robot", "panda", "--samples", "2", "--duration", "0.3", "--controllers",
+              "uk-arc,pid", "--out", str(out), "--no-plots"]  # fmt: skip
+    first = _cli(*common)
+    assert first.returncode == 0, first.stderr
+    assert "plant-runs per minute" in first.stdout
+    assert {"runs.jsonl", "runs.csv", "runs.parquet", "summary.md", "campaign.json"} <= {
+        p.name for p in out.iterdir()}  # fmt: skip
+    second = _cli(*common)
+    assert second.returncode == 0 and "nothing to run" in second.stdout
+    other = _cli(*[x if x != "panda" else "ur5" for x in common])
+    assert other.returncode == 2 and "holds another campaign (it differs in robot)" in other.stderr
+    assert len((out / "runs.jsonl").read_text().splitlines()) == 4
+
+
+def test_an_interrupted_campaign_keeps_its_finished_runs_and_resumes(tmp_path):
+    out = tmp_path / "c"
+    args = ["--robot", "panda", "--samples", "6", "--duration", "2", "--controllers",
+            "uk-arc,pid", "--out", str(out), "--no-plots", "--workers", "1"]  # fmt: skip
+    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "campaign.py"), *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    seen = 0
+    for line in proc.stderr:  # wait for three finished runs
+        seen += line.startswith("[")
+        if seen >= 3:
+            break
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "Traceback" not in err
+    kept = len((out / "runs.jsonl").read_text().splitlines())
+    assert 3 <= kept < 12
+    assert not (out.parent / f".{out.name}.lock").exists()
+    t0 = time.monotonic()
+    again = _cli(*args)
+    assert again.returncode == 0, again.stderr
+    assert again.stderr.count("\n[") + again.stderr.startswith("[") == 12 - kept
+    summary_doc = json.loads((out / "summary.json").read_text())
+    assert summary_doc["pid"]["runs"] == 6 and time.monotonic() - t0 < 120
