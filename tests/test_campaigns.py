@@ -197,3 +197,14 @@ def test_an_interrupted_campaign_keeps_its_finished_runs_and_resumes(tmp_path):
     assert again.stderr.count("\n[") + again.stderr.startswith("[") == 12 - kept
     summary_doc = json.loads((out / "summary.json").read_text())
     assert summary_doc["pid"]["runs"] == 6 and time.monotonic() - t0 < 120
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "scenarios" / "campaigns").glob("*.toml")),
+                         ids=lambda p: p.stem)  # fmt: skip
+def test_the_shipped_campaigns_load_and_their_plants_build(path):
+    from cobot_uk.campaigns import load_campaign
+
+    spec = replace(load_campaign(path), samples=2)
+    _, plants, runs = plan(spec)
+    assert len(runs) == 2 * len(spec.controllers) and spec.seed != 1000  # held out from tuning
+    assert build_simulation(plants[1].scenario, spec.controllers[0]).run(0.02).completed

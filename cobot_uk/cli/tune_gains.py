@@ -53,8 +53,17 @@ SCORE_TABLES = {
 }
 
 
-def rule_meta(tuned_on: str, budget: int, seed: int) -> dict:
+def rule_meta(tuned_on: str, budget: int, seed: int, plants: int = 0, plant_seed: int = 1000,
+              tune_on_path: str | None = None) -> dict:  # fmt: skip
     """The ``[tuning]`` table written with the gains: how they were obtained."""
+    if plants:
+        tuned_on = (f"{tuned_on} on {plants} training plants (the campaigns' distributions, "
+                    f"seed {plant_seed}; evaluation campaigns use other seeds)")  # fmt: skip
+    command = f"python scripts/tune_gains.py --budget {budget} --seed {seed}"
+    if tune_on_path:
+        command += f" --tune-on {tune_on_path}"
+    if plants:
+        command += f" --train-plants {plants} --train-seed {plant_seed}"
     return {
         "note": "Every controller's gains come from the same rule: the same search, with "
         "the same budget, on the same tuning scenario, through the same actuator and limits.",
@@ -63,7 +72,7 @@ def rule_meta(tuned_on: str, budget: int, seed: int) -> dict:
         "tuned_on": tuned_on,
         "budget": budget,
         "seed": seed,
-        "command": f"python scripts/tune_gains.py --budget {budget} --seed {seed}",
+        "command": command,
     }
 
 
@@ -288,9 +297,23 @@ def _ctrl_c_blocked() -> Iterator[None]:
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
+def training_set(scenario: Scenario, plants: int, seed: int) -> list[Scenario]:
+    """The scenario itself (``plants = 0``), or ``plants`` plants sampled from it with the
+    campaigns' default distributions and seed ``seed`` (keep that seed apart from the
+    evaluation campaigns' so that their plants stay held out)."""
+    if plants == 0:
+        return [scenario]
+    from cobot_uk.campaigns import CampaignSpec, sample_plants
+    from cobot_uk.scenario.build import resolve_robot
+
+    spec = CampaignSpec(samples=plants, seed=seed)
+    return [p.scenario for p in sample_plants(spec, scenario, resolve_robot(scenario))]
+
+
 def _tune_one(args) -> SearchResult:
-    scenario_path, controller, budget, seed = args
-    return tune(load_scenario(scenario_path), controller, budget=budget, seed=seed)
+    scenario_path, controller, budget, seed, plants, plant_seed = args
+    train = training_set(load_scenario(scenario_path), plants, plant_seed)
+    return tune(train, controller, budget=budget, seed=seed)
 
 
 def _children(pid: int) -> list[int]:
@@ -318,7 +341,8 @@ def _stop(pool: ProcessPoolExecutor) -> None:
     pool.shutdown(wait=False, cancel_futures=True)
 
 
-def tune_all(tune_on: Path, names: list[str], budget: int, seed: int, workers: int):
+def tune_all(tune_on: Path, names: list[str], budget: int, seed: int, workers: int,
+             plants: int = 0, plant_seed: int = 1000):  # fmt: skip
     """Tune each controller in a worker process; one line per controller as it finishes.
 
     A worker's :class:`CobotUKError` is bad input (exit 2), any other error or a worker that
@@ -330,7 +354,8 @@ def tune_all(tune_on: Path, names: list[str], budget: int, seed: int, workers: i
     try:
         with _ctrl_c_blocked():  # the workers start with Ctrl-C blocked: it is the parent's
             futures: dict[str, Future] = {
-                name: pool.submit(_tune_one, (tune_on, name, budget, seed)) for name in names
+                name: pool.submit(_tune_one, (tune_on, name, budget, seed, plants, plant_seed))
+                for name in names
             }
         results = []
         for name, future in futures.items():
@@ -456,9 +481,23 @@ def parser() -> argparse.ArgumentParser:
                    help="closed-loop runs per controller (default: 200)")  # fmt: skip
     p.add_argument("--seed", type=positive_int("--seed", minimum=0), default=0,
                    help="the search's seed (default: 0)")  # fmt: skip
+    p.add_argument("--train-plants", type=positive_int("--train-plants", minimum=0), default=0,
+                   help="tune on this many sampled plants (mean score) instead of the tuning "
+                   "scenario's one plant (default 0: the scenario itself)")  # fmt: skip
+    p.add_argument("--train-seed", type=positive_int("--train-seed", minimum=0), default=1000,
+                   help="campaign seed of the training plants (default 1000; keep evaluation "
+                   "campaigns on other seeds)")  # fmt: skip
     p.add_argument("--workers", type=positive_int("--workers"), default=default_workers(),
                    help="worker processes (default: %(default)s)")  # fmt: skip
     return p
+
+
+def _display(path: Path) -> str:
+    """A path as the command that made the gains shows it (relative to the project)."""
+    try:
+        return path.resolve().relative_to(SHIPPED_DIR.parent).as_posix()
+    except ValueError:
+        return str(path)
 
 
 @guarded
@@ -466,13 +505,18 @@ def main(argv: list[str] | None = None) -> int:
     a = parser().parse_args(argv)
     names = controller_names(a.controller)
     scenario = read_tune_on(a.tune_on)
-    meta = rule_meta(scenario.name, a.budget, a.seed)
+    shipped = a.tune_on.resolve() == DEFAULT_TUNE_ON.resolve()
+    meta = rule_meta(scenario.name, a.budget, a.seed, a.train_plants, a.train_seed,
+                     None if shipped else _display(a.tune_on))  # fmt: skip
+    if a.train_plants:
+        training_set(scenario, a.train_plants, a.train_seed)  # checked before any tuning
     targets = read_targets(a.write, write_shipped=a.write_shipped)
     for target in targets:  # gains of another rule must not be left beside the new ones
         kept_results(target.scenario, names, meta, where=f"--write {target.path}")
 
     t0 = time.perf_counter()
-    results = tune_all(a.tune_on, names, a.budget, a.seed, a.workers)
+    results = tune_all(a.tune_on, names, a.budget, a.seed, a.workers, a.train_plants,
+                       a.train_seed)  # fmt: skip
     texts = [(t, updated_text(t, results, meta)) for t in targets]  # all made before any write
     write_all(texts)
     for target, _ in texts:

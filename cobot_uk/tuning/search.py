@@ -9,12 +9,14 @@ closed-loop run of the tuning scenario through the same actuator and limits, sco
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import minimize
 from scipy.stats import qmc
 
+from cobot_uk.errors import InvalidParameterError
 from cobot_uk.scenario import Scenario, build_simulation
 from cobot_uk.tuning.objective import Objective
 from cobot_uk.tuning.space import space_for, start_point, to_gains, to_unit
@@ -41,14 +43,21 @@ class _BudgetSpentError(Exception):
 
 
 def tune(
-    scenario: Scenario,
+    scenario: Scenario | Sequence[Scenario],
     controller: str,
     *,
     budget: int = 60,
     seed: int = 0,
     objective: Objective | None = None,
 ) -> SearchResult:
+    """The gains of ``controller`` by the rule above. ``scenario``: the tuning scenario, or a
+    training set of them (sampled plants): a candidate's score is then the mean over the set,
+    and ``budget`` counts candidates (each runs once on every scenario of the set)."""
     objective = objective or Objective()
+    scenarios = [scenario] if isinstance(scenario, Scenario) else list(scenario)
+    if not scenarios:
+        raise InvalidParameterError("tune needs at least one scenario")
+    scenario = scenarios[0]
     space = space_for(controller)
     cache: dict[tuple, float] = {}
     best = {"score": np.inf, "gains": None}
@@ -60,7 +69,8 @@ def tune(
             return cache[key]
         if len(cache) >= budget:
             raise _BudgetSpentError
-        value = objective.evaluate(build_simulation(scenario, controller, gains))
+        value = float(np.mean([objective.evaluate(build_simulation(sc, controller, gains))
+                               for sc in scenarios]))  # fmt: skip
         cache[key] = value
         if value < best["score"]:
             best["score"], best["gains"] = value, gains
