@@ -1,0 +1,1015 @@
+"""Bad input, table-driven: every bad flag, scenario file, module data and --out folder exits 2
+with one error line naming the field (and the file it came from), before anything is written.
+
+Each case runs ``run_arm.main`` in a folder of its own (the current folder too), with
+``--out <case>/out``; afterwards nothing may have been created there: no output folder, no
+``.out.tmp-*`` temporary folder, no ``.out.lock``, no ``runs/``. The library API's own cases
+(``scenario_from_mapping``, ``build_simulation``) raise the package's errors naming the field.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import pytest
+
+from cobot_uk.cli.run_arm import main
+from cobot_uk.errors import CobotUKError
+from cobot_uk.scenario import Scenario, build_simulation, scenario_from_mapping
+
+ROOT = Path(__file__).resolve().parents[1]
+IS_ROOT = hasattr(os, "geteuid") and os.geteuid() == 0
+
+# the shortest runs: one fast controller, no plots, no animation, 0.2 s (if a case were wrongly
+# accepted it would start a run: that run stays short)
+FAST = ["--controller", "pid", "--no-plots", "--no-animation"]
+JM = ["--robot", "joint_module", *FAST, "--duration", "0.2"]
+GOOD_FILE = '[robot]\nname = "joint_module"\n\n[task]\nkind = "sine"\nduration_s = 0.2\n'
+PANDA_FILE = '[robot]\nname = "panda"\n\n[task]\nkind = "sine"\nduration_s = 0.2\n'
+
+
+def tree(root: Path) -> set[str]:
+    """Every path under ``root`` (hidden ones included), relative to it."""
+    return {str(p.relative_to(root)) for p in root.rglob("*")}
+
+
+def run_main(argv: list[str]) -> int:
+    """``main(argv)``'s exit status; argparse's errors (SystemExit) included."""
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return exc.code
+
+
+def assert_one_error(err: str, expected: tuple[str, ...]) -> str:
+    """stderr holds exactly one line starting with 'error:', no traceback, and that line
+    contains every ``expected`` substring; returns that line."""
+    assert "Traceback" not in err, err
+    lines = [line for line in err.splitlines() if line.startswith("error:")]
+    assert len(lines) == 1, err
+    for part in expected:
+        assert part in lines[0], (part, lines[0])
+    return lines[0]
+
+
+class Case:
+    """One row of the table: ``argv`` (``{dir}`` and ``{scenario}`` are replaced by the case's
+    folder and the scenario file's path), the scenario file's content (text, bytes, or None: no
+    file), the substrings expected in the error line (``{scenario}``, ``{dir}`` replaced too)."""
+
+    def __init__(self, id, argv, expected, scenario=None, *, marks=(), setup=None):
+        self.id, self.argv, self.expected, self.scenario = id, argv, expected, scenario
+        self.marks, self.setup = marks, setup
+
+    def param(self):
+        return pytest.param(self, id=self.id, marks=self.marks)
+
+
+def _file(*extra):
+    """argv of a scenario file case: --scenario FILE plus ``extra`` flags."""
+    return ["--scenario", "{scenario}", *FAST, *extra]
+
+
+def _unreadable(case_dir: Path) -> None:
+    (case_dir / "s.toml").chmod(0)
+
+
+def _readonly_parent(case_dir: Path) -> None:
+    (case_dir / "ro").mkdir()
+    (case_dir / "ro").chmod(0o500)
+
+
+def _bad_modules_files(case_dir: Path) -> None:
+    (case_dir / "missing_table.toml").write_text('[modules.small]\ndescription = "no tables"\n')
+    (case_dir / "latin1.toml").write_bytes(
+        '[modules.x]\ndescription = "caf\xe9"\n'.encode("latin-1")
+    )
+    shipped = (ROOT / "models" / "joint_modules.toml").read_text()
+    negative = re.sub(r"(?m)^R = ", "R = -", shipped, count=1)  # the first module's resistance
+    assert negative != shipped
+    (case_dir / "negative.toml").write_text(negative)
+    (case_dir / "unknown_key.toml").write_text("[modules.x]\nmotr = {R = 1.0}\n")
+    (case_dir / "a_folder.toml").mkdir()
+
+
+def _modules_file_scenario(name: str) -> str:
+    return (
+        f'[robot]\nname = "panda"\noptions = {{modules_file = "{{dir}}/{name}"}}\n\n'
+        '[task]\nkind = "sine"\nduration_s = 0.2\n'
+    )
+
+
+LIBRARY_OSERROR = pytest.mark.xfail(
+    IS_ROOT,
+    strict=True,
+    reason="library: an --out whose parent passes check_target's os.access test but refuses a "
+    "new file (root in /proc or /sys) fails in OutputFolder._take_lock, before any run: exit 1 "
+    "'error: /proc/.NAME.lock: No such file or directory (the run could not write its "
+    "results)', not exit 2 naming --out",
+)
+
+CASES = [
+    # ---- the command line: accepted silently before --------------------------------------
+    Case(
+        "duplicated-controller",
+        [*JM, "--controller", "pid,ctc,pid"],
+        ("--controller", "pid", "more than once"),
+    ),
+    Case(
+        "duplicated-controller-spaces",
+        [*JM, "--controller", "ctc, ctc"],
+        ("--controller", "ctc", "more than once"),
+    ),
+    Case("no-controller", [*JM, "--controller", " , "], ("--controller", "at least one")),
+    Case(
+        "amplitude-on-step", [*JM, "--task", "step", "--amplitude", "10"], ("--amplitude", "step")
+    ),
+    Case("period-on-step", [*JM, "--task", "step", "--period", "2"], ("--period", "step")),
+    Case("period-on-p2p", [*JM, "--task", "p2p", "--period", "2"], ("--period", "p2p")),
+    Case("period-two-dt", [*JM, "--period", "0.002"], ("period_s", "2 dt")),
+    Case("period-below-two-dt", [*JM, "--period", "0.0015"], ("period_s", "2 dt")),
+    Case("period-one-dt", [*JM, "--period", "0.001"], ("period_s", "2 dt")),
+    Case(
+        "payload-1e6-joint-module",
+        [*JM, "--payload", "1e6"],
+        ("payload_kg", "joint1", "torque limit"),
+    ),
+    Case(
+        "payload-1e6-panda",
+        ["--robot", "panda", *FAST, "--duration", "0.2", "--payload", "1e6"],
+        ("payload_kg", "rated payload", "panda"),
+    ),
+    Case(
+        "payload-over-rating-panda",
+        ["--robot", "panda", *FAST, "--duration", "0.2", "--payload", "3.5"],
+        ("payload_kg", "rated payload"),
+    ),
+    Case("duration-1e5", [*JM, "--duration", "1e5"], ("100000 s", "GB", "duration")),
+    Case("duration-below-dt", [*JM, "--duration", "0.0005"], ("duration_s", "control period")),
+    Case(
+        "duration-not-multiple-of-dt",
+        [*JM, "--duration", "0.2005"],
+        ("duration_s", "whole number of control periods"),
+    ),
+    Case("size-on-joint-task", [*JM, "--size", "0.1"], ("--size", "end-effector")),
+    Case("speed-on-joint-task", [*JM, "--speed", "0.1"], ("--speed", "end-effector")),
+    Case("modules-without-urdf", [*JM, "--modules", "large"], ("--modules", "--robot")),
+    Case(
+        "missing-urdf",
+        ["--robot", "{dir}/nowhere.urdf", *FAST, "--duration", "0.2"],
+        ("--robot", "nowhere.urdf"),
+    ),
+    Case("unknown-controller", [*JM, "--controller", "pid,pdi"], ("controller", "'pdi'")),
+    # ---- --out: an OS error was exit 1 with a traceback, an empty name accepted -----------
+    Case("out-empty", [*JM, "--out", ""], ("--out",)),
+    Case("out-blank", [*JM, "--out", "   "], ("--out", "empty")),
+    Case(
+        "out-current-folder-overwrite",
+        [*JM, "--out", ".", "--overwrite"],
+        ("--out", "current folder"),
+    ),
+    Case(
+        "out-is-a-file",
+        [*JM, "--out", "{dir}/afile"],
+        ("--out", "afile", "not a folder"),
+        setup=lambda d: (d / "afile").write_text("keep me\n"),
+    ),
+    Case(
+        "out-below-a-file",
+        [*JM, "--out", "{dir}/afile/out"],
+        ("--out", "afile", "is a file"),
+        setup=lambda d: (d / "afile").write_text("keep me\n"),
+    ),
+    Case(
+        "out-deep-below-a-file",
+        [*JM, "--out", "{dir}/afile/a/b/out"],
+        ("--out", "afile", "is a file"),
+        setup=lambda d: (d / "afile").write_text("keep me\n"),
+    ),
+    Case("out-device", [*JM, "--out", os.devnull], ("--out", os.devnull, "not a folder")),
+    Case(
+        "out-not-empty",
+        [*JM, "--out", "{dir}/used"],
+        ("--out", "used", "not empty"),
+        setup=lambda d: ((d / "used").mkdir(), (d / "used" / "old.csv").write_text("1\n")),
+    ),
+    Case(
+        "out-readonly-parent",
+        [*JM, "--out", "{dir}/ro/out"],
+        ("--out", "ro", "permission"),
+        setup=_readonly_parent,
+        marks=pytest.mark.skipif(IS_ROOT, reason="root writes into read-only folders"),
+    ),
+    Case(
+        "out-proc-self",
+        [*JM, "--out", "/proc/self/out"],
+        ("--out", "/proc/self"),
+        marks=pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="no /proc"),
+    ),
+    Case(
+        "out-proc",
+        [*JM, "--out", "/proc/cobot_uk_out"],
+        ("--out", "/proc"),
+        marks=[
+            pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="no /proc"),
+            LIBRARY_OSERROR,
+        ],
+    ),
+    Case(
+        "out-sys",
+        [*JM, "--out", "/sys/cobot_uk_out"],
+        ("--out", "/sys"),
+        marks=[
+            pytest.mark.skipif(not Path("/sys/kernel").is_dir(), reason="no /sys"),
+            LIBRARY_OSERROR,
+        ],
+    ),
+    # ---- --scenario: OS errors, empty / binary / non-UTF-8 files ------------------------
+    Case(
+        "scenario-missing", [*JM, "--scenario", "{dir}/nope.toml"], ("scenario file", "nope.toml")
+    ),
+    Case("scenario-is-a-folder", ["--scenario", "{dir}", *FAST], ("{dir}", "directory")),
+    Case("scenario-empty", _file(), ("{scenario}", "empty"), ""),
+    Case("scenario-only-comments", _file(), ("{scenario}", "empty"), "# nothing here\n\n"),
+    Case("scenario-binary", _file(), ("{scenario}", "UTF-8"), b"\x00\x01\x02\xff\xfe[robot]"),
+    Case(
+        "scenario-latin1",
+        _file(),
+        ("{scenario}", "UTF-8"),
+        (GOOD_FILE + 'description = "caf\xe9"\n').encode("latin-1"),
+    ),
+    Case("scenario-utf16", _file(), ("{scenario}", "UTF-8"), GOOD_FILE.encode("utf-16")),
+    Case(
+        "scenario-unreadable",
+        _file(),
+        ("{scenario}", "cannot read"),
+        GOOD_FILE,
+        setup=_unreadable,
+        marks=pytest.mark.skipif(IS_ROOT, reason="root reads unreadable files"),
+    ),
+    Case("scenario-invalid-toml", _file(), ("{scenario}", "not valid TOML"), "[task\nkind = 1"),
+    Case(
+        "scenario-no-robot",
+        _file(),
+        ("{scenario}", "[robot]"),
+        '[task]\nkind = "sine"\nduration_s = 0.2\n',
+    ),
+    Case("scenario-no-task", _file(), ("{scenario}", "[task]"), '[robot]\nname = "joint_module"\n'),
+    Case("scenario-no-robot-no-task", _file(), ("{scenario}", "[robot]", "[task]"), 'name = "x"\n'),
+    Case(
+        "scenario-name-table",
+        _file(),
+        ("{scenario}", "name must be a string"),
+        'name = {first = "a"}\n' + GOOD_FILE,
+    ),
+    Case(
+        "scenario-name-number",
+        _file(),
+        ("{scenario}", "name must be a string"),
+        "name = 3\n" + GOOD_FILE,
+    ),
+    Case(
+        "scenario-robot-name-list",
+        _file(),
+        ("{scenario}", "robot.name"),
+        '[robot]\nname = ["panda"]\n[task]\nduration_s = 0.2\n',
+    ),
+    Case("scenario-unknown-top-key", _file(), ("{scenario}", "'tsak'"), "tsak = 1\n" + GOOD_FILE),
+    Case(
+        "scenario-unknown-task-key",
+        _file(),
+        ("{scenario}", "'perod_s'", "[task]"),
+        GOOD_FILE + "perod_s = 4\n",
+    ),
+    Case(
+        "scenario-task-not-a-table",
+        _file(),
+        ("{scenario}", "[task]", "table"),
+        'task = "sine"\n[robot]\nname = "joint_module"\n',
+    ),
+    Case(
+        "scenario-unknown-robot",
+        _file(),
+        ("{scenario}", "robot", "'kuka'"),
+        '[robot]\nname = "kuka"\n[task]\nduration_s = 0.2\n',
+    ),
+    Case(
+        "scenario-empty-robot-name",
+        _file(),
+        ("{scenario}", "robot", "''"),
+        '[robot]\nname = ""\n[task]\nduration_s = 0.2\n',
+    ),
+    Case(
+        "scenario-robot-options-unknown-key",
+        _file(),
+        ("{scenario}", "robot.options", "'foo'"),
+        '[robot]\nname = "joint_module"\noptions = {foo = 1}\n[task]\nduration_s = 0.2\n',
+    ),
+    Case(
+        "scenario-robot-options-panda-unknown-key",
+        _file(),
+        ("{scenario}", "robot.options", "'module'"),
+        '[robot]\nname = "panda"\noptions = {module = "large"}\n[task]\nduration_s = 0.2\n',
+    ),
+    Case(
+        "scenario-robot-options-not-table",
+        _file(),
+        ("{scenario}", "robot.options"),
+        '[robot]\nname = "joint_module"\noptions = [1]\n[task]\nduration_s = 0.2\n',
+    ),
+    Case(
+        "scenario-robot-home-length",
+        _file(),
+        ("{scenario}", "robot.home"),
+        '[robot]\nname = "joint_module"\nhome = [0.0, 0.1]\n[task]\nduration_s = 0.2\n',
+    ),
+    Case(
+        "scenario-duration-below-dt",
+        _file(),
+        ("{scenario}", "duration_s", "control period"),
+        '[robot]\nname = "joint_module"\n[task]\nduration_s = 0.0005\n',
+    ),
+    Case(
+        "scenario-duration-not-multiple",
+        _file(),
+        ("{scenario}", "duration_s", "whole number"),
+        '[robot]\nname = "joint_module"\n[task]\nduration_s = 0.2005\n',
+    ),
+    Case(
+        "scenario-duration-1e5",
+        _file(),
+        ("{scenario}", "GB"),
+        '[robot]\nname = "joint_module"\n[task]\nduration_s = 1e5\n',
+    ),
+    Case(
+        "scenario-period-two-dt",
+        _file(),
+        ("{scenario}", "period_s", "2 dt"),
+        GOOD_FILE + "period_s = 0.002\n",
+    ),
+    Case(
+        "scenario-period-list-two-dt",
+        _file(),
+        ("{scenario}", "period_s", "2 dt"),
+        PANDA_FILE + "period_s = [4.0, 4.0, 4.0, 0.001, 4.0, 4.0, 4.0]\n",
+    ),
+    Case(
+        "scenario-p2p-move-longer",
+        _file(),
+        ("{scenario}", "move_s", "duration_s"),
+        '[robot]\nname = "joint_module"\n[task]\nkind = "p2p"\nmove_s = 1.0\nduration_s = 0.2\n',
+    ),
+    Case(
+        "scenario-payload-1e6",
+        _file(),
+        ("{scenario}", "plant.payload_kg", "joint1"),
+        GOOD_FILE + "[plant]\npayload_kg = 1e6\n",
+    ),
+    Case(
+        "scenario-payload-1e6-panda",
+        _file(),
+        ("{scenario}", "plant.payload_kg", "rated"),
+        PANDA_FILE + "[plant]\npayload_kg = 1e6\n",
+    ),
+    Case(
+        "scenario-nominal-payload-1e6-panda",
+        _file(),
+        ("{scenario}", "nominal.payload_kg", "rated"),
+        PANDA_FILE + "[nominal]\npayload_kg = 1e6\n",
+    ),
+    Case(
+        "scenario-plant-not-a-table",
+        _file(),
+        ("{scenario}", "plant"),
+        "plant = [1]\n" + GOOD_FILE,
+        marks=pytest.mark.xfail(
+            strict=True,
+            reason="library: scenario_from_mapping's "
+            "dict(data['plant']) fails first: the error says 'cannot "
+            "convert dictionary update sequence ...', not [plant]",
+        ),
+    ),
+    Case(
+        "scenario-plant-a-string",
+        _file(),
+        ("{scenario}", "plant"),
+        'plant = "circle"\n' + GOOD_FILE,
+        marks=pytest.mark.xfail(
+            strict=True,
+            raises=ValueError,
+            reason="library: plant = \"circle\": dict('circle') in scenario_from_mapping raises "
+            "ValueError 'dictionary update sequence element #0 has length 1; 2 is required', "
+            "which escapes main (a traceback, exit 1)",
+        ),
+    ),
+    Case(
+        "scenario-p2p-move-tiny",
+        _file(),
+        ("{scenario}", "task.move_s"),
+        '[robot]\nname = "joint_module"\n[task]\nkind = "p2p"\nmove_s = 1e-300\nduration_s = 0.2\n',
+        marks=pytest.mark.xfail(
+            strict=True,
+            raises=ZeroDivisionError,
+            reason="library: task.move_s = 1e-300 passes the > 0 check; "
+            "MinimumJerkTrajectory._fill divides by T**2 = 0.0: ZeroDivisionError escapes main "
+            "(a traceback, exit 1)",
+        ),
+    ),
+    Case(
+        "scenario-urdf-joints-a-number",
+        _file(),
+        ("{scenario}", "robot.joints"),
+        '[robot]\nurdf = "arm.urdf"\njoints = 1.5\n[task]\nduration_s = 0.2\n',
+        marks=pytest.mark.xfail(
+            strict=True,
+            reason='library: robot.joints = 1.5 (with robot.urdf) is refused as "[robot]: '
+            "'float' object is not iterable\": the TypeError of RobotSpec's check, not the key",
+        ),
+    ),
+    Case(
+        "scenario-dt-too-large",
+        _file(),
+        ("{scenario}", "simulation.dt"),
+        GOOD_FILE + "[simulation]\ndt = 0.1\n",
+    ),
+    Case(
+        "scenario-substeps-float",
+        _file(),
+        ("{scenario}", "simulation.plant_substeps"),
+        GOOD_FILE + "[simulation]\nplant_substeps = 2.5\n",
+    ),
+    Case(
+        "scenario-max-log-gb-huge",
+        _file(),
+        ("{scenario}", "simulation.max_log_gb"),
+        GOOD_FILE + "[simulation]\nmax_log_gb = 1e300\n",
+        marks=pytest.mark.xfail(
+            strict=True,
+            reason="library: simulation.max_log_gb = 1e300 "
+            "is refused as 'max_log_bytes must be finite, got inf': the "
+            "message names the Simulation's argument, not the scenario key",
+        ),
+    ),
+    # ---- controllers in a file ------------------------------------------------------------
+    Case(
+        "scenario-gains-string",
+        _file(),
+        ("{scenario}", "controllers.pid", "kp", "'10'"),
+        GOOD_FILE + '[controllers.pid]\nkp = "10"\n',
+    ),
+    Case(
+        "scenario-gains-string-list",
+        _file(),
+        ("{scenario}", "controllers.ctc", "kd"),
+        GOOD_FILE + '[controllers.ctc]\nkd = ["1"]\n',
+    ),
+    Case(
+        "scenario-gains-bool",
+        _file(),
+        ("{scenario}", "controllers.pid", "kp"),
+        GOOD_FILE + "[controllers.pid]\nkp = true\n",
+        marks=pytest.mark.xfail(
+            strict=True,
+            reason="library: a gain 'kp = true' is taken as "
+            "1.0 (validation.vector rejects booleans only inside lists)",
+        ),
+    ),
+    Case(
+        "scenario-gains-nan",
+        _file(),
+        ("{scenario}", "controllers.pid", "kp", "finite"),
+        GOOD_FILE + "[controllers.pid]\nkp = nan\n",
+    ),
+    Case(
+        "scenario-gains-unknown-key",
+        _file(),
+        ("{scenario}", "controllers.pid", "'kq'"),
+        GOOD_FILE + "[controllers.pid]\nkq = 1.0\n",
+    ),
+    Case(
+        "scenario-gains-wrong-length",
+        _file(),
+        ("{scenario}", "controllers.pid", "kp"),
+        GOOD_FILE + "[controllers.pid]\nkp = [1.0, 2.0]\n",
+    ),
+    Case(
+        "scenario-unknown-controller",
+        ["--scenario", "{scenario}", "--no-plots", "--no-animation"],
+        ("{scenario}", "'pdi'"),
+        GOOD_FILE + "[controllers.pdi]\n",
+    ),
+    Case(
+        "scenario-kappa-on-pid",
+        _file(),
+        ("{scenario}", "controllers.pid", "kappa"),
+        GOOD_FILE + "[controllers.pid]\nkappa = 5.0\n",
+    ),
+    # ---- module data: [plant.modules] / [nominal.modules] ---------------------------------
+    Case(
+        "modules-bad-key",
+        _file(),
+        ("{scenario}", "plant.modules", "'bogus'"),
+        GOOD_FILE + "[plant.modules]\nbogus = 1.0\n",
+    ),
+    Case(
+        "modules-bad-key-nominal",
+        _file(),
+        ("{scenario}", "nominal.modules", "'Rr'"),
+        GOOD_FILE + "[nominal.modules]\nRr = 1.0\n",
+    ),
+    Case(
+        "modules-not-a-table",
+        _file(),
+        ("{scenario}", "plant.modules"),
+        GOOD_FILE + "[plant]\nmodules = 1.0\n",
+    ),
+    Case(
+        "modules-string-value",
+        _file(),
+        ("{scenario}", "plant.modules.R"),
+        GOOD_FILE + '[plant.modules]\nR = "big"\n',
+    ),
+    Case(
+        "modules-empty-list",
+        _file(),
+        ("{scenario}", "plant.modules.f_v"),
+        GOOD_FILE + "[plant.modules]\nf_v = []\n",
+    ),
+    Case(
+        "modules-wrong-length",
+        _file(),
+        ("{scenario}", "plant.modules.R", "joint1"),
+        GOOD_FILE + "[plant.modules]\nR = [0.3, 0.3]\n",
+    ),
+    Case(
+        "modules-wrong-length-panda",
+        _file(),
+        ("{scenario}", "plant.modules.k_t", "panda_joint1", "panda_joint7"),
+        PANDA_FILE + "[plant.modules]\nk_t = [0.1, 0.1]\n",
+    ),
+    Case(
+        "modules-negative",
+        _file(),
+        ("{scenario}", "plant.modules", "R", "'joint1'"),
+        GOOD_FILE + "[plant.modules]\nR = -1.0\n",
+    ),
+    Case(
+        "modules-negative-one-joint-panda",
+        _file(),
+        ("{scenario}", "plant.modules", "f_v", "'panda_joint4'"),
+        PANDA_FILE + "[plant.modules]\nf_v = [1.0, 1.0, 1.0, -1.0, 1.0, 1.0, 1.0]\n",
+    ),
+    Case(
+        "modules-negative-nominal",
+        _file(),
+        ("{scenario}", "nominal.modules", "k_t", "'joint1'"),
+        GOOD_FILE + "[nominal.modules]\nk_t = -0.1\n",
+    ),
+    Case(
+        "modules-nan",
+        _file(),
+        ("{scenario}", "plant.modules.ratio", "finite"),
+        GOOD_FILE + "[plant.modules]\nratio = nan\n",
+    ),
+    # ---- a module data file of one's own (robot.options.modules_file) ---------------------
+    Case(
+        "modules-file-missing",
+        _file(),
+        ("{scenario}", "joint-module file", "nope.toml"),
+        _modules_file_scenario("nope.toml"),
+    ),
+    Case(
+        "modules-file-missing-table",
+        _file(),
+        ("{scenario}", "missing_table.toml", "modules.small", "motor"),
+        _modules_file_scenario("missing_table.toml"),
+        setup=_bad_modules_files,
+    ),
+    Case(
+        "modules-file-latin1",
+        _file(),
+        ("{scenario}", "latin1.toml", "UTF-8"),
+        _modules_file_scenario("latin1.toml"),
+        setup=_bad_modules_files,
+    ),
+    Case(
+        "modules-file-negative",
+        _file(),
+        ("{scenario}", "negative.toml", "modules.tbm6025_csf17", "R"),
+        _modules_file_scenario("negative.toml"),
+        setup=_bad_modules_files,
+    ),
+    Case(
+        "modules-file-unknown-key",
+        _file(),
+        ("{scenario}", "unknown_key.toml", "'motr'"),
+        _modules_file_scenario("unknown_key.toml"),
+        setup=_bad_modules_files,
+    ),
+    Case(
+        "modules-file-a-folder",
+        _file(),
+        ("{scenario}", "a_folder.toml", "directory"),
+        _modules_file_scenario("a_folder.toml"),
+        setup=_bad_modules_files,
+    ),
+    Case(
+        "modules-file-not-a-string",
+        _file(),
+        ("{scenario}", "modules_file"),
+        '[robot]\nname = "panda"\noptions = {modules_file = 3}\n[task]\nduration_s = 0.2\n',
+        marks=pytest.mark.xfail(
+            strict=True,
+            raises=TypeError,
+            reason="library: "
+            "robot.options.modules_file = 3 reaches Path(): TypeError "
+            "'expected str, bytes or os.PathLike object, not int' escapes "
+            "main (a traceback, exit 1)",
+        ),
+    ),
+    Case(
+        "robot-options-modules-a-number",
+        _file(),
+        ("{scenario}", "robot.options.modules"),
+        '[robot]\nname = "panda"\noptions = {modules = 5}\n[task]\nduration_s = 0.2\n',
+        marks=pytest.mark.xfail(
+            strict=True,
+            raises=TypeError,
+            reason="library: robot.options.modules = 5 (or false, 5.0): arm_robot iterates it: "
+            "TypeError \"'int' object is not iterable\" escapes main (a traceback, exit 1); "
+            "a string is refused properly",
+        ),
+    ),
+    Case(
+        "modules-file-unknown-module",
+        _file(),
+        ("{scenario}", "joint module", "'nope'"),
+        '[robot]\nname = "joint_module"\noptions = {module = "nope"}\n[task]\nduration_s = 0.2\n',
+    ),
+    # ---- flags contradicting a file -------------------------------------------------------
+    Case("scenario-and-robot-flag", _file("--robot", "panda"), ("--robot", "panda")),
+    Case("scenario-and-task-flag", _file("--task", "step"), ("--task", "step")),
+    Case(
+        "scenario-step-and-amplitude",
+        _file("--amplitude", "5"),
+        ("--amplitude", "step"),
+        '[robot]\nname = "joint_module"\n[task]\nkind = "step"\nduration_s = 0.2\n',
+    ),
+]
+# rows that name {scenario} without a content of their own read the good file
+for _case in CASES:
+    if _case.scenario is None and "{scenario}" in _case.argv:
+        _case.scenario = GOOD_FILE
+
+
+def _fill(text: str, case_dir: Path) -> str:
+    return text.replace("{scenario}", str(case_dir / "s.toml")).replace("{dir}", str(case_dir))
+
+
+@pytest.mark.parametrize("case", [c.param() for c in CASES])
+def test_bad_input_exits_2_with_one_error_and_writes_nothing(case, tmp_path, monkeypatch, capsys):
+    case_dir = tmp_path / "case"
+    case_dir.mkdir()
+    monkeypatch.chdir(case_dir)  # --out "" or "." would land here: it is watched too
+    if case.scenario is not None:
+        path = case_dir / "s.toml"
+        if isinstance(case.scenario, bytes):
+            path.write_bytes(case.scenario)
+        else:
+            path.write_text(_fill(case.scenario, case_dir))
+    if case.setup is not None:
+        case.setup(case_dir)
+    argv = [_fill(a, case_dir) for a in case.argv]
+    if "--out" not in argv:
+        argv += ["--out", str(case_dir / "out")]
+    before = tree(case_dir)
+    try:
+        code = run_main(argv)
+    finally:
+        for p in (case_dir / "s.toml", case_dir / "ro"):
+            if p.exists():
+                p.chmod(0o700)
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert_one_error(err, tuple(_fill(e, case_dir) for e in case.expected))
+    assert tree(case_dir) == before  # no out/, .out.tmp-*, .out.lock, runs/
+    assert not Path("/proc/cobot_uk_out").exists() and not Path("/sys/cobot_uk_out").exists()
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="library: argparse's type=Path turns --out '' into '.' "
+    "before check_target sees it, so the error is '--out .: the folder is not "
+    "empty' (or 'not the current folder'), not that the name is empty",
+)
+def test_an_empty_out_is_refused_as_an_empty_name(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "keep.txt").write_text("x")
+    assert run_main([*JM, "--out", ""]) == 2
+    assert_one_error(capsys.readouterr().err, ("--out", "name is empty"))
+    assert tree(tmp_path) == {"keep.txt"}
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=ZeroDivisionError,
+    reason="library: [plant.modules] L = 1e300 (any absurd inductance, 2**62 too) passes the "
+    "> 0 check; the drive's step (numba, joint_module.py) raises ZeroDivisionError 'complex "
+    "division by zero' mid-run, which escapes main (a traceback, exit 1)",
+)
+def test_an_absurd_module_value_is_not_a_traceback(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / "s.toml"
+    path.write_text(GOOD_FILE + "[plant.modules]\nL = 1e300\n")
+    code = run_main(["--scenario", str(path), *FAST, "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code in (1, 2)
+    line = assert_one_error(err, ())
+    if code == 2:  # refused as input: naming the field, nothing written
+        assert "plant.modules" in line and "L" in line
+        assert tree(tmp_path) == {"s.toml"}
+
+
+# flags argparse refuses: exit 2 (SystemExit), one 'error:' line naming the flag, nothing made
+FLAG_CASES = [
+    (["--payload", "-1"], "--payload"),
+    (["--payload", "inf"], "--payload"),
+    (["--payload", "1e999"], "--payload"),
+    (["--amplitude", "nan"], "--amplitude"),
+    (["--period", "0"], "--period"),
+    (["--period", "-4"], "--period"),
+    (["--duration", ""], "--duration"),
+    (["--duration", "ten"], "--duration"),
+    (["--initial-offset", "1,2"], "--initial-offset"),
+    (["--seed", "1.5"], "--seed"),
+    (["--seed", "-3"], "--seed"),
+    (["--size", "0"], "--size"),
+    (["--speed", "-0.1"], "--speed"),
+    (["--centre", "0,0"], "--centre"),
+    (["--centre", "0,0,nan"], "--centre"),
+    (["--plane", "0,0"], "--plane"),
+    (["--modules", "a,,b"], "--modules"),
+    (["--modules", "j1=a=b"], "--modules"),
+    (["--robot", "kuka"], "--robot"),
+    (["--task", "spiral"], "--task"),
+]
+
+
+@pytest.mark.parametrize(("flags", "flag"), FLAG_CASES, ids=[" ".join(f) for f, _ in FLAG_CASES])
+def test_bad_flag_values_exit_2_naming_the_flag(flags, flag, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    code = run_main([*JM, *flags, "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err
+    lines = [line for line in err.splitlines() if "error:" in line]
+    assert len(lines) == 1 and flag in lines[0], err
+    assert tree(tmp_path) == set()
+
+
+# ---- the library API ----------------------------------------------------------------------
+
+BASE = {"robot": {"name": "joint_module"}, "task": {"duration_s": 0.2}}
+BOOL_GAIN = pytest.mark.xfail(
+    strict=True,
+    reason="library: a boolean gain (kp = True) is "
+    "accepted as 1.0: validation.vector rejects booleans only in lists",
+)
+
+MAPPING_CASES = [
+    pytest.param(
+        {"controllers": {"pid": {"kp": "10"}}}, ("controllers.pid", "kp", "'10'"), id="gain-string"
+    ),
+    pytest.param(
+        {"controllers": {"ctc": {"kd": ["1", "2"]}}},
+        ("controllers.ctc", "kd"),
+        id="gain-string-list",
+    ),
+    pytest.param(
+        {"controllers": {"uk-arc": {"kappa": "7"}}},
+        ("controllers.uk-arc", "kappa"),
+        id="kappa-string",
+    ),
+    pytest.param(
+        {"controllers": {"pid": {"kp": True}}},
+        ("controllers.pid", "kp"),
+        id="gain-bool",
+        marks=BOOL_GAIN,
+    ),
+    pytest.param(
+        {"controllers": {"pid": "kp=10"}}, ("controllers.pid", "table"), id="gains-a-string"
+    ),
+    pytest.param({"controllers": ["pid"]}, ("[controllers]",), id="controllers-a-list"),
+    pytest.param({"name": {"a": 1}}, ("name must be a string",), id="name-table"),
+    pytest.param({"name": ["a"]}, ("name must be a string",), id="name-list"),
+    pytest.param({"description": 3}, ("description must be a string",), id="description-number"),
+    pytest.param({"gains_note": {"x": 1}}, ("gains_note must be a string",), id="note-table"),
+    pytest.param({"robot": {"name": {"a": 1}}}, ("robot.name",), id="robot-name-table"),
+    pytest.param({"robot": "panda"}, ("[robot]", "table"), id="robot-a-string"),
+    pytest.param(
+        {"task": {"duration_s": 0.2005}},
+        ("task.duration_s", "whole number"),
+        id="duration-not-multiple",
+    ),
+    pytest.param(
+        {"task": {"duration_s": 1e-4}},
+        ("task.duration_s", "control period"),
+        id="duration-below-dt",
+    ),
+    pytest.param({"task": {"period_s": 0.002}}, ("task.period_s", "2 dt"), id="period-2dt"),
+    pytest.param({"plant": {"seed": 1.5}}, ("plant.seed",), id="seed-float"),
+    pytest.param({"plant": {"seed": True}}, ("plant.seed",), id="seed-bool"),
+    pytest.param({"plant": {"modules": {"R": "x"}}}, ("plant.modules.R",), id="modules-string"),
+    pytest.param(
+        {"plant": {"modules": {"bogus": 1}}}, ("plant.modules", "'bogus'"), id="modules-key"
+    ),
+    pytest.param(
+        {"plant": ["payload_kg", 1]},
+        ("plant",),
+        id="plant-a-list",
+        marks=pytest.mark.xfail(
+            strict=True,
+            reason="library: dict() of a list in "
+            "scenario_from_mapping: the message does not name "
+            "[plant]",
+        ),
+    ),
+    pytest.param(
+        {"plant": "circle"},
+        ("plant",),
+        id="plant-a-string",
+        marks=pytest.mark.xfail(
+            strict=True,
+            raises=ValueError,
+            reason="library: dict('circle') in scenario_from_mapping: a bare ValueError, not "
+            "the package's error",
+        ),
+    ),
+    pytest.param(
+        {"robot": {"urdf": "arm.urdf", "fixed_joints": 1.5}},
+        ("robot.fixed_joints",),
+        id="urdf-fixed-joints-a-number",
+        marks=pytest.mark.xfail(
+            strict=True,
+            reason="library: \"[robot]: 'float' object is not iterable\" does not name "
+            "robot.fixed_joints",
+        ),
+    ),
+    pytest.param(
+        {"simulation": {"max_torque_ratio": -1}},
+        ("simulation.max_torque_ratio",),
+        id="torque-ratio-negative",
+    ),
+    pytest.param(
+        {"simulation": {"torque_fault_s": "1"}},
+        ("simulation.torque_fault_s",),
+        id="torque-fault-string",
+    ),
+    pytest.param(
+        {"simulation": {"max_joint_error_deg": 0}},
+        ("simulation.max_joint_error_deg",),
+        id="max-error-zero",
+    ),
+]
+
+
+@pytest.mark.parametrize(("extra", "expected"), MAPPING_CASES)
+def test_scenario_from_mapping_names_the_field(extra, expected):
+    with pytest.raises(CobotUKError) as info:
+        scenario_from_mapping({**BASE, **extra})
+    for part in expected:
+        assert part in str(info.value), (part, str(info.value))
+
+
+def _scenario(**extra):
+    return scenario_from_mapping({**BASE, **extra})
+
+
+BUILD_CASES = [
+    pytest.param({}, "pid", {"kp": "10"}, ("controllers.pid", "kp", "'10'"), id="gain-string"),
+    pytest.param({}, "ctc", {"kd": ["1"]}, ("controllers.ctc", "kd"), id="gain-string-list"),
+    pytest.param({}, "pid", {"kq": 1.0}, ("controllers.pid", "'kq'"), id="gain-unknown-key"),
+    pytest.param({}, "pid", {"kp": float("nan")}, ("controllers.pid", "kp"), id="gain-nan"),
+    pytest.param({}, "pid", {"kp": [1.0, 2.0]}, ("controllers.pid", "kp"), id="gain-length"),
+    pytest.param({}, "uk-arc", {"kappa": "7"}, ("controllers.uk-arc", "kappa"), id="kappa-string"),
+    pytest.param({}, "pid", {"kappa": 7.0}, ("controllers.pid", "kappa"), id="kappa-on-pid"),
+    pytest.param(
+        {}, "pid", {"kp": True}, ("controllers.pid", "kp"), id="gain-bool", marks=BOOL_GAIN
+    ),
+    pytest.param({}, "pdi", None, ("controller", "'pdi'"), id="unknown-controller"),
+    pytest.param({"robot": {"name": "kuka"}}, "pid", None, ("robot", "'kuka'"), id="unknown-robot"),
+    pytest.param(
+        {"robot": {"name": "joint_module", "options": {"foo": 1}}},
+        "pid",
+        None,
+        ("robot.options", "'foo'"),
+        id="options-unknown-key",
+    ),
+    pytest.param(
+        {"robot": {"name": "panda", "options": {"modules": "large"}}},
+        "pid",
+        None,
+        ("robot.options.modules",),
+        id="options-modules-a-string",
+    ),
+    pytest.param(
+        {"robot": {"name": "panda", "options": {"modules_file": 3}}},
+        "pid",
+        None,
+        ("modules_file",),
+        id="options-modules-file-number",
+        marks=pytest.mark.xfail(
+            strict=True,
+            raises=TypeError,
+            reason="library: "
+            "robot.options.modules_file = 3 raises TypeError from "
+            "Path(), not the package's error",
+        ),
+    ),
+    pytest.param(
+        {"robot": {"name": "panda", "options": {"modules": False}}},
+        "pid",
+        None,
+        ("robot.options.modules",),
+        id="options-modules-a-bool",
+        marks=pytest.mark.xfail(
+            strict=True,
+            raises=TypeError,
+            reason="library: robot.options.modules = False raises TypeError \"'bool' object "
+            "is not iterable\" from arm_robot, not the package's error",
+        ),
+    ),
+    pytest.param(
+        {"robot": {"name": "joint_module", "home": [0.0, 0.0]}},
+        "pid",
+        None,
+        ("robot.home",),
+        id="home-length",
+    ),
+    pytest.param(
+        {"plant": {"payload_kg": 1e6}},
+        "pid",
+        None,
+        ("plant.payload_kg", "joint1"),
+        id="payload-1e6",
+    ),
+    pytest.param(
+        {"plant": {"modules": {"R": [1.0, 2.0]}}},
+        "pid",
+        None,
+        ("plant.modules.R", "joint1"),
+        id="modules-length",
+    ),
+    pytest.param(
+        {"plant": {"modules": {"R": -1.0}}},
+        "pid",
+        None,
+        ("plant.modules", "R", "'joint1'"),
+        id="modules-negative",
+    ),
+    pytest.param(
+        {"task": {"duration_s": 0.2, "amplitude_deg": [1.0, 2.0]}},
+        "pid",
+        None,
+        ("task.amplitude_deg",),
+        id="amplitude-length",
+    ),
+]
+
+
+@pytest.mark.parametrize(("extra", "controller", "gains", "expected"), BUILD_CASES)
+def test_build_simulation_names_the_field(extra, controller, gains, expected):
+    scenario = _scenario(**extra)
+    with pytest.raises(CobotUKError) as info:
+        build_simulation(scenario, controller, gains=gains)
+    for part in expected:
+        assert part in str(info.value), (part, str(info.value))
+
+
+def test_a_long_duration_is_refused_before_its_log_is_allocated():
+    sim = build_simulation(_scenario(), "pid")
+    with pytest.raises(CobotUKError, match="GB"):
+        sim.check_memory(1e5)
+    with pytest.raises(CobotUKError, match="GB"):
+        sim.run(1e5)  # refused at once, nothing allocated
+    with pytest.raises(CobotUKError, match="whole number of control periods"):
+        sim.run(0.2005)
+
+
+def test_scenario_dataclass_refuses_a_name_given_as_a_table():
+    with pytest.raises(CobotUKError, match="name must be a string"):
+        Scenario(name={"a": 1})
+
+
+def test_the_table_has_a_case_for_every_class_of_the_issue():
+    ids = {c.id for c in CASES}
+    for needed in ("duplicated-controller", "scenario-empty", "out-empty", "amplitude-on-step",
+                   "period-below-two-dt", "payload-1e6-joint-module", "duration-1e5",
+                   "scenario-no-robot", "scenario-no-task", "duration-not-multiple-of-dt",
+                   "scenario-name-table", "out-is-a-file", "out-readonly-parent",
+                   "scenario-is-a-folder", "scenario-binary", "scenario-latin1",
+                   "duration-below-dt", "scenario-robot-options-unknown-key",
+                   "scenario-unknown-robot", "modules-bad-key", "modules-wrong-length",
+                   "modules-negative", "modules-file-missing-table"):  # fmt: skip
+        assert needed in ids

@@ -1,0 +1,497 @@
+"""Output folders are safe: never mixed, never half-written, never lost.
+
+(a) reuse: a used --out is refused and left byte for byte; --overwrite replaces it whole;
+(b) two runs into one --out: one wins, the other exits 2, the CSVs are the winner's, whole;
+    a stale lock (its process gone) is taken over;
+(c) Ctrl-C (SIGINT to a real process): exit 130, no traceback, what finished is kept and the
+    running controller's partial log matches its metrics;
+(d) divergence of a controller of one's own: exit 1, INCOMPLETE, metrics of what ran (no NaN,
+    no stand-in zero), the log's last row a real step;
+(e) the runner's divergence rules (sustained over-limit torque, tracking-error bound) through
+    the library API, and a normal step response not stopped by the defaults.
+
+The process tests run ``scripts/run_arm.py`` with this interpreter (MPLBACKEND=Agg).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import queue
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cobot_uk.cli.run_arm import main
+from cobot_uk.errors import SimulationDivergedError
+from cobot_uk.scenario import build_simulation, scenario_from_mapping
+from cobot_uk.scenario.defaults import default_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "scripts" / "run_arm.py"
+QUIET = ["--no-plots", "--no-animation"]
+JM = ["--robot", "joint_module", *QUIET]
+
+
+# ---- helpers --------------------------------------------------------------------------------
+
+
+def env(*paths: Path) -> dict[str, str]:
+    e = dict(os.environ, MPLBACKEND="Agg", PYTHONUNBUFFERED="1")
+    e.pop("COBOT_UK_MESHCAT_URL", None)
+    if paths:
+        e["PYTHONPATH"] = os.pathsep.join([*map(str, paths), e.get("PYTHONPATH", "")])
+    return e
+
+
+class Run:
+    """``scripts/run_arm.py ARGS`` in a process of its own; stderr read line by line by a
+    thread (so that one can wait for a line without blocking on the pipe)."""
+
+    def __init__(self, args: list[str], *, extra_path: tuple[Path, ...] = ()):
+        self.proc = subprocess.Popen(
+            [sys.executable, str(SCRIPT), *args],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env(*extra_path),
+            cwd=ROOT,
+        )
+        self.lines: list[str] = []
+        self._queue: queue.Queue[str | None] = queue.Queue()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        for line in self.proc.stderr:
+            self.lines.append(line)
+            self._queue.put(line)
+        self._queue.put(None)
+
+    def wait_for(self, text: str, timeout: float = 60.0) -> None:
+        """Block until a stderr line contains ``text`` (fail if the process ends first)."""
+        if any(text in line for line in self.lines):
+            return
+        deadline = time.monotonic() + timeout
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                self.kill()
+                pytest.fail(f"no line with {text!r} in {timeout} s; stderr:\n{self.stderr}")
+            try:
+                line = self._queue.get(timeout=left)
+            except queue.Empty:
+                continue
+            if line is None:
+                pytest.fail(f"ended before {text!r}; stderr:\n{self.stderr}")
+            if text in line:
+                return
+
+    def finish(self, timeout: float = 60.0) -> tuple[int, str]:
+        try:
+            code = self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.kill()
+            pytest.fail(f"still running after {timeout} s; stderr:\n{self.stderr}")
+        self._reader.join(timeout=10)
+        return code, self.stderr
+
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+
+    @property
+    def stderr(self) -> str:
+        return "".join(self.lines)
+
+
+@pytest.fixture
+def runs():
+    """Processes started by a test; any left running are killed at its end."""
+    started: list[Run] = []
+
+    def start(args, **kw) -> Run:
+        run = Run(args, **kw)
+        started.append(run)
+        return run
+
+    yield start
+    for run in started:
+        run.kill()
+
+
+def no_nan(text: str):
+    """JSON text parsed with NaN / Infinity refused."""
+
+    def refuse(name):
+        raise AssertionError(f"JSON holds {name}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def metrics(out: Path) -> dict:
+    return no_nan((out / "metrics.json").read_text())
+
+
+def read_log(path: Path) -> tuple[list[str], np.ndarray]:
+    """A log's header and rows; every cell a finite number (no corruption, no NaN)."""
+    text = path.read_text()
+    header = text.splitlines()[0].split(",")
+    rows = np.genfromtxt(path, delimiter=",", skip_header=1, ndmin=2)
+    if rows.size == 0:
+        rows = rows.reshape(0, len(header))
+    assert rows.shape[1] == len(header), path
+    assert np.isfinite(rows).all(), f"{path}: non-finite cells (a corrupt or mixed log)"
+    return header, rows
+
+
+def snapshot(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+
+
+def siblings(out: Path) -> list[str]:
+    """What OutputFolder leaves beside ``out`` (it must leave nothing): .out.lock, .out.tmp-*,
+    .out.old-*."""
+    return sorted(p.name for p in out.parent.iterdir() if p.name.startswith(f".{out.name}."))
+
+
+def error_lines(err: str) -> list[str]:
+    return [line for line in err.splitlines() if line.startswith("error:")]
+
+
+def assert_whole_folder(out: Path, controllers: list[str]) -> dict:
+    """``out`` holds exactly ``controllers``' logs, each with as many rows as its steps."""
+    doc = metrics(out)
+    assert list(doc["controllers"]) == controllers
+    assert sorted(p.name for p in (out / "logs").iterdir()) == sorted(
+        f"{c}.csv" for c in controllers
+    )
+    for name, entry in doc["controllers"].items():
+        header, rows = read_log(out / "logs" / f"{name}.csv")
+        assert header[0] == "time"
+        assert len(rows) == entry["steps"]
+    no_nan((out / "scenario.json").read_text())
+    return doc
+
+
+# ---- (a) reuse ------------------------------------------------------------------------------
+
+
+def test_a_second_run_into_a_used_folder_is_refused_and_leaves_it_byte_identical(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main([*JM, "--controller", "pid,ctc", "--duration", "0.2", "--out", str(out)]) == 0
+    first = snapshot(out)
+    capsys.readouterr()
+    code = main([*JM, "--controller", "smc", "--duration", "0.3", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2
+    (line,) = error_lines(err)
+    assert "--out" in line and "not empty" in line and "--overwrite" in line
+    assert "Traceback" not in err
+    assert snapshot(out) == first  # the first run's files, byte for byte
+    assert siblings(out) == []
+    assert_whole_folder(out, ["pid", "ctc"])
+
+
+def test_overwrite_replaces_the_folder_whole(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main([*JM, "--controller", "pid,ctc", "--duration", "0.2", "--out", str(out)]) == 0
+    (out / "planted.txt").write_text("an extra file\n")
+    (out / "logs" / "stale.csv").write_text("time\n0\n")
+    (out / "INCOMPLETE").write_text("an old marker\n")
+    code = main([*JM, "--controller", "smc", "--duration", "0.3", "--overwrite",
+                 "--out", str(out)])  # fmt: skip
+    assert code == 0, capsys.readouterr().err
+    assert not (out / "planted.txt").exists()
+    assert not (out / "INCOMPLETE").exists()
+    doc = assert_whole_folder(out, ["smc"])  # logs/ holds smc.csv alone: stale.csv is gone
+    assert doc["status"] == "complete" and doc["not_run"] == []
+    assert doc["controllers"]["smc"]["steps"] == 300
+    assert siblings(out) == []
+
+
+def test_overwrite_of_an_empty_folder_and_a_fresh_path(tmp_path):
+    (tmp_path / "empty").mkdir()
+    for out in (tmp_path / "empty", tmp_path / "new" / "deeper"):
+        assert main([*JM, "--controller", "pid", "--duration", "0.1", "--out", str(out)]) == 0
+        assert_whole_folder(out, ["pid"])
+        assert siblings(out) == []
+
+
+# ---- (b) concurrency and locks --------------------------------------------------------------
+
+
+def test_two_runs_started_at_once_one_wins_and_its_csvs_are_whole(tmp_path, runs):
+    out = tmp_path / "out"
+    long = runs([*JM, "--controller", "pid,ctc", "--duration", "15", "--out", str(out)])
+    short = runs([*JM, "--controller", "smc,asmc", "--duration", "0.2", "--out", str(out)])
+    (code_long, err_long), (code_short, err_short) = long.finish(), short.finish()
+    assert sorted([code_long, code_short]) == [0, 2], (err_long, err_short)
+    winner, loser_err = (
+        (["pid", "ctc"], err_short) if code_long == 0 else (["smc", "asmc"], err_long)
+    )
+    assert "Traceback" not in err_long + err_short
+    (line,) = error_lines(loser_err)
+    assert "--out" in line and ("another run" in line or "not empty" in line), line
+    doc = assert_whole_folder(out, winner)
+    assert doc["status"] == "complete"
+    assert not (out / "INCOMPLETE").exists()
+    assert siblings(out) == []
+
+
+def test_a_run_holding_the_lock_refuses_a_second_one(tmp_path, runs):
+    out = tmp_path / "out"
+    lock = tmp_path / ".out.lock"
+    first = runs([*JM, "--controller", "pid,ctc", "--duration", "30", "--out", str(out)])
+    first.wait_for("pid: started")  # its folder and lock are made before its first run
+    assert lock.read_text().strip() == str(first.proc.pid)
+    second = runs([*JM, "--controller", "smc", "--duration", "0.2", "--out", str(out)])
+    code, err = second.finish()
+    assert first.proc.poll() is None, "the first run ended too soon for this test"
+    assert code == 2 and "Traceback" not in err
+    (line,) = error_lines(err)
+    assert "another run" in line and str(first.proc.pid) in line and str(lock) in line
+    assert not out.exists()  # the first is still writing into its temporary folder
+    code, err = first.finish()
+    assert code == 0, err
+    assert_whole_folder(out, ["pid", "ctc"])
+    assert siblings(out) == []
+
+
+def _dead_pid() -> int:
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()
+    return proc.pid
+
+
+@pytest.mark.parametrize("content", ["dead", "garbage\n", ""], ids=["dead-pid", "garbage", "empty"])
+def test_a_stale_lock_is_taken_over(content, tmp_path, capsys):
+    out = tmp_path / "out"
+    lock = tmp_path / ".out.lock"
+    lock.write_text(f"{_dead_pid()}\n" if content == "dead" else content)
+    code = main([*JM, "--controller", "pid", "--duration", "0.1", "--out", str(out)])
+    assert code == 0, capsys.readouterr().err
+    assert_whole_folder(out, ["pid"])
+    assert siblings(out) == []  # the stale lock is gone with ours
+
+
+def test_a_live_lock_is_respected(tmp_path, capsys):
+    out = tmp_path / "out"
+    lock = tmp_path / ".out.lock"
+    lock.write_text(f"{os.getpid()}\n")  # this process is alive
+    code = main([*JM, "--controller", "pid", "--duration", "0.1", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2
+    (line,) = error_lines(err)
+    assert "another run" in line and str(os.getpid()) in line and str(lock) in line
+    assert lock.read_text() == f"{os.getpid()}\n"  # not taken, not removed
+    assert not out.exists() and siblings(out) == [".out.lock"]
+
+
+# ---- (c) Ctrl-C -----------------------------------------------------------------------------
+
+
+def test_sigint_keeps_the_finished_runs_and_the_running_ones_partial_log(tmp_path, runs):
+    out = tmp_path / "out"
+    names = ["pid", "ctc", "smc", "asmc"]
+    run = runs(["--robot", "panda", *QUIET, "--controller", ",".join(names), "--duration", "10",
+                "--out", str(out)])  # fmt: skip
+    run.wait_for("pid: done")
+    run.wait_for("ctc: started")
+    time.sleep(0.2)  # ctc is under way (a 10 s run takes about a second)
+    run.proc.send_signal(signal.SIGINT)
+    code, err = run.finish()
+    assert code == 130, err
+    assert "Traceback" not in err
+    assert "interrupted" in err and "ctc: done" not in err
+    assert out.is_dir() and siblings(out) == []
+    incomplete = (out / "INCOMPLETE").read_text()
+    assert "ctc" in incomplete and "smc" in incomplete and "asmc" in incomplete
+    doc = metrics(out)
+    assert doc["status"] == "incomplete"
+    assert doc["not_run"] == ["smc", "asmc"]
+    assert list(doc["controllers"]) == ["pid", "ctc"]
+    pid, ctc = doc["controllers"]["pid"], doc["controllers"]["ctc"]
+    assert pid["completed"] is True and pid["steps"] == 10_000
+    assert ctc["completed"] is False and 0 < ctc["steps"] < 10_000
+    assert "interrupted" in ctc["message"]
+    assert math.isfinite(ctc["rms_error"]) and ctc["rms_error"] > 0
+    assert sorted(p.name for p in (out / "logs").iterdir()) == ["ctc.csv", "pid.csv"]
+    for name in ("pid", "ctc"):
+        _, rows = read_log(out / "logs" / f"{name}.csv")
+        assert len(rows) == doc["controllers"][name]["steps"]
+    assert no_nan((out / "scenario.json").read_text())["robot"]["name"] == "panda"
+
+
+# ---- (d) divergence -------------------------------------------------------------------------
+
+NAN_CONTROLLER = '''
+import numpy as np
+
+from cobot_uk.controllers.computed_torque import ComputedTorqueController
+
+
+class NaNAfter(ComputedTorqueController):
+    """Computed torque until t = 0.3 s, then a non-finite command."""
+
+    name = "nan-after"
+
+    def compute(self, state, t, task):
+        tau = super().compute(state, t, task)
+        return np.full_like(tau, np.nan) if t >= 0.3 else tau
+'''
+
+
+def test_a_diverging_controller_of_ones_own_is_kept_and_reported(tmp_path, runs):
+    (tmp_path / "own_controllers.py").write_text(NAN_CONTROLLER)
+    own = "own_controllers:NaNAfter"
+    out = tmp_path / "out"
+    run = runs([*JM, "--controller", f"{own},ctc", "--duration", "0.5", "--out", str(out)],
+               extra_path=(tmp_path,))  # fmt: skip
+    code, err = run.finish()
+    assert code == 1, err
+    assert "Traceback" not in err
+    (line,) = error_lines(err)
+    assert "diverged" in line and own in line
+    assert own in (out / "INCOMPLETE").read_text()
+    assert "ctc" not in (out / "INCOMPLETE").read_text().replace(own, "")
+    doc = metrics(out)  # no NaN anywhere in the JSON
+    assert doc["status"] == "incomplete" and doc["not_run"] == []
+    bad, good = doc["controllers"][own], doc["controllers"]["ctc"]
+    assert bad["completed"] is False and bad["steps"] == 300
+    assert "non-finite" in bad["message"] and "torque" in bad["message"]
+    assert "rad/s" not in bad["message"]  # not blamed on the speed
+    assert isinstance(bad["rms_error"], float) and math.isfinite(bad["rms_error"])
+    assert bad["rms_error"] > 0
+    assert good["completed"] is True and good["steps"] == 500
+    header, rows = read_log(out / "logs" / "own_controllers_NaNAfter.csv")
+    assert len(rows) == 300
+    last = dict(zip(header, rows[-1], strict=True))
+    assert last["time"] == pytest.approx(0.299)
+    assert last["q_ref[joint1]"] != 0.0 and last["qdot_ref[joint1]"] != 0.0
+    assert last["q_ref[joint1]"] == pytest.approx(rows[-2][header.index("q_ref[joint1]")], abs=0.01)
+    _, rows = read_log(out / "logs" / "ctc.csv")
+    assert len(rows) == 500
+    assert siblings(out) == []
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=ValueError,
+    reason="library: a run stopped at its first step (an initial error of 120 deg beyond "
+    "max_joint_error_deg = 90) has an empty log; tracking_metrics takes max() of it: "
+    "ValueError 'zero-size array to reduction operation maximum' escapes main (a traceback, "
+    "exit 1, metrics.json never written, INCOMPLETE says 'stopped by ValueError')",
+)
+def test_a_run_stopped_at_its_first_step_is_reported_not_a_traceback(tmp_path, capsys):
+    out = tmp_path / "out"
+    code = main([*JM, "--controller", "pid,ctc", "--initial-offset", "120", "--duration", "0.2",
+                 "--out", str(out)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 1 and "Traceback" not in err
+    doc = metrics(out)
+    for name in ("pid", "ctc"):
+        entry = doc["controllers"][name]
+        assert entry["completed"] is False and entry["steps"] == 0
+        assert "tracking error" in entry["message"]
+        _, rows = read_log(out / "logs" / f"{name}.csv")
+        assert len(rows) == 0
+    assert "pid" in (out / "INCOMPLETE").read_text()
+
+
+# ---- (e) the divergence rules ---------------------------------------------------------------
+
+
+def _joint_sine(**simulation):
+    return scenario_from_mapping(
+        {
+            "robot": {"name": "joint_module"},
+            "task": {"kind": "sine", "duration_s": 0.5, "initial_offset_deg": 20.0},
+            "simulation": simulation,
+        }
+    )
+
+
+def _stopped(sim, duration=0.5) -> SimulationDivergedError:
+    with pytest.raises(SimulationDivergedError) as info:
+        sim.run(duration)
+    result = info.value.result
+    assert result is not None and result.completed is False
+    assert result.message == str(info.value)
+    assert np.isfinite(result.q).all() and np.isfinite(result.tau_cmd).all()
+    return info.value
+
+
+def test_a_sustained_over_limit_torque_stops_the_run_set_on_the_simulation():
+    sim = build_simulation(_joint_sine(), "ctc")
+    sim.max_torque_ratio, sim.torque_fault_s = 0.01, 0.05  # ~0.5 N m: always exceeded
+    exc = _stopped(sim)
+    message = str(exc)
+    assert "torque command" in message and "stayed beyond 0.01x its limit" in message
+    assert "0.05 s" in message and "joint1" in message
+    assert "rad/s" not in message and "max_speed" not in message
+    assert exc.result.steps >= 49  # only after torque_fault_s of it, without a break
+
+
+def test_a_sustained_over_limit_torque_stops_the_run_set_in_the_scenario():
+    sim = build_simulation(_joint_sine(max_torque_ratio=0.01, torque_fault_s=0.1), "ctc")
+    assert sim.max_torque_ratio == 0.01 and sim.torque_fault_s == 0.1
+    exc = _stopped(sim)
+    assert "stayed beyond 0.01x its limit" in str(exc) and exc.result.steps >= 99
+
+
+def test_an_over_limit_torque_shorter_than_the_fault_time_is_not_a_fault():
+    sim = build_simulation(_joint_sine(max_torque_ratio=0.01, torque_fault_s=1.0), "ctc")
+    result = sim.run(0.5)  # beyond 0.01x for the whole 0.5 s: still shorter than 1 s
+    assert result.completed and result.steps == 500
+
+
+def test_the_tracking_error_bound_stops_the_run():
+    sim = build_simulation(_joint_sine(max_joint_error_deg=10.0), "pid")  # 20 deg offset
+    assert sim.max_error == pytest.approx(np.deg2rad(10.0))
+    exc = _stopped(sim)
+    assert "tracking error" in str(exc) and "max_error" in str(exc) and "joint1" in str(exc)
+    assert "rad/s" not in str(exc)
+    sim = build_simulation(_joint_sine(), "pid")
+    sim.max_error = np.deg2rad(5.0)
+    assert "tracking error" in str(_stopped(sim))
+
+
+MIXED_UNITS = pytest.mark.xfail(
+    strict=True,
+    reason="library: a joint-reference controller (pid, ctc, ...) on an end-effector task gets "
+    "max_error = simulation.max_task_error_mm / 1000 [m], which the runner compares with its "
+    "joint errors [rad]: max_task_error_mm = 1 stops it with \"joint 'panda_joint2''s tracking "
+    'error 0.08727 rad exceeds max_error 0.001 rad" (the default 500 mm is a 0.5 rad bound)',
+)
+
+
+@pytest.mark.parametrize("controller", ["uk-arc", "osc", pytest.param("pid", marks=MIXED_UNITS)])
+def test_the_task_error_bound_stops_an_end_effector_run(controller):
+    scenario = default_scenario("panda", "circle")
+    scenario = replace(
+        scenario,
+        task=replace(scenario.task, initial_offset_deg=5.0, duration_s=0.2),
+        simulation=replace(scenario.simulation, max_task_error_mm=1.0),
+    )
+    exc = _stopped(build_simulation(scenario, controller), 0.2)
+    assert "position error" in str(exc) and "max_error 0.001 m" in str(exc)
+
+
+@pytest.mark.parametrize("controller", ["uk-arc", "ctc", "pid"])
+def test_a_normal_step_response_is_not_stopped_by_the_defaults(controller):
+    scenario = default_scenario("panda", "step")
+    sim = build_simulation(scenario, controller)
+    assert (sim.max_torque_ratio, sim.torque_fault_s) == (10.0, 1.0)
+    assert sim.max_error == pytest.approx(np.deg2rad(90.0))
+    result = sim.run(scenario.task.duration_s)
+    assert result.completed and result.steps == round(scenario.task.duration_s / sim.dt)
