@@ -55,7 +55,7 @@ def positive_int(name: str, value: Any) -> int:
 
 def vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
     """Return ``value`` as a finite 1-D float array (of length ``size`` if given)."""
-    if isinstance(value, (str, bytes)) or (
+    if isinstance(value, (str, bytes, bool, np.bool_)) or (
         isinstance(value, (list, tuple)) and any(isinstance(x, (str, bytes, bool)) for x in value)
     ):
         raise InvalidParameterError(f"{name} must be a number or a list of numbers, got {value!r}")

@@ -101,15 +101,6 @@ def _modules_file_scenario(name: str) -> str:
     )
 
 
-LIBRARY_OSERROR = pytest.mark.xfail(
-    IS_ROOT,
-    strict=True,
-    reason="library: an --out whose parent passes check_target's os.access test but refuses a "
-    "new file (root in /proc or /sys) fails in OutputFolder._take_lock, before any run: exit 1 "
-    "'error: /proc/.NAME.lock: No such file or directory (the run could not write its "
-    "results)', not exit 2 naming --out",
-)
-
 CASES = [
     # ---- the command line: accepted silently before --------------------------------------
     Case(
@@ -214,7 +205,6 @@ CASES = [
         ("--out", "/proc"),
         marks=[
             pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="no /proc"),
-            LIBRARY_OSERROR,
         ],
     ),
     Case(
@@ -223,7 +213,6 @@ CASES = [
         ("--out", "/sys"),
         marks=[
             pytest.mark.skipif(not Path("/sys/kernel").is_dir(), reason="no /sys"),
-            LIBRARY_OSERROR,
         ],
     ),
     # ---- --scenario: OS errors, empty / binary / non-UTF-8 files ------------------------
@@ -384,49 +373,24 @@ CASES = [
         _file(),
         ("{scenario}", "plant"),
         "plant = [1]\n" + GOOD_FILE,
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="library: scenario_from_mapping's "
-            "dict(data['plant']) fails first: the error says 'cannot "
-            "convert dictionary update sequence ...', not [plant]",
-        ),
     ),
     Case(
         "scenario-plant-a-string",
         _file(),
         ("{scenario}", "plant"),
         'plant = "circle"\n' + GOOD_FILE,
-        marks=pytest.mark.xfail(
-            strict=True,
-            raises=ValueError,
-            reason="library: plant = \"circle\": dict('circle') in scenario_from_mapping raises "
-            "ValueError 'dictionary update sequence element #0 has length 1; 2 is required', "
-            "which escapes main (a traceback, exit 1)",
-        ),
     ),
     Case(
         "scenario-p2p-move-tiny",
         _file(),
         ("{scenario}", "task.move_s"),
         '[robot]\nname = "joint_module"\n[task]\nkind = "p2p"\nmove_s = 1e-300\nduration_s = 0.2\n',
-        marks=pytest.mark.xfail(
-            strict=True,
-            raises=ZeroDivisionError,
-            reason="library: task.move_s = 1e-300 passes the > 0 check; "
-            "MinimumJerkTrajectory._fill divides by T**2 = 0.0: ZeroDivisionError escapes main "
-            "(a traceback, exit 1)",
-        ),
     ),
     Case(
         "scenario-urdf-joints-a-number",
         _file(),
         ("{scenario}", "robot.joints"),
         '[robot]\nurdf = "arm.urdf"\njoints = 1.5\n[task]\nduration_s = 0.2\n',
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason='library: robot.joints = 1.5 (with robot.urdf) is refused as "[robot]: '
-            "'float' object is not iterable\": the TypeError of RobotSpec's check, not the key",
-        ),
     ),
     Case(
         "scenario-dt-too-large",
@@ -445,12 +409,6 @@ CASES = [
         _file(),
         ("{scenario}", "simulation.max_log_gb"),
         GOOD_FILE + "[simulation]\nmax_log_gb = 1e300\n",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="library: simulation.max_log_gb = 1e300 "
-            "is refused as 'max_log_bytes must be finite, got inf': the "
-            "message names the Simulation's argument, not the scenario key",
-        ),
     ),
     # ---- controllers in a file ------------------------------------------------------------
     Case(
@@ -470,11 +428,6 @@ CASES = [
         _file(),
         ("{scenario}", "controllers.pid", "kp"),
         GOOD_FILE + "[controllers.pid]\nkp = true\n",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="library: a gain 'kp = true' is taken as "
-            "1.0 (validation.vector rejects booleans only inside lists)",
-        ),
     ),
     Case(
         "scenario-gains-nan",
@@ -620,27 +573,12 @@ CASES = [
         _file(),
         ("{scenario}", "modules_file"),
         '[robot]\nname = "panda"\noptions = {modules_file = 3}\n[task]\nduration_s = 0.2\n',
-        marks=pytest.mark.xfail(
-            strict=True,
-            raises=TypeError,
-            reason="library: "
-            "robot.options.modules_file = 3 reaches Path(): TypeError "
-            "'expected str, bytes or os.PathLike object, not int' escapes "
-            "main (a traceback, exit 1)",
-        ),
     ),
     Case(
         "robot-options-modules-a-number",
         _file(),
         ("{scenario}", "robot.options.modules"),
         '[robot]\nname = "panda"\noptions = {modules = 5}\n[task]\nduration_s = 0.2\n',
-        marks=pytest.mark.xfail(
-            strict=True,
-            raises=TypeError,
-            reason="library: robot.options.modules = 5 (or false, 5.0): arm_robot iterates it: "
-            "TypeError \"'int' object is not iterable\" escapes main (a traceback, exit 1); "
-            "a string is refused properly",
-        ),
     ),
     Case(
         "modules-file-unknown-module",
@@ -698,12 +636,6 @@ def test_bad_input_exits_2_with_one_error_and_writes_nothing(case, tmp_path, mon
     assert not Path("/proc/cobot_uk_out").exists() and not Path("/sys/cobot_uk_out").exists()
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="library: argparse's type=Path turns --out '' into '.' "
-    "before check_target sees it, so the error is '--out .: the folder is not "
-    "empty' (or 'not the current folder'), not that the name is empty",
-)
 def test_an_empty_out_is_refused_as_an_empty_name(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "keep.txt").write_text("x")
@@ -712,13 +644,6 @@ def test_an_empty_out_is_refused_as_an_empty_name(tmp_path, monkeypatch, capsys)
     assert tree(tmp_path) == {"keep.txt"}
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=ZeroDivisionError,
-    reason="library: [plant.modules] L = 1e300 (any absurd inductance, 2**62 too) passes the "
-    "> 0 check; the drive's step (numba, joint_module.py) raises ZeroDivisionError 'complex "
-    "division by zero' mid-run, which escapes main (a traceback, exit 1)",
-)
 def test_an_absurd_module_value_is_not_a_traceback(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     path = tmp_path / "s.toml"
@@ -771,11 +696,6 @@ def test_bad_flag_values_exit_2_naming_the_flag(flags, flag, tmp_path, monkeypat
 # ---- the library API ----------------------------------------------------------------------
 
 BASE = {"robot": {"name": "joint_module"}, "task": {"duration_s": 0.2}}
-BOOL_GAIN = pytest.mark.xfail(
-    strict=True,
-    reason="library: a boolean gain (kp = True) is "
-    "accepted as 1.0: validation.vector rejects booleans only in lists",
-)
 
 MAPPING_CASES = [
     pytest.param(
@@ -795,7 +715,6 @@ MAPPING_CASES = [
         {"controllers": {"pid": {"kp": True}}},
         ("controllers.pid", "kp"),
         id="gain-bool",
-        marks=BOOL_GAIN,
     ),
     pytest.param(
         {"controllers": {"pid": "kp=10"}}, ("controllers.pid", "table"), id="gains-a-string"
@@ -828,33 +747,16 @@ MAPPING_CASES = [
         {"plant": ["payload_kg", 1]},
         ("plant",),
         id="plant-a-list",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="library: dict() of a list in "
-            "scenario_from_mapping: the message does not name "
-            "[plant]",
-        ),
     ),
     pytest.param(
         {"plant": "circle"},
         ("plant",),
         id="plant-a-string",
-        marks=pytest.mark.xfail(
-            strict=True,
-            raises=ValueError,
-            reason="library: dict('circle') in scenario_from_mapping: a bare ValueError, not "
-            "the package's error",
-        ),
     ),
     pytest.param(
         {"robot": {"urdf": "arm.urdf", "fixed_joints": 1.5}},
         ("robot.fixed_joints",),
         id="urdf-fixed-joints-a-number",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="library: \"[robot]: 'float' object is not iterable\" does not name "
-            "robot.fixed_joints",
-        ),
     ),
     pytest.param(
         {"simulation": {"max_torque_ratio": -1}},
@@ -894,9 +796,7 @@ BUILD_CASES = [
     pytest.param({}, "pid", {"kp": [1.0, 2.0]}, ("controllers.pid", "kp"), id="gain-length"),
     pytest.param({}, "uk-arc", {"kappa": "7"}, ("controllers.uk-arc", "kappa"), id="kappa-string"),
     pytest.param({}, "pid", {"kappa": 7.0}, ("controllers.pid", "kappa"), id="kappa-on-pid"),
-    pytest.param(
-        {}, "pid", {"kp": True}, ("controllers.pid", "kp"), id="gain-bool", marks=BOOL_GAIN
-    ),
+    pytest.param({}, "pid", {"kp": True}, ("controllers.pid", "kp"), id="gain-bool"),
     pytest.param({}, "pdi", None, ("controller", "'pdi'"), id="unknown-controller"),
     pytest.param({"robot": {"name": "kuka"}}, "pid", None, ("robot", "'kuka'"), id="unknown-robot"),
     pytest.param(
@@ -919,13 +819,6 @@ BUILD_CASES = [
         None,
         ("modules_file",),
         id="options-modules-file-number",
-        marks=pytest.mark.xfail(
-            strict=True,
-            raises=TypeError,
-            reason="library: "
-            "robot.options.modules_file = 3 raises TypeError from "
-            "Path(), not the package's error",
-        ),
     ),
     pytest.param(
         {"robot": {"name": "panda", "options": {"modules": False}}},
@@ -933,12 +826,6 @@ BUILD_CASES = [
         None,
         ("robot.options.modules",),
         id="options-modules-a-bool",
-        marks=pytest.mark.xfail(
-            strict=True,
-            raises=TypeError,
-            reason="library: robot.options.modules = False raises TypeError \"'bool' object "
-            "is not iterable\" from arm_robot, not the package's error",
-        ),
     ),
     pytest.param(
         {"robot": {"name": "joint_module", "home": [0.0, 0.0]}},

@@ -181,7 +181,9 @@ def test_module_overrides_from_a_toml_file(tmp_path, panda):
         _plant_armature(sim), _reflected(panda.modules, [100.0] * 3 + [120.0] + [100.0] * 3)
     )
     np.testing.assert_allclose(_nominal_armature(sim), _reflected(panda.modules, [110.0] * 7))
-    path.write_text('[robot]\nname = "panda"\n[task]\nkind = "sine"\n[plant.modules]\nratioo = 120.0\n')
+    path.write_text(
+        '[robot]\nname = "panda"\n[task]\nkind = "sine"\n[plant.modules]\nratioo = 120.0\n'
+    )
     with pytest.raises(
         ScenarioError,
         match=rf"^{re.escape(str(path))}: unknown key\(s\) 'ratioo' in plant\.modules",

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cobot_uk.analysis.metrics import tracking_metrics
 from cobot_uk.cli.run_arm import main
 from cobot_uk.errors import SimulationDivergedError
 from cobot_uk.scenario import build_simulation, scenario_from_mapping
@@ -384,28 +385,22 @@ def test_a_diverging_controller_of_ones_own_is_kept_and_reported(tmp_path, runs)
     assert siblings(out) == []
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=ValueError,
-    reason="library: a run stopped at its first step (an initial error of 120 deg beyond "
-    "max_joint_error_deg = 90) has an empty log; tracking_metrics takes max() of it: "
-    "ValueError 'zero-size array to reduction operation maximum' escapes main (a traceback, "
-    "exit 1, metrics.json never written, INCOMPLETE says 'stopped by ValueError')",
-)
 def test_a_run_stopped_at_its_first_step_is_reported_not_a_traceback(tmp_path, capsys):
     out = tmp_path / "out"
+    # an initial offset beyond the tracking-error bound is refused before anything is written
     code = main([*JM, "--controller", "pid,ctc", "--initial-offset", "120", "--duration", "0.2",
                  "--out", str(out)])  # fmt: skip
     err = capsys.readouterr().err
-    assert code == 1 and "Traceback" not in err
-    doc = metrics(out)
-    for name in ("pid", "ctc"):
-        entry = doc["controllers"][name]
-        assert entry["completed"] is False and entry["steps"] == 0
-        assert "tracking error" in entry["message"]
-        _, rows = read_log(out / "logs" / f"{name}.csv")
-        assert len(rows) == 0
-    assert "pid" in (out / "INCOMPLETE").read_text()
+    assert code == 2 and "Traceback" not in err and not out.exists()
+    assert "task.initial_offset_deg = 120 deg is beyond simulation.max_joint_error_deg" in err
+    # a run stopped at its first step all the same (the bound tightened through the API) has
+    # an empty log whose metrics are missing numbers, not zeros and not a traceback
+    sim = build_simulation(_joint_sine(), "pid")
+    sim.max_error = np.deg2rad(1.0)
+    result = _stopped(sim).result
+    assert result.steps == 0
+    m = tracking_metrics(result)
+    assert not m.completed and np.isnan(m.rms_error) and np.isnan(m.per_joint_max_error[0])
 
 
 # ---- (e) the divergence rules ---------------------------------------------------------------
@@ -456,8 +451,9 @@ def test_an_over_limit_torque_shorter_than_the_fault_time_is_not_a_fault():
 
 
 def test_the_tracking_error_bound_stops_the_run():
-    sim = build_simulation(_joint_sine(max_joint_error_deg=10.0), "pid")  # 20 deg offset
-    assert sim.max_error == pytest.approx(np.deg2rad(10.0))
+    sim = build_simulation(_joint_sine(max_joint_error_deg=25.0), "pid")  # 20 deg offset
+    assert sim.max_error == pytest.approx(np.deg2rad(25.0))
+    sim.max_error = np.deg2rad(10.0)
     exc = _stopped(sim)
     assert "tracking error" in str(exc) and "max_error" in str(exc) and "joint1" in str(exc)
     assert "rad/s" not in str(exc)
@@ -466,16 +462,7 @@ def test_the_tracking_error_bound_stops_the_run():
     assert "tracking error" in str(_stopped(sim))
 
 
-MIXED_UNITS = pytest.mark.xfail(
-    strict=True,
-    reason="library: a joint-reference controller (pid, ctc, ...) on an end-effector task gets "
-    "max_error = simulation.max_task_error_mm / 1000 [m], which the runner compares with its "
-    "joint errors [rad]: max_task_error_mm = 1 stops it with \"joint 'panda_joint2''s tracking "
-    'error 0.08727 rad exceeds max_error 0.001 rad" (the default 500 mm is a 0.5 rad bound)',
-)
-
-
-@pytest.mark.parametrize("controller", ["uk-arc", "osc", pytest.param("pid", marks=MIXED_UNITS)])
+@pytest.mark.parametrize("controller", ["uk-arc", "osc", "pid"])
 def test_the_task_error_bound_stops_an_end_effector_run(controller):
     scenario = default_scenario("panda", "circle")
     scenario = replace(
@@ -484,7 +471,7 @@ def test_the_task_error_bound_stops_an_end_effector_run(controller):
         simulation=replace(scenario.simulation, max_task_error_mm=1.0),
     )
     exc = _stopped(build_simulation(scenario, controller), 0.2)
-    assert "position error" in str(exc) and "max_error 0.001 m" in str(exc)
+    assert "position error" in str(exc) and "max_task_error 0.001 m" in str(exc)
 
 
 @pytest.mark.parametrize("controller", ["uk-arc", "ctc", "pid"])

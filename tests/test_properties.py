@@ -255,20 +255,8 @@ def documents(draw) -> dict:
 # Library bugs this test has found, each kept as a strict xfail elsewhere; an input that meets
 # one is rejected here (hypothesis draws another) so that this test keeps looking for new ones.
 # Remove an entry once its xfail passes.
-KNOWN_BUGS = [  # (exception, text in its message, file of the innermost frame)
-    # tests/test_output_folders.py::test_a_run_stopped_at_its_first_step_is_reported_not_a_traceback
-    (ValueError, "zero-size array to reduction operation", "_methods.py"),
-    # tests/test_bad_input.py [scenario-plant-a-string]
-    (ValueError, "dictionary update sequence", "schema.py"),
-    # tests/test_bad_input.py [scenario-p2p-move-tiny]
-    (ZeroDivisionError, "float division by zero", "minimum_jerk.py"),
-    # tests/test_bad_input.py [modules-file-not-a-string]
-    (TypeError, "expected str, bytes or os.PathLike object", "pathlib.py"),
-    # tests/test_bad_input.py [robot-options-modules-a-number]
-    (TypeError, "object is not iterable", "arms.py"),
-    # tests/test_bad_input.py::test_an_absurd_module_value_is_not_a_traceback
-    (ZeroDivisionError, "complex division by zero", "numbers.py"),
-]
+# (exception, text in its message, file of the innermost frame); none known now
+KNOWN_BUGS: list[tuple[type, str, str]] = []
 
 
 def _known(exc: BaseException) -> bool:

@@ -34,6 +34,13 @@ class MotorParams:
     def __post_init__(self) -> None:
         v.positive("motor.R", self.R)
         v.positive("motor.L", self.L)
+        # a servo motor's winding: ohms and millihenries; far beyond is a typo (and breaks the
+        # discretised current loop)
+        if self.R > 1e3 or self.L > 1.0:
+            raise InvalidParameterError(
+                f"motor.R = {self.R:g} ohm / motor.L = {self.L:g} H: a joint module's winding "
+                "has R <= 1000 ohm and L <= 1 H"
+            )
         v.positive_int("motor.pole_pairs", self.pole_pairs)
         v.positive("motor.k_t", self.k_t)
         v.positive("motor.J_rotor", self.J_rotor)

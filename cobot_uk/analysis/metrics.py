@@ -143,6 +143,8 @@ def task_metrics(result: RunResult) -> TrackingMetrics:
 def joint_limit_margin(result: RunResult, lower, upper) -> tuple[str, float]:
     """The joint that came closest to a limit over the run, and how close [deg]."""
     q = result.q
+    if not len(q):  # a run stopped before its first step finished
+        return "", float("nan")
     margin = np.minimum(q - np.asarray(lower), np.asarray(upper) - q).min(axis=0)
     j = int(np.argmin(margin))
     return result.joint_names[j], float(np.rad2deg(margin[j]))
@@ -185,14 +187,17 @@ def tracking_metrics(
     duration = n_steps * result.dt
     cur = result.current
     tv = np.abs(np.diff(cur, axis=0)).sum(axis=0) / duration if n_steps > 1 else np.zeros(1)
+    nan_joints = (float("nan"),) * e.shape[1]
+    per_rms = tuple(float(x) for x in np.sqrt(np.mean(e**2, axis=0))) if n_steps else nan_joints
+    per_max = tuple(float(x) for x in np.abs(e).max(axis=0)) if n_steps else nan_joints
     return TrackingMetrics(
         rms_error=_finite(np.sqrt(np.mean(e**2))) if n_steps else float("nan"),
         max_error=_finite(np.abs(e).max()) if n_steps else float("nan"),
         steady_error=_finite(np.abs(tail).max()) if n_steps else float("nan"),
         rms_current_A=_finite(np.sqrt(np.mean(cur**2))) if n_steps else float("nan"),
         current_tv_A_per_s=_finite(float(np.mean(tv))),
-        per_joint_rms_error=tuple(float(x) for x in np.sqrt(np.mean(e**2, axis=0))),
-        per_joint_max_error=tuple(float(x) for x in np.abs(e).max(axis=0)),
+        per_joint_rms_error=per_rms,
+        per_joint_max_error=per_max,
         completed=result.completed,
         duration_s=float(duration),
         step=step_metrics(result, *step) if step is not None and n_steps else None,

@@ -198,7 +198,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="seed of the true link-mass deviations (plant.mass_spread)")  # fmt: skip
     p.add_argument(
         "--out",
-        type=Path,
+        type=str,
         metavar="DIR",
         help="output folder (default: a fresh folder under runs/)",
     )
@@ -402,7 +402,9 @@ def main(argv: list[str] | None = None) -> int:
         if str(exc).startswith(source):
             raise
         raise ScenarioError(f"{source}: {exc}") from exc
-    out = args.out if args.out is not None else fresh_folder(
+    if args.out is not None and not args.out.strip():
+        raise ScenarioError("--out: the folder name is empty")
+    out = Path(args.out) if args.out is not None else fresh_folder(
         Path("runs"), f"{safe_name(scenario.robot.name)}-{scenario.task.kind}")  # fmt: skip
     folder = OutputFolder(out, overwrite=args.overwrite)
     with ExitStack() as stack:

@@ -78,6 +78,14 @@ class FolderLock:
         self._locked = False
 
     def __enter__(self) -> FolderLock:
+        try:
+            return self._take()
+        except OSError as exc:  # a place that cannot be written, whoever runs
+            raise ScenarioError(
+                f"{self.flag} {self.path}: cannot write there ({exc.strerror or exc})"
+            ) from exc
+
+    def _take(self) -> FolderLock:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         for _ in range(2):
             try:
@@ -137,7 +145,12 @@ class OutputFolder:
             check_target(self.path, overwrite=self.overwrite, flag=self.flag)
             name = f".{self.path.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}"
             self.tmp = self.path.parent / name
-            self.tmp.mkdir()
+            try:
+                self.tmp.mkdir()
+            except OSError as exc:
+                raise ScenarioError(
+                    f"{self.flag} {self.path}: cannot write there ({exc.strerror or exc})"
+                ) from exc
         except BaseException:
             self._release()
             raise

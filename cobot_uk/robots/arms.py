@@ -76,9 +76,16 @@ def arm_robot(
         raise UnknownNameError("robot", name, arm_names())
     cfg = dict(arms[name])
     if modules is not None:
-        if isinstance(modules, str) or not all(isinstance(m, str) for m in modules):
-            raise ModelError(f"robot.options.modules of {name!r} must be a list of module names")
+        if not isinstance(modules, (list, tuple)) or not all(isinstance(m, str) for m in modules):
+            raise ModelError(
+                f"robot.options.modules of {name!r} must be a list of module names (one per "
+                f"joint), got {modules!r}"
+            )
         cfg["modules"] = list(modules)
+    if modules_file is not None and not isinstance(modules_file, (str, Path)):
+        raise ModelError(
+            f"robot.options.modules_file of {name!r} must be a file path, got {modules_file!r}"
+        )
     v.check_keys(f"{ARMS_FILE.name} [{name}]", cfg, _KEYS)
     root = robots_dir()
     path = root / cfg["urdf"]

@@ -289,10 +289,6 @@ def build_simulation(
     state0 = model.update(q0, np.zeros(robot.n))
     check_constraint(task, state0, 0.0)  # the task's m, n and shapes, before any run
     inertia = np.diag(state0.M).copy()
-    if measurement is not None:  # an end-effector task: its position error [m]
-        max_error = sim.max_task_error_mm / 1000.0
-    else:  # a joint reference: any joint's error [rad]
-        max_error = np.deg2rad(sim.max_joint_error_deg)
     limit = np.array([m.torque_limit for m in nominal_modules])
     context = ControllerContext(robot.n, sim.dt, limit, inertia)
     ctrl = make_controller(controller, context, chosen)
@@ -319,7 +315,8 @@ def build_simulation(
         check_every_step=sim.check_task_every_step,
         max_torque_ratio=sim.max_torque_ratio,
         torque_fault_s=sim.torque_fault_s,
-        max_error=max_error,
+        max_error=np.deg2rad(sim.max_joint_error_deg),  # any joint, where there is a reference
+        max_task_error=sim.max_task_error_mm / 1000.0,  # an end-effector task's position
         max_log_bytes=sim.max_log_gb * 1e9,
     )
 

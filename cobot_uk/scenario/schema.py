@@ -103,7 +103,9 @@ class RobotSpec:
             )
         for key in ("joints", "fixed_joints", "package_dirs"):
             value = getattr(self, key)
-            if value is not None and not all(isinstance(x, str) for x in value):
+            if value is not None and (
+                not isinstance(value, (list, tuple)) or not all(isinstance(x, str) for x in value)
+            ):
                 raise InvalidParameterError(f"robot.{key} must be a list of names, got {value!r}")
         for key in ("modules_file", "flange"):
             value = getattr(self, key)
@@ -298,7 +300,7 @@ class SimulationSpec:
         v.positive("simulation.torque_fault_s", self.torque_fault_s)
         v.positive("simulation.max_joint_error_deg", self.max_joint_error_deg)
         v.positive("simulation.max_task_error_mm", self.max_task_error_mm)
-        v.positive("simulation.max_log_gb", self.max_log_gb)
+        v.in_range("simulation.max_log_gb", self.max_log_gb, 0.0, 1e6, low_open=True)
         if not isinstance(self.check_task_every_step, bool):
             raise InvalidParameterError(
                 "simulation.check_task_every_step must be true or false, got "
@@ -348,6 +350,18 @@ class Scenario:
                     f"{dt:g} s can only carry periods above 2 dt = {2 * dt:g} s (the sampling "
                     "theorem); a shorter one aliases"
                 )
+        if task.kind == "p2p" and task.move_s < dt:
+            raise InvalidParameterError(
+                f"task.move_s = {task.move_s:g} s is shorter than one control period "
+                f"simulation.dt = {dt:g} s"
+            )
+        offset = float(np.max(np.abs(task.initial_offset_deg)))
+        if offset > self.simulation.max_joint_error_deg:
+            raise InvalidParameterError(
+                f"task.initial_offset_deg = {offset:g} deg is beyond "
+                f"simulation.max_joint_error_deg = {self.simulation.max_joint_error_deg:g}: the "
+                "run would be stopped as diverged at its first step"
+            )
         if task.kind == "p2p" and task.move_s > task.duration_s:
             raise InvalidParameterError(
                 f"task.move_s = {task.move_s:g} s is longer than task.duration_s = "
@@ -393,6 +407,9 @@ def scenario_from_mapping(
            "controllers", "gains_note", "tuning"]  # fmt: skip
     try:
         v.check_keys(where, data, top)
+        for table in ("robot", "task", "plant", "nominal", "simulation"):
+            if not isinstance(data.get(table, {}), dict):
+                raise ScenarioError(f"[{table}] must be a table, got {type(data[table]).__name__}")
         plant = dict(data.get("plant", {}))
         if "disturbance" in plant:
             plant["disturbance"] = _section(Disturbance, plant["disturbance"], "plant.disturbance")

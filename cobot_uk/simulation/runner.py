@@ -30,8 +30,9 @@ class Simulation:
     * the joint state becomes non-finite or a joint speed exceeds ``max_speed`` [rad/s];
     * the commanded torque becomes non-finite, or exceeds ``max_torque_ratio`` times a joint's
       torque limit for ``torque_fault_s`` [s] without a break (a runaway, not a transient);
-    * the tracking error exceeds ``max_error``: on any joint [rad] for a joint reference, or
-      the task's position error norm [m] for a measured end-effector task (``None``: no bound).
+    * a joint's tracking error exceeds ``max_error`` [rad] (where the task gives a joint
+      reference), or a measured end-effector task's position error norm exceeds
+      ``max_task_error`` [m] (``None``: no bound).
 
     Ctrl-C stops it with :class:`SimulationInterruptedError` (a ``KeyboardInterrupt``) that
     carries the finished steps the same way. A log that would need more than
@@ -58,6 +59,7 @@ class Simulation:
         max_torque_ratio: float = 10.0,
         torque_fault_s: float = 1.0,
         max_error: float | None = None,
+        max_task_error: float | None = None,
         max_log_bytes: float = MAX_LOG_BYTES,
     ):
         self.robot_name = robot_name
@@ -79,6 +81,8 @@ class Simulation:
         self.max_torque_ratio = v.positive("max_torque_ratio", max_torque_ratio)
         self.torque_fault_s = v.positive("torque_fault_s", torque_fault_s)
         self.max_error = None if max_error is None else v.positive("max_error", max_error)
+        self.max_task_error = (None if max_task_error is None
+                               else v.positive("max_task_error", max_task_error))  # fmt: skip
         self.max_log_bytes = v.positive("max_log_bytes", max_log_bytes)
         if abs(plant.timestep * plant.substeps - self.dt) > 1e-12:
             raise v.InvalidParameterError(
@@ -162,9 +166,9 @@ class Simulation:
         over_limit = self.max_torque_ratio * actuator.torque_limit
         fault_steps = max(1, round(self.torque_fault_s / self.dt))
         over = 0  # consecutive steps with a command beyond over_limit
-        bound = self.max_error
+        bound, task_bound = self.max_error, self.max_task_error
         pos_rows = None
-        if measure is not None and bound is not None:
+        if measure is not None and task_bound is not None:
             pos_rows = np.array([u == "m" for u in log.task.units], dtype=bool)
             if not pos_rows.any():
                 pos_rows = None
@@ -202,9 +206,10 @@ class Simulation:
                     measure.record(log.task, k, q, qdot, t)
                     if pos_rows is not None:
                         e = float(np.linalg.norm(log.task.error[k, pos_rows]))
-                        if e > bound:
+                        if e > task_bound:
                             what = (
-                                f"the task's position error {e:.4g} m exceeds max_error {bound:g} m"
+                                f"the position error {e:.4g} m exceeds max_task_error "
+                                f"{task_bound:g} m"
                             )
                             raise self._diverged(log, k, t, what)
                 state = model.update(*sensors.measure(q, qdot), t)
