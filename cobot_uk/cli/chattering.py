@@ -8,14 +8,15 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from cobot_uk.cli.common import EXIT_STATUS_HELP, guarded, positive_int
 from cobot_uk.outputs import check_file_target, write_text_atomic
 
-CASES = (
-    ("scenarios/paper_sine.toml", "paper_sine: single joint, gains of the fair rule"),
-    ("scenarios/panda_sine.toml", "panda_sine: the main job, library default gains"),
+CASES = (  # (scenario, title, at the library default gains)
+    ("scenarios/paper_sine.toml", "paper_sine: single joint, gains of the fair rule", False),
+    ("scenarios/panda_sine.toml", "panda_sine: the main job, library default gains", True),
 )
 
 
@@ -39,8 +40,10 @@ def main(argv: list[str] | None = None) -> int:
         "Made by `python scripts/chattering.py`; read with docs/chattering.md.",
         "",
     ]
-    for path, title in CASES:
+    for path, title, defaults in CASES:
         sc = load_scenario(path)
+        if defaults:  # the library's default gains, not the arm's tuned ones
+            sc = replace(sc, controllers={c: {} for c in sc.controllers})
         table = chattering.study(sc, workers=a.workers)
         parts.append(chattering.markdown(title, table, chattering.CONTROLLERS))
         print(parts[-1], flush=True)
