@@ -163,13 +163,19 @@ def test_a_controller_and_a_constraint_of_ones_own_run_through_the_cli(tmp_path)
     lib = _package(tmp_path)
     env = {"PYTHONPATH": str(lib)}
     run_arm = f"{sys.executable} {ROOT / 'scripts' / 'run_arm.py'}"
-    proc = _run(f"{run_arm} --controller mypkg.control:Stiff,ctc --duration 1 --no-plots "
-                f"--no-animation --out {tmp_path / 'a'}", tmp_path, env)  # fmt: skip
+    # the main job's scenario, with both controllers' gains in it: one's own class by import path
+    main_job = (ROOT / "scenarios" / "panda_sine.toml").read_text()
+    main_job = main_job[: main_job.index("# --- gains")]
+    own = tmp_path / "own.toml"
+    own.write_text(main_job + '[controllers."mypkg.control:Stiff"]\nkp = 400.0\nkd = 40.0\n'
+                   "[controllers.ctc]\nkp = 400.0\nkd = 40.0\n")  # fmt: skip
+    proc = _run(f"{run_arm} --scenario {own} --duration 1 --no-plots --no-animation "
+                f"--out {tmp_path / 'a'}", tmp_path, env)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     doc = json.loads((tmp_path / "a" / "metrics.json").read_text())
     stiff, ctc = (doc["controllers"][k] for k in ("mypkg.control:Stiff", "ctc"))
     assert (tmp_path / "a" / "logs" / "mypkg_control_Stiff.csv").is_file()
-    # the same inverse dynamics as ctc at kp = 20^2, kd = 2 * 20 -> the same errors
+    # the same inverse dynamics as ctc at the same kp, kd -> the same errors
     assert stiff["rms_error"] == pytest.approx(ctc["rms_error"], rel=1e-6)
 
     scenario = tmp_path / "hold.toml"
