@@ -208,3 +208,10 @@ def test_the_shipped_campaigns_load_and_their_plants_build(path):
     _, plants, runs = plan(spec)
     assert len(runs) == 2 * len(spec.controllers) and spec.seed != 1000  # held out from tuning
     assert build_simulation(plants[1].scenario, spec.controllers[0]).run(0.02).completed
+
+
+def test_throughput_is_measured_afresh_for_each_worker_count():
+    from cobot_uk.campaigns.run import measure_throughput
+
+    rates = measure_throughput(_spec(duration_s=0.2), workers=(1,), plants=1)
+    assert set(rates) == {1} and rates[1] > 0  # 2 runs timed, nothing taken from a store

@@ -135,3 +135,22 @@ def run_robustness(
     records = [r for r in store.records() if r["key"] in {p.key for p in planned}]
     return CampaignRun(spec, plants, planned, records, count[0], time.perf_counter() - t0,
                        workers, store.skipped_lines)  # fmt: skip
+
+
+def measure_throughput(spec: CampaignSpec, workers: tuple[int, ...] = (1, 2), plants: int = 4,
+                       engine: str = "process") -> dict[int, float]:  # fmt: skip
+    """Plant-runs per minute of this campaign's runs with each number of ``workers``: the
+    first ``plants`` plants (every controller) run afresh in a temporary folder, timed from
+    the start of the engine to the last result (the workers' start-up included)."""
+    import tempfile
+    from dataclasses import replace
+
+    small = replace(spec, samples=plants)
+    out = {}
+    for w in workers:
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            run = run_robustness(small, Path(tmp), engine=engine if w > 1 else "serial",
+                                 workers=w)  # fmt: skip
+            out[w] = run.ran_now / (time.perf_counter() - t0) * 60.0
+    return out

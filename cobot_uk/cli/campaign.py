@@ -59,6 +59,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--address", help="with --backend ray: an existing cluster's address")
     p.add_argument("--workers", type=positive_int("--workers"), default=default_workers())
     p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--throughput", action="store_true",
+                   help="at the end, time 4 plants afresh with 1 and 2 workers and print the "
+                   "plant-runs per minute of each")  # fmt: skip
     return p
 
 
@@ -180,6 +183,13 @@ def main(argv: list[str] | None = None) -> int:
     else:
         print(f"nothing to run: all {total} runs were done ({todo} left)")
     print(f"wrote {', '.join(p.name for p in written)} into {a.out}/")
+    if a.throughput:
+        from cobot_uk.campaigns.run import measure_throughput
+
+        rates = measure_throughput(spec, engine="ray" if a.backend == "ray" else "process")
+        print("throughput: " + ", ".join(f"{w} worker(s) {r:.1f} plant-runs/min"
+                                         for w, r in rates.items())
+              + f" (ratio {rates[2] / rates[1]:.2f})")  # fmt: skip
     return 0
 
 
