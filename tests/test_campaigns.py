@@ -196,7 +196,7 @@ def test_an_interrupted_campaign_keeps_its_finished_runs_and_resumes(tmp_path):
     assert again.returncode == 0, again.stderr
     assert again.stderr.count("\n[") + again.stderr.startswith("[") == 12 - kept
     summary_doc = json.loads((out / "summary.json").read_text())
-    assert summary_doc["pid"]["runs"] == 6 and time.monotonic() - t0 < 120
+    assert summary_doc["controllers"]["pid"]["runs"] == 6 and time.monotonic() - t0 < 120
 
 
 @pytest.mark.parametrize("path", sorted((ROOT / "scenarios" / "campaigns").glob("*.toml")),
@@ -215,3 +215,39 @@ def test_throughput_is_measured_afresh_for_each_worker_count():
 
     rates = measure_throughput(_spec(duration_s=0.2), workers=(1,), plants=1)
     assert set(rates) == {1} and rates[1] > 0  # 2 runs timed, nothing taken from a store
+
+
+def test_the_paired_verdict_separates_only_what_the_plants_agree_on(tmp_path):
+    from cobot_uk.campaigns.report import paired
+
+    spec = _spec(controllers=("uk-arc", "uk-arc-bl", "pid"), samples=4, error_bound=1e3)
+    run = run_robustness(spec, tmp_path, engine="serial")
+    pairs = paired(run)
+    assert pairs["reference"] == "uk-arc" and set(pairs["controllers"]) == {"uk-arc-bl", "pid"}
+    for entry in pairs["controllers"].values():
+        assert entry["plants"] == 4 and entry["left_out"] == 0
+        for m in ("rms_error", "current_tv_A_per_s"):
+            x = entry[m]
+            assert x["p5"] <= x["median_ratio"] <= x["p95"]
+            if x["verdict"] == "lower":
+                assert x["median_ratio"] < 0.9 and x["share_lower"] >= 0.9
+            elif x["verdict"] == "higher":
+                assert x["median_ratio"] > 1.1 and x["share_lower"] <= 0.1
+            else:
+                assert x["verdict"] == "not distinguishable"
+
+    # records made up to pin the rule: half the error on every plant is "lower"; half on
+    # some and double on others is "not distinguishable"; 1.05x everywhere is within the margin
+    def rec(c, p, rms):
+        return {"controller": c, "plant": p, "completed": True,
+                "metrics": {"rms_error": rms, "max_error": 1.0, "steady_error": 1.0,
+                            "current_tv_A_per_s": 1.0}}  # fmt: skip
+
+    records = [rec("a", p, 1.0) for p in range(10)]
+    records += [rec("half", p, 0.5) for p in range(10)]
+    records += [rec("mixed", p, 0.5 if p % 2 else 2.0) for p in range(10)]
+    records += [rec("near", p, 1.05) for p in range(10)]
+    fake = replace(run, spec=replace(run.spec, controllers=("a", "half", "mixed", "near")),
+                   records=records)  # fmt: skip
+    v = {c: e["rms_error"]["verdict"] for c, e in paired(fake)["controllers"].items()}
+    assert v == {"half": "lower", "mixed": "not distinguishable", "near": "not distinguishable"}

@@ -65,6 +65,73 @@ def summary(run: CampaignRun) -> dict:
     return out
 
 
+PAIRED = ("rms_error", "max_error", "steady_error", "current_tv_A_per_s")
+MARGIN = 0.10  # a paired ratio within 10 % of 1 on the median is "not distinguishable"
+
+
+def paired(run: CampaignRun, reference: str | None = None) -> dict:
+    """Each controller against ``reference`` (default: the first) on the same plants: the
+    median, 5th and 95th percentiles of the per-plant ratio of each metric, the share of
+    plants where it is lower, and a verdict: "lower" / "higher" when the median ratio is
+    beyond 10 % and at least 90 % of the plants agree, else "not distinguishable". Plants where
+    either run failed are left out (and counted)."""
+    bound = run.spec.error_bound
+    ref = reference or run.spec.controllers[0]
+    by: dict[str, dict[int, dict]] = {}
+    for r in run.records:
+        by.setdefault(r["controller"], {})[r["plant"]] = r
+    out = {}
+    for c in run.spec.controllers:
+        if c == ref:
+            continue
+        common = [p for p in by.get(ref, {}) if p in by.get(c, {})
+                  and not failed(by[ref][p], bound) and not failed(by[c][p], bound)]  # fmt: skip
+        entry = {"plants": len(common), "left_out": len(by.get(ref, {})) - len(common)}
+        for m in PAIRED:
+            pairs = [(by[c][p]["metrics"].get(m), by[ref][p]["metrics"].get(m)) for p in common]
+            ratio = np.array([a / b for a, b in pairs if a is not None and b and b > 0])
+            if not ratio.size:
+                entry[m] = None
+                continue
+            med, lower = float(np.median(ratio)), float(np.mean(ratio < 1.0))
+            if med < 1 - MARGIN and lower >= 0.9:
+                verdict = "lower"
+            elif med > 1 + MARGIN and lower <= 0.1:
+                verdict = "higher"
+            else:
+                verdict = "not distinguishable"
+            entry[m] = {"median_ratio": med, "p5": float(np.percentile(ratio, 5)),
+                        "p95": float(np.percentile(ratio, 95)), "share_lower": lower,
+                        "verdict": verdict}  # fmt: skip
+        out[c] = entry
+    return {"reference": ref, "margin": MARGIN, "controllers": out}
+
+
+def paired_markdown(pairs: dict) -> str:
+    ref = pairs["reference"]
+    lines = [
+        f"Each controller against {ref} on the same plants: the median per-plant ratio "
+        f"(5th-95th percentile), the share of plants where it is lower, and the verdict "
+        f"(beyond {pairs['margin']:.0%} on the median with 90 % of the plants agreeing, else "
+        "not distinguishable).",
+        "",
+        "| controller | " + " | ".join(f"{m} / {ref}" for m in PAIRED) + " |",
+        "|---" * (len(PAIRED) + 1) + "|",
+    ]
+    for c, e in pairs["controllers"].items():
+        cells = []
+        for m in PAIRED:
+            x = e[m]
+            if x is None:
+                cells.append("-")
+                continue
+            spread = f"({x['p5']:.2f}-{x['p95']:.2f})"
+            cells.append(f"{x['median_ratio']:.2f} {spread}, {x['share_lower']:.0%} lower: "
+                         f"{x['verdict']}")  # fmt: skip
+        lines.append(f"| {c} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def summary_markdown(run: CampaignRun, stats: dict, unit: str) -> str:
     spec = run.spec
     lines = [
@@ -120,8 +187,11 @@ def write_report(run: CampaignRun, folder: Path, unit: str = "deg", plots: bool 
             tmp.replace(folder / f"{name}.parquet")
             written.append(folder / f"{name}.parquet")
     stats = summary(run)
-    written.append(write_text_atomic(folder / "summary.json", json.dumps(stats, indent=2)))
-    written.append(write_text_atomic(folder / "summary.md", summary_markdown(run, stats, unit)))
+    pairs = paired(run)
+    doc = {"controllers": stats, "paired": pairs}
+    written.append(write_text_atomic(folder / "summary.json", json.dumps(doc, indent=2)))
+    text = summary_markdown(run, stats, unit) + "\n" + paired_markdown(pairs)
+    written.append(write_text_atomic(folder / "summary.md", text))
     if plots and rows:
         written += _plots(run, rows, plants, folder, unit)
     return written
