@@ -32,6 +32,7 @@ import pytest
 
 from cobot_uk.analysis.metrics import tracking_metrics
 from cobot_uk.cli.run_arm import main
+from cobot_uk.controllers.computed_torque import ComputedTorqueController
 from cobot_uk.errors import SimulationDivergedError
 from cobot_uk.scenario import build_simulation, scenario_from_mapping
 from cobot_uk.scenario.defaults import default_scenario
@@ -426,8 +427,25 @@ def _stopped(sim, duration=0.5) -> SimulationDivergedError:
     return info.value
 
 
+class _WrongWay(ComputedTorqueController):
+    """Computed torque with the sign turned: it pushes away from the reference (a runaway)."""
+
+    name = "wrong-way"
+
+    def compute(self, state, t, task):
+        tau = super().compute(state, t, task)
+        tau *= -1.0
+        return tau
+
+
+def _wrong_way(scenario):
+    sim = build_simulation(scenario, "ctc")
+    sim.controller = _WrongWay(sim.controller.context)
+    return sim
+
+
 def test_a_sustained_over_limit_torque_stops_the_run_set_on_the_simulation():
-    sim = build_simulation(_joint_sine(), "ctc")
+    sim = _wrong_way(_joint_sine())
     sim.max_torque_ratio, sim.torque_fault_s = 0.01, 0.05  # ~0.5 N m: always exceeded
     exc = _stopped(sim)
     message = str(exc)
@@ -438,10 +456,27 @@ def test_a_sustained_over_limit_torque_stops_the_run_set_on_the_simulation():
 
 
 def test_a_sustained_over_limit_torque_stops_the_run_set_in_the_scenario():
-    sim = build_simulation(_joint_sine(max_torque_ratio=0.01, torque_fault_s=0.1), "ctc")
+    sim = _wrong_way(_joint_sine(max_torque_ratio=0.01, torque_fault_s=0.1))
     assert sim.max_torque_ratio == 0.01 and sim.torque_fault_s == 0.1
     exc = _stopped(sim)
     assert "stayed beyond 0.01x its limit" in str(exc) and exc.result.steps >= 99
+    assert "while the error did not fall" in str(exc)
+
+
+def test_a_saturated_command_that_is_getting_there_is_not_a_fault():
+    # the Panda's step at its tuned gains: the wrist's command stays beyond 10x its limit for
+    # 0.6 s and more while the joint moves to the target; with torque_fault_s = 0.2 s the
+    # duration alone would call it a fault, the falling error says it is not one
+    scenario = default_scenario("panda", "step")
+    scenario = replace(scenario, simulation=replace(scenario.simulation, torque_fault_s=0.2))
+    sim = build_simulation(scenario, "ctc")
+    result = sim.run(2.0)
+    beyond = (np.abs(result.tau_cmd) > 10.0 * sim.actuator.torque_limit).any(axis=1)
+    streak = longest = 0
+    for b in beyond:
+        streak = streak + 1 if b else 0
+        longest = max(longest, streak)
+    assert result.completed and longest > 400  # 0.4 s beyond, twice torque_fault_s
 
 
 def test_an_over_limit_torque_shorter_than_the_fault_time_is_not_a_fault():

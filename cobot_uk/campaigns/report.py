@@ -28,18 +28,20 @@ SCALARS = ("payload_kg", "link_mass_scale_mean", "friction_scale_mean", "R_scale
            "disturbance_frequency_hz")  # fmt: skip
 
 
-def failed(record: dict, bound: float) -> bool:
-    err = record["metrics"].get("max_error")
+def failed(record: dict, bound: float, metric: str = "max_error") -> bool:
+    """Diverged, or ``metric`` missing or beyond ``bound``."""
+    err = record["metrics"].get(metric)
     return not record["completed"] or err is None or not math.isfinite(err) or err > bound
 
 
 def run_rows(run: CampaignRun) -> list[dict]:
-    bound = run.spec.error_bound
+    bound, metric = run.spec.error_bound, run.spec.judged_on
     rows = []
     for r in sorted(run.records, key=lambda r: (r["plant"], run.spec.controllers.index(
             r["controller"]))):  # fmt: skip
         row = {"plant": r["plant"], "plant_seed": r["plant_seed"], "controller": r["controller"],
-               "completed": r["completed"], "failed": failed(r, bound), "steps": r["steps"],
+               "completed": r["completed"], "failed": failed(r, bound, metric),
+               "steps": r["steps"],
                "key": r["key"]}  # fmt: skip
         row.update({m: r["metrics"].get(m) for m in METRICS})
         row["message"] = r["message"]
@@ -48,11 +50,11 @@ def run_rows(run: CampaignRun) -> list[dict]:
 
 
 def summary(run: CampaignRun) -> dict:
-    bound = run.spec.error_bound
+    bound, metric = run.spec.error_bound, run.spec.judged_on
     out = {}
     for c in run.spec.controllers:
         recs = [r for r in run.records if r["controller"] == c]
-        ok = [r for r in recs if not failed(r, bound)]
+        ok = [r for r in recs if not failed(r, bound, metric)]
         stats = {}
         for m in METRICS:
             vals = np.array([r["metrics"][m] for r in ok if r["metrics"].get(m) is not None])
@@ -60,7 +62,7 @@ def summary(run: CampaignRun) -> dict:
                          "worst": float(vals.max())} if vals.size else None)  # fmt: skip
         out[c] = {"runs": len(recs), "failed": len(recs) - len(ok),
                   "failure_rate": (len(recs) - len(ok)) / len(recs) if recs else None,
-                  "failed_plants": sorted(r["plant"] for r in recs if failed(r, bound)),
+                  "failed_plants": sorted(r["plant"] for r in recs if failed(r, bound, metric)),
                   "stats": stats}  # fmt: skip
     return out
 
@@ -75,7 +77,7 @@ def paired(run: CampaignRun, reference: str | None = None) -> dict:
     plants where it is lower, and a verdict: "lower" / "higher" when the median ratio is
     beyond 10 % and at least 90 % of the plants agree, else "not distinguishable". Plants where
     either run failed are left out (and counted)."""
-    bound = run.spec.error_bound
+    bound, metric = run.spec.error_bound, run.spec.judged_on
     ref = reference or run.spec.controllers[0]
     by: dict[str, dict[int, dict]] = {}
     for r in run.records:
@@ -85,7 +87,8 @@ def paired(run: CampaignRun, reference: str | None = None) -> dict:
         if c == ref:
             continue
         common = [p for p in by.get(ref, {}) if p in by.get(c, {})
-                  and not failed(by[ref][p], bound) and not failed(by[c][p], bound)]  # fmt: skip
+                  and not failed(by[ref][p], bound, metric)
+                  and not failed(by[c][p], bound, metric)]  # fmt: skip
         entry = {"plants": len(common), "left_out": len(by.get(ref, {})) - len(common)}
         for m in PAIRED:
             pairs = [(by[c][p]["metrics"].get(m), by[ref][p]["metrics"].get(m)) for p in common]
@@ -137,7 +140,8 @@ def summary_markdown(run: CampaignRun, stats: dict, unit: str) -> str:
     lines = [
         f"# Campaign: {spec.robot} / {spec.task}, {spec.samples} plants, seed {spec.seed}",
         "",
-        f"A run fails when it diverges or its max error exceeds {spec.error_bound:g} {unit}; "
+        f"A run fails when it diverges or its {spec.judged_on.replace('_', ' ')} exceeds "
+        f"{spec.error_bound:g} {unit}; "
         "failed runs are counted here and listed in summary.json, and left out of the "
         "statistics. Median / 95th percentile / worst over the plants that did not fail.",
         "",

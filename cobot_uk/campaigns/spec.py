@@ -108,9 +108,19 @@ class CampaignSpec:
     # a run whose max error exceeds this (deg for joint tasks, mm for end-effector tasks)
     # counts as failed, as does a diverged one
     error_bound: float = 5.0
+    # the metric the bound applies to: default max_error, steady_error for step / p2p tasks
+    # (whose max error is the step itself)
+    failure_metric: str | None = None
     distributions: dict[str, Distribution] = field(
         default_factory=lambda: {k: Distribution(*b) for k, b in DEFAULTS.items()}
     )
+
+    @property
+    def judged_on(self) -> str:
+        """The metric a run's failure is judged on (see ``failure_metric``)."""
+        if self.failure_metric is not None:
+            return self.failure_metric
+        return "steady_error" if self.task in ("step", "p2p") else "max_error"
 
     def __post_init__(self) -> None:
         if not isinstance(self.robot, str) or not isinstance(self.task, str):
@@ -132,6 +142,11 @@ class CampaignSpec:
         if self.duration_s is not None:
             v.positive("campaign.duration_s", self.duration_s)
         v.positive("campaign.error_bound", self.error_bound)
+        if self.failure_metric not in (None, "max_error", "steady_error", "rms_error"):
+            raise InvalidParameterError(
+                "campaign.failure_metric must be max_error, steady_error or rms_error, got "
+                f"{self.failure_metric!r}"
+            )
         if not math.isfinite(self.error_bound):
             raise InvalidParameterError("campaign.error_bound must be finite")
 
@@ -155,7 +170,8 @@ def campaign_from_mapping(data: dict[str, Any], where: str = "") -> CampaignSpec
         if "controllers" in kwargs and isinstance(kwargs["controllers"], list):
             kwargs["controllers"] = tuple(kwargs["controllers"])
         v.check_keys("[campaign]", kwargs, ["robot", "task", "controllers", "samples", "seed",
-                                            "scenario", "duration_s", "error_bound"])  # fmt: skip
+                                            "scenario", "duration_s", "error_bound",
+                                            "failure_metric"])  # fmt: skip
         return CampaignSpec(**kwargs, distributions=out)
     except (ScenarioError, InvalidParameterError) as exc:
         raise ScenarioError(f"{prefix}{exc}") from exc

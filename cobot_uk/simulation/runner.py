@@ -19,6 +19,9 @@ from cobot_uk.simulation.plant import MujocoPlant
 from cobot_uk.simulation.result import RunResult
 
 MAX_LOG_BYTES = 4e9  # the largest log a run may allocate [bytes]
+# a command beyond its limit for torque_fault_s is a fault unless the error fell below this
+# share of where it stood when the command went beyond (a saturated step is not a fault)
+PROGRESS = 0.9
 
 
 class Simulation:
@@ -29,7 +32,8 @@ class Simulation:
 
     * the joint state becomes non-finite or a joint speed exceeds ``max_speed`` [rad/s];
     * the commanded torque becomes non-finite, or exceeds ``max_torque_ratio`` times a joint's
-      torque limit for ``torque_fault_s`` [s] without a break (a runaway, not a transient);
+      torque limit for ``torque_fault_s`` [s] without a break while the error does not fall by
+      10 % (a runaway; a saturated step that is getting there is not one);
     * a joint's tracking error exceeds ``max_error`` [rad] (where the task gives a joint
       reference), or a measured end-effector task's position error norm exceeds
       ``max_task_error`` [m] (``None``: no bound).
@@ -166,6 +170,7 @@ class Simulation:
         over_limit = self.max_torque_ratio * actuator.torque_limit
         fault_steps = max(1, round(self.torque_fault_s / self.dt))
         over = 0  # consecutive steps with a command beyond over_limit
+        err0 = math.inf  # the error when the command went beyond
         bound, task_bound = self.max_error, self.max_task_error
         pos_rows = None
         if measure is not None and task_bound is not None:
@@ -221,15 +226,22 @@ class Simulation:
                     raise self._diverged(log, k, t, what)
                 if np.any(np.abs(tau_cmd) > over_limit):
                     over += 1
-                    if over >= fault_steps:
-                        j = int(np.argmax(np.abs(tau_cmd) / over_limit))
-                        what = (
-                            f"the torque command of joint {self.joint_names[j]!r} stayed beyond "
-                            f"{self.max_torque_ratio:g}x its limit "
-                            f"({over_limit[j] / self.max_torque_ratio:.4g} N m) for "
-                            f"{self.torque_fault_s:g} s (now {tau_cmd[j]:.4g} N m)"
-                        )
-                        raise self._diverged(log, k, t, what)
+                    if over == 1:
+                        err0 = self._error_now(log, k, has_ref, pos_rows)
+                    elif over >= fault_steps:
+                        err = self._error_now(log, k, has_ref, pos_rows)
+                        if err < PROGRESS * err0:  # saturated, but getting there: a transient
+                            over, err0 = 1, err
+                        else:
+                            j = int(np.argmax(np.abs(tau_cmd) / over_limit))
+                            what = (
+                                f"the torque command of joint {self.joint_names[j]!r} stayed "
+                                f"beyond {self.max_torque_ratio:g}x its limit "
+                                f"({over_limit[j] / self.max_torque_ratio:.4g} N m) for "
+                                f"{self.torque_fault_s:g} s (now {tau_cmd[j]:.4g} N m) while "
+                                f"the error did not fall (from {err0:.4g} to {err:.4g})"
+                            )
+                            raise self._diverged(log, k, t, what)
                 else:
                     over = 0
                 out = actuator.step(tau_cmd, qdot)  # the motor turns at the true speed
@@ -253,6 +265,16 @@ class Simulation:
         if progress is not None:
             progress(1.0)
         return log
+
+    @staticmethod
+    def _error_now(log: RunResult, k: int, has_ref: bool, pos_rows) -> float:
+        """The run's error at step ``k``: the largest joint error [rad] where there is a joint
+        reference, else the task's position error [m], else infinity (no measure of progress)."""
+        if has_ref:
+            return float(np.abs(log.q_ref[k] - log.q[k]).max())
+        if log.task is not None and len(log.task.units):
+            return float(np.linalg.norm(log.task.error[k]))
+        return math.inf
 
     def _diverged(self, log: RunResult, k: int, t: float, what: str) -> SimulationDivergedError:
         """The error of a run stopped at step ``k``; its log keeps the ``k`` finished steps."""
