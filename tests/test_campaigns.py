@@ -251,3 +251,59 @@ def test_the_paired_verdict_separates_only_what_the_plants_agree_on(tmp_path):
                    records=records)  # fmt: skip
     v = {c: e["rms_error"]["verdict"] for c, e in paired(fake)["controllers"].items()}
     assert v == {"half": "lower", "mixed": "not distinguishable", "near": "not distinguishable"}
+
+
+def test_overwrite_never_removes_a_folder_that_holds_no_campaign(tmp_path):
+    keep = tmp_path / "mine"
+    keep.mkdir()
+    (keep / "precious.txt").write_text("x")
+    proc = _cli("--robot", "panda", "--samples", "1", "--duration", "0.1", "--controllers",
+                "pid", "--out", str(keep), "--overwrite", "--no-plots")  # fmt: skip
+    assert proc.returncode == 2 and "holds no campaign" in proc.stderr
+    assert (keep / "precious.txt").read_text() == "x"
+    here = _cli("--robot", "panda", "--samples", "1", "--out", ".", "--overwrite", cwd=keep)
+    assert here.returncode == 2 and (keep / "precious.txt").exists()
+
+
+def test_a_campaign_on_a_scenario_file_takes_its_task_and_judges_steps_on_the_steady_error():
+    spec = CampaignSpec(scenario=str(ROOT / "scenarios" / "panda_step.toml"), samples=1)
+    resolved_spec, _, _ = plan(spec)
+    assert resolved_spec.task == "step" and resolved_spec.judged_on == "steady_error"
+    with pytest.raises(ScenarioError, match="contradicts the scenario file's 'step'"):
+        plan(replace(spec, task="p2p"))
+
+
+def test_a_payload_range_beyond_the_rating_is_refused_before_any_run():
+    dist = {k: Distribution(*b) for k, b in DEFAULTS.items()}
+    dist["payload_kg"] = Distribution(4.0, 10.0)
+    with pytest.raises(CobotUKError, match="beyond the rated payload of 'panda', 3 kg"):
+        plan(CampaignSpec(samples=2, distributions=dist))
+
+
+def test_the_scenarios_own_truth_scales_are_applied_once():
+    sc = default_scenario("joint_module", "sine")
+    scaled = replace(sc, plant=replace(sc.plant, friction_scale=2.0, k_t_scale=0.5))
+    robot = resolve_robot(sc)
+    dist = {k: Distribution(*b) for k, b in DEFAULTS.items()}
+    dist["payload_kg"] = Distribution(0.0, 1.0)
+    plant = sample_plants(CampaignSpec(samples=1, distributions=dist), scaled, robot)[0]
+    sim = build_simulation(plant.scenario, "pid")
+    f = plant.parameters["friction_scale.joint1"]  # recorded against the nominal module
+    assert 1.0 <= f <= 3.0  # 2 x U(0.5, 1.5)
+    assert sim.actuator.modules[0].friction.f_c == pytest.approx(robot.modules[0].friction.f_c * f)
+    k = plant.parameters["k_t_scale.joint1"]
+    assert sim.actuator.modules[0].motor.k_t == pytest.approx(robot.modules[0].motor.k_t * k)
+
+
+def test_the_resume_key_changes_with_the_module_data(tmp_path):
+    import shutil
+
+    from cobot_uk.campaigns.store import code_version
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    shutil.copytree(ROOT / "models", a)
+    shutil.copytree(ROOT / "models", b)
+    assert code_version(a) == code_version(ROOT / "models")  # the same data, the same key
+    text = (b / "joint_modules.toml").read_text().replace("ratio = 100.0", "ratio = 101.0", 1)
+    (b / "joint_modules.toml").write_text(text)  # (the version is cached per folder: b is new)
+    assert code_version(a) != code_version(b)  # a gear ratio edited: the old runs are not reused

@@ -289,14 +289,24 @@ def test_a_stale_lock_is_taken_over(content, tmp_path, capsys):
 def test_a_live_lock_is_respected(tmp_path, capsys):
     out = tmp_path / "out"
     lock = tmp_path / ".out.lock"
-    lock.write_text(f"{os.getpid()}\n")  # this process is alive
-    code = main([*JM, "--controller", "pid", "--duration", "0.1", "--out", str(out)])
-    err = capsys.readouterr().err
-    assert code == 2
-    (line,) = error_lines(err)
-    assert "another run" in line and str(os.getpid()) in line and str(lock) in line
-    assert lock.read_text() == f"{os.getpid()}\n"  # not taken, not removed
-    assert not out.exists() and siblings(out) == [".out.lock"]
+    holder = subprocess.Popen(  # another process holds the lock (flock), as a live run does
+        [sys.executable, "-c", "import fcntl, os, sys, time\n"
+         f"fd = os.open({str(lock)!r}, os.O_CREAT | os.O_RDWR)\n"
+         "fcntl.flock(fd, fcntl.LOCK_EX)\nos.write(fd, f'{os.getpid()}\\n'.encode())\n"
+         "print('held', flush=True)\ntime.sleep(60)\n"],
+        stdout=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        code = main([*JM, "--controller", "pid", "--duration", "0.1", "--out", str(out)])
+        err = capsys.readouterr().err
+        assert code == 2
+        (line,) = error_lines(err)
+        assert "another run" in line and str(holder.pid) in line and str(lock) in line
+        assert lock.read_text() == f"{holder.pid}\n"  # not taken, not removed
+        assert not out.exists() and siblings(out) == [".out.lock"]
+    finally:
+        holder.kill()
+        holder.wait()
 
 
 # ---- (c) Ctrl-C -----------------------------------------------------------------------------
@@ -517,3 +527,22 @@ def test_a_normal_step_response_is_not_stopped_by_the_defaults(controller):
     assert sim.max_error == pytest.approx(np.deg2rad(90.0))
     result = sim.run(scenario.task.duration_s)
     assert result.completed and result.steps == round(scenario.task.duration_s / sim.dt)
+
+
+def test_an_unfinished_overwrite_keeps_the_finished_results_it_was_to_replace(tmp_path):
+    from cobot_uk.outputs import INCOMPLETE_FILE, OutputFolder
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "metrics.json").write_text("{}")  # a finished run's results
+    folder = OutputFolder(out, overwrite=True)
+    with pytest.raises(KeyboardInterrupt), folder as tmp:
+        (tmp / "logs").mkdir()
+        raise KeyboardInterrupt
+    assert (out / "metrics.json").read_text() == "{}" and not (out / INCOMPLETE_FILE).exists()
+    assert folder.placed != out and (folder.placed / INCOMPLETE_FILE).exists()
+    assert folder.placed.name.startswith("out.incomplete-")
+    # a finished one does replace them whole
+    with OutputFolder(out, overwrite=True) as tmp:
+        (tmp / "new.txt").write_text("x")
+    assert sorted(p.name for p in out.iterdir()) == ["new.txt"]

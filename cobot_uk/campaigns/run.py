@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -19,9 +19,10 @@ from cobot_uk.campaigns.sampling import PlantSample, sample_plants
 from cobot_uk.campaigns.spec import CampaignSpec
 from cobot_uk.campaigns.store import RunStore, code_version, run_key
 from cobot_uk.controllers import controller_class
+from cobot_uk.errors import ScenarioError
 from cobot_uk.experiments.campaign import Job, JobResult, run_campaign
 from cobot_uk.scenario import Scenario, load_scenario
-from cobot_uk.scenario.build import resolve_robot
+from cobot_uk.scenario.build import check_payload, resolve_robot
 from cobot_uk.scenario.defaults import default_scenario
 
 METRICS = ("rms_error", "max_error", "steady_error", "rms_current_A", "current_tv_A_per_s")
@@ -60,13 +61,34 @@ def base_scenario(spec: CampaignSpec) -> Scenario:
     return default_scenario(spec.robot, spec.task)
 
 
-def plan(spec: CampaignSpec) -> tuple[Scenario, list[PlantSample], list[PlannedRun]]:
-    """The plants and the runs of a campaign (every name checked)."""
+def resolved(spec: CampaignSpec, base: Scenario) -> CampaignSpec:
+    """``spec`` with the robot and task of its scenario file, where it names one (a flag or
+    key that says otherwise is refused)."""
+    if spec.scenario is None:
+        return spec
+    robot, task = base.robot.name, base.task.kind
+    defaults = CampaignSpec()
+    for key, theirs in (("robot", robot), ("task", task)):
+        ours = getattr(spec, key)
+        if ours not in (theirs, getattr(defaults, key)):
+            raise ScenarioError(
+                f"campaign.{key} = {ours!r} contradicts the scenario file's {theirs!r} "
+                f"({spec.scenario}); drop one of them"
+            )
+    return replace(spec, robot=robot, task=task)
+
+
+def plan(spec: CampaignSpec) -> tuple[CampaignSpec, list[PlantSample], list[PlannedRun]]:
+    """The campaign (robot and task from its scenario file, where it names one), its plants
+    and its runs; every name is checked and every plant's payload against the rating."""
     for c in spec.controllers:
         controller_class(c)
     base = base_scenario(spec)
+    spec = resolved(spec, base)
     robot = resolve_robot(base)
     plants = sample_plants(spec, base, robot)
+    for p in plants:
+        check_payload(p.scenario, robot)
     duration = spec.duration_s or base.task.duration_s
     runs = []
     for p in plants:
@@ -74,7 +96,7 @@ def plan(spec: CampaignSpec) -> tuple[Scenario, list[PlantSample], list[PlannedR
         for c in spec.controllers:
             gains = dict(base.controllers.get(c, {}))
             runs.append(PlannedRun(run_key(sc, c, gains, duration), p, c, gains, duration))
-    return base, plants, runs
+    return spec, plants, runs
 
 
 @dataclass
@@ -106,7 +128,7 @@ def run_robustness(
     """Run the campaign's missing runs into ``folder`` (its store); see the module docstring."""
     from cobot_uk.experiments.campaign import default_workers
 
-    _, plants, planned = plan(spec)
+    spec, plants, planned = plan(spec)
     Path(folder).mkdir(parents=True, exist_ok=True)
     store = RunStore(folder)
     done = store.done()

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from cobot_uk.campaigns.spec import CampaignSpec
+from cobot_uk.errors import InvalidParameterError
 from cobot_uk.robots import RobotDescription
 from cobot_uk.robots import urdf as urdf_tools
 from cobot_uk.scenario.build import link_mass_scales, module_data
@@ -47,6 +48,13 @@ def sample_plants(spec: CampaignSpec, base: Scenario, robot: RobotDescription,
     joints = robot.joint_names
     links = urdf_tools.inertial_links(robot.urdf)
     d = spec.distributions
+    _, high = d["payload_kg"].bounds(robot.rated_payload_kg, "payload_kg")
+    if robot.rated_payload_kg is not None and high > robot.rated_payload_kg:
+        raise InvalidParameterError(
+            f"distributions.payload_kg.high = {high:g} kg is beyond the rated payload of "
+            f"{robot.name!r}, {robot.rated_payload_kg:g} kg (set robot.rated_payload_kg in the "
+            "campaign's scenario to study an overload)"
+        )
     out = []
     for i, child in enumerate(children):
         draws, plant_seed = child.spawn(2)
@@ -60,6 +68,10 @@ def sample_plants(spec: CampaignSpec, base: Scenario, robot: RobotDescription,
         k_scale = _uniform(rng, d["k_t_scale"].bounds(None, "k_t_scale"), len(joints))
         amp = float(_uniform(rng, d["disturbance_amplitude"].bounds(None, "")))
         freq = float(_uniform(rng, d["disturbance_frequency_hz"].bounds(None, "")))
+        # the scenario's own truth scales are folded in, so that each is applied once and the
+        # recorded factors are those of the plant against the nominal module
+        friction = friction * base.plant.friction_scale
+        k_scale = k_scale * base.plant.k_t_scale
         modules = {
             "f_c": [m.friction.f_c * s for m, s in zip(truth, friction, strict=True)],
             "f_s": [m.friction.f_s * s for m, s in zip(truth, friction, strict=True)],
@@ -72,6 +84,8 @@ def sample_plants(spec: CampaignSpec, base: Scenario, robot: RobotDescription,
         plant = replace(
             base.plant,
             payload_kg=payload,
+            friction_scale=1.0,  # folded into the drawn module values above
+            k_t_scale=1.0,
             mass_scale=0.5 * (lo + hi),  # each link x U(lo, hi), drawn from the plant seed
             mass_spread=(hi - lo) / (hi + lo),
             seed=seed,

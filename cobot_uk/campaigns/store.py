@@ -8,6 +8,7 @@ A line cut short by a kill is ignored (and said so) when the store is read back.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import json
@@ -26,9 +27,10 @@ NOT_IN_VERSION = ("cli", "viewer", "campaigns/report.py")
 
 
 @functools.cache
-def code_version() -> str:
-    """The package version and a hash of the package's source files that make a run's numbers
-    (all but :data:`NOT_IN_VERSION`)."""
+def code_version(models: Path | None = None) -> str:
+    """The package version and a hash of what makes a run's numbers: the package's source
+    files (all but :data:`NOT_IN_VERSION`), the module and arm data (``models/*.toml``) and
+    the versions of MuJoCo, Pinocchio, example-robot-data and NumPy."""
     root = Path(cobot_uk.__file__).resolve().parent
     h = hashlib.sha256()
     for path in sorted(root.rglob("*.py")):
@@ -37,6 +39,15 @@ def code_version() -> str:
             continue
         h.update(str(path.relative_to(root)).encode())
         h.update(path.read_bytes())
+    models = models or root.parent / "models"  # module and arm data: they make the plant too
+    for path in sorted(models.glob("*.toml")) if models.is_dir() else []:
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    from importlib.metadata import PackageNotFoundError, version
+
+    for dist in ("mujoco", "pin", "example-robot-data", "numpy"):
+        with contextlib.suppress(PackageNotFoundError):
+            h.update(f"{dist}={version(dist)}".encode())
     return f"{getattr(cobot_uk, '__version__', '0')}+{h.hexdigest()[:12]}"
 
 

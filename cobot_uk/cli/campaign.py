@@ -20,18 +20,23 @@ import time
 from dataclasses import asdict, replace
 from pathlib import Path
 
-from cobot_uk.cli.common import EXIT_STATUS_HELP, guarded, positive_int
+from cobot_uk.cli.common import guarded, positive_int
 from cobot_uk.errors import ScenarioError
-from cobot_uk.outputs import FolderLock, write_text_atomic
+from cobot_uk.outputs import FolderLock, check_target, write_text_atomic
 
 BACKENDS = ("process", "ray", "serial")
+CAMPAIGN_EXIT_HELP = (
+    "exit status: 0 done (a plant-run that diverges or leaves the error bound is a result, "
+    "counted and listed in summary.json), 2 bad input (one error naming the field), 130 "
+    "interrupted (the finished runs are kept; run the same command to resume)"
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
     from cobot_uk.experiments.campaign import default_workers
 
     p = argparse.ArgumentParser(prog="campaign.py", description=__doc__.split("\n")[0],
-                                epilog=EXIT_STATUS_HELP)  # fmt: skip
+                                epilog=CAMPAIGN_EXIT_HELP)  # fmt: skip
     p.add_argument("--campaign", type=Path, help="campaign TOML file ([campaign], "
                    "[distributions]); the flags below override it")  # fmt: skip
     p.add_argument("--robot")
@@ -97,13 +102,11 @@ def prepare_folder(out: Path, spec, overwrite: bool) -> str:
     another campaign there is refused unless ``overwrite``."""
     doc = _spec_doc(spec)
     meta = out / "campaign.json"
-    if out.exists() and not out.is_dir():
-        raise ScenarioError(f"--out {out}: exists and is not a folder")
+    check_target(out, overwrite=True)  # not a file, not the current folder, writable
     if out.is_dir() and any(out.iterdir()):
-        if not meta.is_file():
-            if not overwrite:
-                raise ScenarioError(f"--out {out}: the folder is not empty and holds no campaign; "
-                                    "choose another or add --overwrite")  # fmt: skip
+        if not meta.is_file():  # never removed, --overwrite or not: it is not a campaign's
+            raise ScenarioError(f"--out {out}: the folder is not empty and holds no campaign; "
+                                "choose another folder")  # fmt: skip
         else:
             old = json.loads(meta.read_text())
             same = {k: v for k, v in old.items() if k != "samples"} == {
@@ -128,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
     from cobot_uk.campaigns.store import RunStore
 
     spec = resolve_spec(a)
-    _, plants, planned = plan(spec)  # every name, distribution and plant checked first
+    spec, plants, planned = plan(spec)  # every name, distribution and plant checked first
     unit = "mm" if planned and planned[0].plant.scenario.task.task_space else "deg"
     with FolderLock(a.out):
         mode = prepare_folder(a.out, spec, a.overwrite)

@@ -13,15 +13,16 @@ these, and so that every script says the same thing the same way.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import functools
-import signal
 import sys
-import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from concurrent.futures.process import BrokenProcessPool
 
 from cobot_uk.errors import CobotUKError
+from cobot_uk.outputs.folder import deferred_interrupt
+
+__all__ = ["EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_STATUS_HELP",
+           "RunFailedError", "deferred_interrupt", "error", "guarded", "positive_int"]  # fmt: skip
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -86,20 +87,3 @@ def positive_int(flag: str, *, minimum: int = 1):
         return value
 
     return parse
-
-
-@contextlib.contextmanager
-def deferred_interrupt() -> Iterator[None]:
-    """Hold Ctrl-C back while a step that must not be cut in half runs (writing a log), then
-    raise it: a file is either written whole or not begun."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    caught: list[int] = []
-    previous = signal.signal(signal.SIGINT, lambda sig, frame: caught.append(sig))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if caught:
-        raise KeyboardInterrupt

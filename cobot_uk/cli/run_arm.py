@@ -407,72 +407,76 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out) if args.out is not None else fresh_folder(
         Path("runs"), f"{safe_name(scenario.robot.name)}-{scenario.task.kind}")  # fmt: skip
     folder = OutputFolder(out, overwrite=args.overwrite)
-    with ExitStack() as stack:
-        live = None
-        if args.viz:
-            from cobot_uk.viewer.live import live_viewer
-            from cobot_uk.viewer.scene import RobotScene
+    try:
+        with ExitStack() as stack:
+            live = None
+            if args.viz:
+                from cobot_uk.viewer.live import live_viewer
+                from cobot_uk.viewer.scene import RobotScene
 
-            vis = stack.enter_context(live_viewer())
-            live = (vis, RobotScene(robot))
-            live[1].draw(vis)
-            live[1].set_camera(vis)
-            print("meshcat viewer (open it now to watch the runs):", vis.url(), flush=True)
-        tmp = stack.enter_context(folder)
-        (tmp / "logs").mkdir()
-        runs, gains, failures = [], {}, []
-        try:
-            for name in names:
-                sim = sims[name]
-                gains[name] = sim.effective_gains()
-                try:
-                    result = sim.run(scenario.task.duration_s, progress=ProgressBar(name))
-                except SimulationDivergedError as exc:
-                    result = exc.result
-                    failures.append(name)
-                    print(f"\n{name}: {exc}", file=sys.stderr)
-                except SimulationInterruptedError as exc:
-                    with deferred_interrupt():
-                        exc.result.save_csv(tmp / "logs" / f"{safe_name(name)}.csv")
-                        runs.append((name, sim, exc.result))
-                    folder.incomplete(f"{name} interrupted after {exc.result.steps} steps")
-                    raise KeyboardInterrupt from None
-                with deferred_interrupt():  # a finished run is kept whole
-                    result.save_csv(tmp / "logs" / f"{safe_name(name)}.csv")
-                    runs.append((name, sim, result))
-                if live is not None:
-                    from cobot_uk.viewer.live import stream
+                vis = stack.enter_context(live_viewer())
+                live = (vis, RobotScene(robot))
+                live[1].draw(vis)
+                live[1].set_camera(vis)
+                print("meshcat viewer (open it now to watch the runs):", vis.url(), flush=True)
+            tmp = stack.enter_context(folder)
+            (tmp / "logs").mkdir()
+            runs, gains, failures = [], {}, []
+            try:
+                for name in names:
+                    sim = sims[name]
+                    gains[name] = sim.effective_gains()
+                    try:
+                        result = sim.run(scenario.task.duration_s, progress=ProgressBar(name))
+                    except SimulationDivergedError as exc:
+                        result = exc.result
+                        failures.append(name)
+                        print(f"\n{name}: {exc}", file=sys.stderr)
+                    except SimulationInterruptedError as exc:
+                        with deferred_interrupt():
+                            exc.result.save_csv(tmp / "logs" / f"{safe_name(name)}.csv")
+                            runs.append((name, sim, exc.result))
+                        folder.incomplete(f"{name} interrupted after {exc.result.steps} steps")
+                        raise KeyboardInterrupt from None
+                    with deferred_interrupt():  # a finished run is kept whole
+                        result.save_csv(tmp / "logs" / f"{safe_name(name)}.csv")
+                        runs.append((name, sim, result))
+                    if live is not None:
+                        from cobot_uk.viewer.live import stream
 
-                    print(f"streaming {name} to the viewer at real time ...", flush=True)
-                    stream(live[0], live[1], result)
-        except KeyboardInterrupt:
-            done = {n for n, _, _ in runs}
-            not_run = [n for n in names if n not in done]
-            with deferred_interrupt():
-                write_results(tmp, scenario, robot, runs, gains, not_run)
-            if not_run:
-                folder.incomplete(f"interrupted (Ctrl-C); not run: {', '.join(not_run)}")
-            print(f"\ninterrupted: what finished is in {out}/ (marked {INCOMPLETE_FILE})",
-                  file=sys.stderr)  # fmt: skip
-            raise
-        doc = write_results(tmp, scenario, robot, runs, gains, [])
-        for name in failures:
-            folder.incomplete(f"{name} diverged: {doc['controllers'][name]['message']}")
-        results = [r for _, _, r in runs]
-        if not args.no_plots:
-            from cobot_uk.analysis.plots import plot_all
+                        print(f"streaming {name} to the viewer at real time ...", flush=True)
+                        stream(live[0], live[1], result)
+            except KeyboardInterrupt:
+                done = {n for n, _, _ in runs}
+                not_run = [n for n in names if n not in done]
+                with deferred_interrupt():
+                    write_results(tmp, scenario, robot, runs, gains, not_run)
+                if not_run:
+                    folder.incomplete(f"interrupted (Ctrl-C); not run: {', '.join(not_run)}")
+                raise
+            doc = write_results(tmp, scenario, robot, runs, gains, [])
+            for name in failures:
+                folder.incomplete(f"{name} diverged: {doc['controllers'][name]['message']}")
+            results = [r for _, _, r in runs]
+            if not args.no_plots:
+                from cobot_uk.analysis.plots import plot_all
 
-            plot_all(results, tmp)
-        if not args.no_animation:
-            from cobot_uk.viewer import save_animation
+                plot_all(results, tmp)
+            if not args.no_animation:
+                from cobot_uk.viewer import save_animation
 
-            save_animation(robot, results[0], tmp / "animation.html")
+                save_animation(robot, results[0], tmp / "animation.html")
+    except KeyboardInterrupt:
+        if folder.tmp is not None:  # the folder was made: what finished is kept there
+            print(f"\ninterrupted: what finished is in {folder.placed}/ (marked "
+                  f"{INCOMPLETE_FILE})", file=sys.stderr)  # fmt: skip
+        raise
     print_table(doc)
-    print(f"\nresults written to {out}/")
+    print(f"\nresults written to {folder.placed}/")
     if failures:
         raise RunFailedError(
             f"{len(failures)} run(s) diverged ({', '.join(failures)}); their logs are kept and "
-            f"{out}/{INCOMPLETE_FILE} says so"
+            f"{folder.placed}/{INCOMPLETE_FILE} says so"
         )
     return EXIT_OK
 

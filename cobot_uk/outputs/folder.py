@@ -17,9 +17,15 @@ nothing that finished is lost.
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import os
 import secrets
 import shutil
+import signal
+import threading
+import time
+from collections.abc import Iterator
 from pathlib import Path
 
 from cobot_uk.errors import ScenarioError
@@ -57,25 +63,34 @@ def check_target(path: Path | str, *, overwrite: bool = False, flag: str = "--ou
     return path
 
 
-def _alive(pid: int) -> bool:
+@contextlib.contextmanager
+def deferred_interrupt() -> Iterator[None]:
+    """Hold Ctrl-C back while a step that must not be cut in half runs (writing a file,
+    moving a folder into place), then raise it: the step is either done whole or not begun."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda sig, frame: caught.append(sig))
     try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        raise KeyboardInterrupt
 
 
 class FolderLock:
-    """``.<name>.lock`` beside ``path`` while a run writes there: a second run is refused
-    (naming the first's process); a lock whose process is gone is taken over."""
+    """``.<name>.lock`` beside ``path`` while a run writes there, held with ``flock``: a second
+    run is refused (naming the first's process); a lock file left by a run that is gone holds
+    no ``flock`` and is simply taken. The file is removed, while still held, when the run
+    ends; a run that opened the removed file sees that it is no longer the lock and retries."""
 
     def __init__(self, path: Path | str, flag: str = "--out"):
         self.path = Path(path)
         self.flag = flag
         self.lock = self.path.parent / f".{self.path.name}.lock"
-        self._locked = False
+        self._fd: int | None = None
 
     def __enter__(self) -> FolderLock:
         try:
@@ -87,31 +102,40 @@ class FolderLock:
 
     def _take(self) -> FolderLock:
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        for _ in range(2):
+        for _ in range(50):
+            fd = os.open(self.lock, os.O_CREAT | os.O_RDWR, 0o644)
             try:
-                fd = os.open(self.lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-            except FileExistsError:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
                 try:
-                    pid = int(self.lock.read_text().strip() or 0)
+                    pid = int(os.pread(fd, 32, 0).decode().strip() or 0)
                 except (OSError, ValueError):
                     pid = 0
-                if pid and _alive(pid):
-                    raise ScenarioError(
-                        f"{self.flag} {self.path}: another run (process {pid}) is writing "
-                        f"there (lock {self.lock}); wait for it or choose another folder"
-                    ) from None
-                self.lock.unlink(missing_ok=True)  # a stale lock: its process is gone
+                os.close(fd)
+                who = f"process {pid}" if pid else "another process"
+                raise ScenarioError(
+                    f"{self.flag} {self.path}: another run ({who}) is writing there (lock "
+                    f"{self.lock}); wait for it or choose another folder"
+                ) from None
+            try:
+                ours = os.stat(self.lock).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                ours = False
+            if not ours:  # removed by the run that held it, after we opened it: try again
+                os.close(fd)
                 continue
-            with os.fdopen(fd, "w") as fh:
-                fh.write(f"{os.getpid()}\n")
-            self._locked = True
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+            self._fd = fd
             return self
         raise ScenarioError(f"{self.flag} {self.path}: cannot take the lock {self.lock}")
 
     def __exit__(self, *exc) -> None:
-        if self._locked:
-            self.lock.unlink(missing_ok=True)
-            self._locked = False
+        if self._fd is not None:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(self.lock)  # still held: nobody can take it in between
+            os.close(self._fd)
+            self._fd = None
 
 
 class OutputFolder:
@@ -125,6 +149,7 @@ class OutputFolder:
         self.lock = self.path.parent / f".{self.path.name}.lock"
         self._incomplete: list[str] = []
         self._locked = False
+        self.placed = self.path  # where the results end up (beside it: see _move_into_place)
 
     def incomplete(self, reason: str) -> None:
         """Mark the run as not finished, saying why (written to ``INCOMPLETE``)."""
@@ -167,6 +192,10 @@ class OutputFolder:
             self._release()
 
     def _commit(self) -> None:
+        with deferred_interrupt():  # a second Ctrl-C does not cut the renames in half
+            self._move_into_place()
+
+    def _move_into_place(self) -> None:
         tmp = self.tmp
         if tmp is None or not tmp.exists():
             return
@@ -175,11 +204,23 @@ class OutputFolder:
                 "This run did not finish. What is here is what finished:\n"
                 + "".join(f"- {r}\n" for r in self._incomplete)
             )
+            if self.path.exists() and any(self.path.iterdir()):
+                # --overwrite asked to replace finished results with finished ones: an
+                # unfinished run goes beside them instead of over them
+                stamp = time.strftime("%Y%m%d-%H%M%S")
+                self.placed = self.path.parent / f"{self.path.name}.incomplete-{stamp}"
+                k = 1
+                while self.placed.exists():
+                    k += 1
+                    self.placed = self.path.parent / f"{self.path.name}.incomplete-{stamp}-{k}"
+                os.replace(tmp, self.placed)
+                return
         old = None
         if self.path.exists():
             old = self.path.parent / f".{self.path.name}.old-{os.getpid()}-{secrets.token_hex(3)}"
             os.replace(self.path, old)
         os.replace(tmp, self.path)
+        self.placed = self.path
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
 

@@ -173,7 +173,7 @@ class Simulation:
         err0 = math.inf  # the error when the command went beyond
         bound, task_bound = self.max_error, self.max_task_error
         pos_rows = None
-        if measure is not None and task_bound is not None:
+        if measure is not None and len(log.task.units):
             pos_rows = np.array([u == "m" for u in log.task.units], dtype=bool)
             if not pos_rows.any():
                 pos_rows = None
@@ -209,7 +209,7 @@ class Simulation:
                         raise self._diverged(log, k, t, what)
                 if measure is not None:
                     measure.record(log.task, k, q, qdot, t)
-                    if pos_rows is not None:
+                    if pos_rows is not None and task_bound is not None:
                         e = float(np.linalg.norm(log.task.error[k, pos_rows]))
                         if e > task_bound:
                             what = (
@@ -231,7 +231,7 @@ class Simulation:
                     elif over >= fault_steps:
                         err = self._error_now(log, k, has_ref, pos_rows)
                         if err < PROGRESS * err0:  # saturated, but getting there: a transient
-                            over, err0 = 1, err
+                            over, err0 = 0, err
                         else:
                             j = int(np.argmax(np.abs(tau_cmd) / over_limit))
                             what = (
@@ -273,7 +273,8 @@ class Simulation:
         if has_ref:
             return float(np.abs(log.q_ref[k] - log.q[k]).max())
         if log.task is not None and len(log.task.units):
-            return float(np.linalg.norm(log.task.error[k]))
+            rows = log.task.error[k] if pos_rows is None else log.task.error[k, pos_rows]
+            return float(np.linalg.norm(rows))  # the position rows only where there are some
         return math.inf
 
     def _diverged(self, log: RunResult, k: int, t: float, what: str) -> SimulationDivergedError:
