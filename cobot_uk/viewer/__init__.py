@@ -9,12 +9,16 @@ from cobot_uk.simulation.result import RunResult
 from cobot_uk.viewer.export import StaticRecorder, recorder_visualizer
 from cobot_uk.viewer.scene import RobotScene
 
+ANIMATION_TRIANGLES = 3000  # per visual mesh of an animation page
+
 
 def save_animation(
     robot: RobotDescription, result: RunResult, path: str | Path, fps: int = 30, loops: int = 3
 ) -> Path:
-    """Write ``result`` as one HTML file (meshes, end-effector paths, animation)."""
-    scene = RobotScene(robot)
+    """Write ``result`` as one HTML file (meshes, end-effector paths, animation): each visual
+    mesh decimated to :data:`ANIMATION_TRIANGLES` triangles and stored once, so that the Panda's
+    page stays near 2 MB (15 MB with its full meshes)."""
+    scene = RobotScene(robot, max_triangles=ANIMATION_TRIANGLES)
     vis, recorder = recorder_visualizer()
     scene.draw(vis)
     scene.set_camera(vis)

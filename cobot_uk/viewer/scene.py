@@ -34,8 +34,30 @@ def _color(rgba) -> int:
     return (r << 16) + (g << 8) + b
 
 
-def _geometry(obj: pin.GeometryObject):
-    """(meshcat geometry, extra transform) of one visual object, or (None, None)."""
+def decimated(vertices: np.ndarray, faces: np.ndarray, max_triangles: int):
+    """The mesh with at most about ``max_triangles`` triangles (quadric edge collapse,
+    ``fast_simplification``), shape kept; unchanged if already that small."""
+    if len(faces) <= max_triangles:
+        return vertices, faces
+    import fast_simplification
+
+    v, f = fast_simplification.simplify(
+        vertices.astype(np.float32), faces.astype(np.int32), 1.0 - max_triangles / len(faces)
+    )
+    return np.asarray(v, dtype=np.float32), np.asarray(f, dtype=np.uint32)
+
+
+def _mesh_arrays(geom) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (N, 3) and triangles (M, 3) of a mesh Pinocchio loaded (coal's BVH model)."""
+    vertices = np.asarray(geom.vertices(), dtype=np.float64)
+    faces = np.array([[geom.tri_indices(i)[k] for k in range(3)] for i in range(geom.num_tris)],
+                     dtype=np.int64)  # fmt: skip
+    return vertices, faces
+
+
+def _geometry(obj: pin.GeometryObject, max_triangles: int | None = None):
+    """(meshcat geometry, extra transform) of one visual object, or (None, None); with
+    ``max_triangles`` a mesh is sent as its decimated triangles instead of its file."""
     geom = obj.geometry
     if isinstance(geom, _fcl.Box):
         return mg.Box(2.0 * np.asarray(geom.halfSide)), None
@@ -44,6 +66,9 @@ def _geometry(obj: pin.GeometryObject):
     if isinstance(geom, _fcl.Cylinder):
         return mg.Cylinder(2.0 * geom.halfLength, geom.radius), _CYLINDER_FIX
     path = getattr(obj, "meshPath", "")
+    if path and max_triangles is not None and hasattr(geom, "num_tris") and geom.num_tris:
+        v, f = decimated(*_mesh_arrays(geom), max_triangles)
+        return mg.TriangularMeshGeometry(v, f), None
     if path:
         suffix = Path(path).suffix.lower()
         loader = {
@@ -59,9 +84,13 @@ def _geometry(obj: pin.GeometryObject):
 class RobotScene:
     """The visual model of ``robot`` under the meshcat path ``root``."""
 
-    def __init__(self, robot: RobotDescription, root: str = "robot"):
+    def __init__(self, robot: RobotDescription, root: str = "robot",
+                 max_triangles: int | None = None):  # fmt: skip
+        """``max_triangles``: send each visual mesh decimated to about that many triangles
+        (a page of its own stays small), not its file (the live viewer)."""
         self.robot = robot
         self.root = root
+        self.max_triangles = max_triangles
         try:
             self.model = pin.buildModelFromXML(robot.urdf)
             self.visual = pin.buildGeomFromUrdfString(
@@ -76,7 +105,7 @@ class RobotScene:
         self.ee_frame = self.model.getFrameId(robot.ee_frame)
         self.objects: list[tuple[str, object, np.ndarray | None, int]] = []
         for i, obj in enumerate(self.visual.geometryObjects):
-            geometry, fix = _geometry(obj)
+            geometry, fix = _geometry(obj, max_triangles)
             if geometry is not None:
                 self.objects.append((f"{root}/{obj.name}", geometry, fix, i))
         self._q = np.zeros(self.model.nq)
