@@ -4,9 +4,11 @@
     python scripts/bench.py [--robot joint_module] [--controller uk-arc,pid,...] [--steps N]
 
 Prints, per robot: the nominal-model update (Pinocchio), each controller's step, the actuator
-step (FOC current loop at 10 kHz + PMSM), the plant step (friction + mj_step), the full closed
-loop per step, and the wall time and real-time factor of a 10 s run at 1 kHz (median of three
-runs). Step timings are the median of repeated batches (time.perf_counter).
+step (FOC current loop at 10 kHz + PMSM), the plant step (friction + mj_step), the loop's floor
+(one mj_step and Pinocchio's computeAllTerms on the same models), the full closed loop per step
+and its ratio to the floor, and the wall time and real-time factor of a 10 s run at 1 kHz
+(median of three runs); ``--first-run`` adds the main job's first run in a fresh process.
+Step timings are the median of repeated batches (time.perf_counter).
 
 For the arms it then times the task-space UK step on the full pose task (``pose``: 6 rows)
 against the same step with p1 written as eq. 22 reads, a matrix square root and a
@@ -61,6 +63,8 @@ def bench_robot(robot: str, controllers: list[str], steps: int) -> None:
     t_plant = per_call_us(lambda: plant.step(np.zeros(model.n)), steps)
     plant.reset(sim.q0)
     print(f"{'plant step (friction + mj_step)':44s} {t_plant:8.2f} us")
+    t_floor = floor_us(sim, steps)
+    print(f"{'floor: mj_step + Pinocchio computeAllTerms':44s} {t_floor:8.2f} us")
     rows = []
     for name in controllers:
         s = build_simulation(scenario, name)
@@ -77,10 +81,43 @@ def bench_robot(robot: str, controllers: list[str], steps: int) -> None:
         rows.append((name, t_ctrl, wall * 1e6 / 10000, wall))
     base = next((r[1] for r in rows if r[0] == "pid"), rows[0][1])
     print(f"\n{'controller':10s} {'step [us]':>10s} {'vs pid':>8s} {'loop [us/step]':>15s} "
-          f"{'10 s run [s]':>13s} {'real-time x':>12s}")  # fmt: skip
+          f"{'loop / floor':>13s} {'10 s run [s]':>13s} {'real-time x':>12s}")  # fmt: skip
     for name, t_ctrl, loop, wall in rows:
-        print(f"{name:10s} {t_ctrl:10.2f} {t_ctrl / base:8.2f} {loop:15.1f} {wall:13.3f} "
-              f"{10.0 / wall:12.1f}")  # fmt: skip
+        print(f"{name:10s} {t_ctrl:10.2f} {t_ctrl / base:8.2f} {loop:15.1f} "
+              f"{loop / t_floor:13.1f} {wall:13.3f} {10.0 / wall:12.1f}")  # fmt: skip
+
+
+def floor_us(sim, steps: int) -> float:
+    """The loop's floor per step: one ``mj_step`` and Pinocchio's ``computeAllTerms`` on the
+    simulation's own models (what no controller can avoid), timed like the rest."""
+    import mujoco
+    import pinocchio as pin
+
+    m, d = sim.plant.model, sim.plant.data
+    pm, pd = sim.model.pin_model, sim.model.pin_data
+    q, v = pin.neutral(pm), np.full(pm.nv, 0.1)
+
+    def step():
+        mujoco.mj_step(m, d)
+        pin.computeAllTerms(pm, pd, q, v)
+
+    t = per_call_us(step, steps)
+    sim.plant.reset(sim.q0)
+    return t
+
+
+def first_run_s() -> float:
+    """Wall time of the main job's first run in a fresh process (imports, cached kernels,
+    models, one controller's 10 s run): ``run_arm.py --controller uk-arc``, no plots."""
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, str(Path(__file__).with_name("run_arm.py")),
+                        "--controller", "uk-arc", "--no-plots", "--no-animation", "--out",
+                        str(Path(tmp) / "out")], check=True, capture_output=True)  # fmt: skip
+        return time.perf_counter() - t0
 
 
 def bench_task_space(robot: str, steps: int) -> None:
@@ -115,6 +152,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--robot", default="joint_module", help=f"comma list of {', '.join(ROBOTS)}")
     p.add_argument("--controller", default=",".join(CONTROLLERS))
     p.add_argument("--steps", type=positive_int("--steps"), default=2000)
+    p.add_argument("--first-run", action="store_true",
+                   help="also time the main job's first run in a fresh process")  # fmt: skip
     a = p.parse_args(argv)
     robots = [r for r in a.robot.split(",") if r]
     for robot in robots:  # every name checked before any timing
@@ -126,6 +165,8 @@ def main(argv: list[str] | None = None) -> int:
         bench_robot(robot, a.controller.split(","), a.steps)
         if robot != "joint_module":
             bench_task_space(robot, a.steps)
+    if a.first_run:
+        print(f"\nmain job's first run in a fresh process (uk-arc, 10 s): {first_run_s():.2f} s")
     return 0
 
 

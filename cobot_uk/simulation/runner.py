@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+import numba
 import numpy as np
 
 from cobot_uk import validation as v
@@ -22,6 +23,33 @@ MAX_LOG_BYTES = 4e9  # the largest log a run may allocate [bytes]
 # a command beyond its limit for torque_fault_s is a fault unless the error fell below this
 # share of where it stood when the command went beyond (a saturated step is not a fault)
 PROGRESS = 0.9
+
+
+@numba.njit(cache=True)
+def _state_fault(q, qdot, q_ref, max_speed, bound):  # pragma: no cover - compiled
+    """(0 fine | 1 non-finite | 2 a speed beyond max_speed | 3 an error beyond bound, joint)."""
+    for j in range(q.shape[0]):
+        if not (math.isfinite(q[j]) and math.isfinite(qdot[j])):
+            return 1, j
+    for j in range(q.shape[0]):
+        if abs(qdot[j]) > max_speed:
+            return 2, j
+    for j in range(q.shape[0]):
+        if abs(q_ref[j] - q[j]) > bound:
+            return 3, j
+    return 0, -1
+
+
+@numba.njit(cache=True)
+def _command_fault(tau, over_limit):  # pragma: no cover - compiled
+    """-1 a non-finite command, 1 a joint's command beyond ``over_limit``, else 0."""
+    beyond = 0
+    for j in range(tau.shape[0]):
+        if not math.isfinite(tau[j]):
+            return -1
+        if abs(tau[j]) > over_limit[j]:
+            beyond = 1
+    return beyond
 
 
 class Simulation:
@@ -172,6 +200,7 @@ class Simulation:
         over = 0  # consecutive steps with a command beyond over_limit
         err0 = math.inf  # the error when the command went beyond
         bound, task_bound = self.max_error, self.max_task_error
+        ref_check = has_ref and bound is not None
         pos_rows = None
         if measure is not None and len(log.task.units):
             pos_rows = np.array([u == "m" for u in log.task.units], dtype=bool)
@@ -188,25 +217,25 @@ class Simulation:
                     ref = task.joint_reference(t)
                     log.q_ref[k] = ref.q
                     log.qdot_ref[k] = ref.qdot
-                if not math.isfinite(float(q.sum() + qdot.sum())):
+                # one compiled pass over the state: 0 fine, 1 non-finite, 2 speed, 3 error
+                fault, j = _state_fault(q, qdot, log.q_ref[k] if ref_check else q, max_speed,
+                                        bound if ref_check else math.inf)  # fmt: skip
+                if fault == 1:
                     what = f"the joint state became non-finite: q={q}, qdot={qdot}"
                     raise self._diverged(log, k, t, what)
-                if np.abs(qdot).max() > max_speed:
-                    j = int(np.argmax(np.abs(qdot)))
+                if fault == 2:
                     what = (
                         f"joint {self.joint_names[j]!r} reached {qdot[j]:.4g} rad/s "
                         f"(max_speed {max_speed:g})"
                     )
                     raise self._diverged(log, k, t, what)
-                if has_ref and bound is not None:
-                    err = np.abs(log.q_ref[k] - q)
-                    if err.max() > bound:
-                        j = int(np.argmax(err))
-                        what = (
-                            f"joint {self.joint_names[j]!r}'s tracking error {err[j]:.4g} rad "
-                            f"exceeds max_error {bound:g} rad"
-                        )
-                        raise self._diverged(log, k, t, what)
+                if fault == 3:
+                    err = abs(log.q_ref[k, j] - q[j])
+                    what = (
+                        f"joint {self.joint_names[j]!r}'s tracking error {err:.4g} rad "
+                        f"exceeds max_error {bound:g} rad"
+                    )
+                    raise self._diverged(log, k, t, what)
                 if measure is not None:
                     measure.record(log.task, k, q, qdot, t)
                     if pos_rows is not None and task_bound is not None:
@@ -221,10 +250,11 @@ class Simulation:
                 if k == 0 or self.check_every_step:
                     check_constraint(task, state, t)
                 tau_cmd = ctrl.compute(state, t, task)
-                if not math.isfinite(float(tau_cmd.sum())):
+                beyond = _command_fault(tau_cmd, over_limit)  # -1 non-finite, 1 beyond, 0
+                if beyond < 0:
                     what = f"the torque command became non-finite: {tau_cmd}"
                     raise self._diverged(log, k, t, what)
-                if np.any(np.abs(tau_cmd) > over_limit):
+                if beyond:
                     over += 1
                     if over == 1:
                         err0 = self._error_now(log, k, has_ref, pos_rows)
