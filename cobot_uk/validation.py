@@ -72,6 +72,22 @@ def vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
     return arr
 
 
+def control_steps(duration: float, dt: float, name: str = "duration", dt_name: str = "dt") -> int:
+    """The number of control periods ``dt`` in ``duration`` [s]: at least one, and a whole
+    number of them (else an error naming both fields)."""
+    steps = round(duration / dt)
+    if steps < 1:
+        raise InvalidParameterError(
+            f"{name} = {duration:g} s is shorter than one control period {dt_name} = {dt:g} s"
+        )
+    if abs(steps * dt - duration) > 1e-9 * max(1.0, duration):
+        raise InvalidParameterError(
+            f"{name} = {duration:g} s is not a whole number of control periods {dt_name} = "
+            f"{dt:g} s (nearest: {steps * dt:g} s)"
+        )
+    return steps
+
+
 def check_keys(where: str, data: Mapping[str, Any], allowed: Iterable[str]) -> None:
     """Reject keys of ``data`` that are not in ``allowed``, listing the valid ones."""
     allowed = sorted(allowed)

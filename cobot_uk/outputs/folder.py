@@ -146,25 +146,16 @@ class OutputFolder:
         self.overwrite = overwrite
         self.flag = flag
         self.tmp: Path | None = None
-        self.lock = self.path.parent / f".{self.path.name}.lock"
+        self._lock = FolderLock(self.path, flag)
         self._incomplete: list[str] = []
-        self._locked = False
         self.placed = self.path  # where the results end up (beside it: see _move_into_place)
 
     def incomplete(self, reason: str) -> None:
         """Mark the run as not finished, saying why (written to ``INCOMPLETE``)."""
         self._incomplete.append(reason)
 
-    @property
-    def is_incomplete(self) -> bool:
-        return bool(self._incomplete)
-
-    def _take_lock(self) -> None:
-        self._lock = FolderLock(self.path, self.flag).__enter__()
-        self._locked = True
-
     def __enter__(self) -> Path:
-        self._take_lock()
+        self._lock.__enter__()
         try:
             # re-checked under the lock: another run may have filled it meanwhile
             check_target(self.path, overwrite=self.overwrite, flag=self.flag)
@@ -177,7 +168,7 @@ class OutputFolder:
                     f"{self.flag} {self.path}: cannot write there ({exc.strerror or exc})"
                 ) from exc
         except BaseException:
-            self._release()
+            self._lock.__exit__(None, None, None)
             raise
         return self.tmp
 
@@ -189,7 +180,7 @@ class OutputFolder:
                 self._incomplete.append(why)
             self._commit()
         finally:
-            self._release()
+            self._lock.__exit__(None, None, None)
 
     def _commit(self) -> None:
         with deferred_interrupt():  # a second Ctrl-C does not cut the renames in half
@@ -223,11 +214,6 @@ class OutputFolder:
         self.placed = self.path
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
-
-    def _release(self) -> None:
-        if self._locked:
-            self._lock.__exit__(None, None, None)
-            self._locked = False
 
 
 def check_file_target(path: Path | str, flag: str = "--out") -> Path:

@@ -130,15 +130,14 @@ def check_payload(scenario: Scenario, robot: RobotDescription) -> None:
             )
 
 
-def check_holding_torque(plant, robot: RobotDescription, modules, q0: np.ndarray,
+def check_holding_torque(plant, robot: RobotDescription, limit: np.ndarray, q0: np.ndarray,
                          payload: float) -> None:  # fmt: skip
     """Refuse a plant whose joints cannot even hold it at the start posture: the gravity
-    torque there beyond a joint's torque limit."""
+    torque there beyond a joint's torque ``limit`` [N m]."""
     data = mujoco.MjData(plant.model)
     data.qpos[plant.qadr] = q0
     mujoco.mj_forward(plant.model, data)
     gravity = data.qfrc_bias[plant.dadr]
-    limit = np.array([m.torque_limit for m in modules])
     bad = np.flatnonzero(np.abs(gravity) > limit)
     if bad.size:
         j = int(bad[np.argmax(np.abs(gravity[bad]) / limit[bad])])
@@ -285,7 +284,7 @@ def build_simulation(
         make_friction(nominal_spec.friction, [m.friction for m in nominal_modules]),
         frames=task.frames,
     )
-    check_holding_torque(plant, robot, true_modules, q0, plant_spec.payload_kg)
+    check_holding_torque(plant, robot, actuator.torque_limit, q0, plant_spec.payload_kg)
     state0 = model.update(q0, np.zeros(robot.n))
     check_constraint(task, state0, 0.0)  # the task's m, n and shapes, before any run
     inertia = np.diag(state0.M).copy()

@@ -331,17 +331,7 @@ class Scenario:
                     f"{key} must be a string, got {type(getattr(self, key)).__name__}"
                 )
         dt, task = self.simulation.dt, self.task
-        steps = round(task.duration_s / dt)
-        if steps < 1:
-            raise InvalidParameterError(
-                f"task.duration_s = {task.duration_s:g} s is shorter than the control period "
-                f"simulation.dt = {dt:g} s"
-            )
-        if abs(steps * dt - task.duration_s) > 1e-9 * max(1.0, task.duration_s):
-            raise InvalidParameterError(
-                f"task.duration_s = {task.duration_s:g} s is not a whole number of control periods "
-                f"simulation.dt = {dt:g} s (nearest: {steps * dt:g} s)"
-            )
+        v.control_steps(task.duration_s, dt, "task.duration_s", "simulation.dt")
         if task.kind == "sine" or task.task_space:
             shortest = float(np.min(task.period_s))
             if shortest <= 2.0 * dt:

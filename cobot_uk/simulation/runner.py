@@ -132,18 +132,7 @@ class Simulation:
 
     def steps_for(self, duration: float) -> int:
         """The number of control steps of ``duration`` [s]: a whole number of periods."""
-        duration = v.positive("duration", duration)
-        steps = round(duration / self.dt)
-        if steps < 1:
-            raise v.InvalidParameterError(
-                f"duration {duration:g} s is shorter than one control period dt = {self.dt:g} s"
-            )
-        if abs(steps * self.dt - duration) > 1e-9 * max(1.0, duration):
-            raise v.InvalidParameterError(
-                f"duration {duration:g} s is not a whole number of control periods "
-                f"dt = {self.dt:g} s (nearest: {steps * self.dt:g} s)"
-            )
-        return steps
+        return v.control_steps(v.positive("duration", duration), self.dt)
 
     def log_bytes(self, duration: float) -> int:
         """The memory the log of a run of ``duration`` [s] takes [bytes]."""
