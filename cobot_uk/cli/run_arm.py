@@ -37,8 +37,10 @@ from cobot_uk.robots import ROBOTS
 from cobot_uk.scenario import Scenario, build_simulation, load_scenario
 from cobot_uk.scenario.build import module_data, resolve_robot
 from cobot_uk.scenario.defaults import default_scenario, urdf_scenario
-from cobot_uk.scenario.schema import TASK_KINDS, RobotSpec
+from cobot_uk.scenario.recorded import format_report
+from cobot_uk.scenario.schema import FILE_TASK_KINDS, TASK_KINDS, RobotSpec, TaskSpec
 from cobot_uk.simulation.runner import SimulationInterruptedError
+from cobot_uk.validation import read_toml
 
 DEFAULT_CONTROLLERS = "uk-arc,uk-arc-bl,pid,smc,asmc,ctc"
 DEFAULT_ROBOT = "panda"
@@ -139,8 +141,30 @@ def build_parser() -> argparse.ArgumentParser:
         "smallest module that delivers each joint's URDF effort limit)",
     )
     p.add_argument("--task", choices=TASK_KINDS,
-                   help="joint task (sine, step, p2p) or end-effector task (circle, line, eight, "
-                   "plane, pose); default sine")  # fmt: skip
+                   help="joint task (sine, step, p2p), end-effector task (circle, line, eight, "
+                   "plane, pose), or one recorded in a file (file: joints, ee_file: the end "
+                   "effector's pose; with --reference); default sine")  # fmt: skip
+    p.add_argument(
+        "--reference",
+        metavar="PATH",
+        help="--task file / ee_file: the recorded samples (CSV, .npz, or Parquet with pyarrow): "
+        "a time column [s] and the joints' names (<joint>_vel, <joint>_acc optional), or x, y, "
+        "z [m] (qw, qx, qy, qz optional)",
+    )
+    p.add_argument(
+        "--time-scale",
+        type=_finite("--time-scale", positive=True),
+        metavar="S",
+        help="recorded task: play the file S times slower (2: half the speed; 0.5: twice as "
+        "fast); default 1",
+    )
+    p.add_argument(
+        "--cutoff",
+        type=_finite("--cutoff", nonnegative=True),
+        metavar="HZ",
+        help="recorded task: the fit's smoothing, a sine of HZ kept at half its amplitude "
+        "(default 4; 0: the spline passes through every sample)",
+    )
     p.add_argument("--scenario", type=Path, help="scenario TOML file (see scenarios/)")
     p.add_argument(
         "--controller",
@@ -234,7 +258,11 @@ def resolve_scenario(args: argparse.Namespace) -> Scenario:
                 raise ScenarioError(f"--robot {path}: no such URDF file")
             path = str(Path(path).resolve())
         robot = RobotSpec(urdf=path, modules=args.modules or "auto")
-        scenario = replace(urdf_scenario(args.task or "sine"), robot=robot)
+        kind = args.task or "sine"
+        base = {"file": "sine", "ee_file": "circle"}.get(kind, kind)
+        scenario = replace(urdf_scenario(base), robot=robot)
+        if kind in FILE_TASK_KINDS:
+            scenario = _as_recorded(scenario, kind, args)
     elif args.scenario is not None:
         scenario = load_scenario(args.scenario)
         if args.robot is not None and args.robot != scenario.robot.name:
@@ -247,12 +275,15 @@ def resolve_scenario(args: argparse.Namespace) -> Scenario:
                 f"--task {args.task} contradicts the scenario's task {scenario.task.kind!r}; "
                 "drop one of them"
             )
+    elif args.task in FILE_TASK_KINDS:
+        scenario = _recorded_default(args)
     else:
         scenario = default_scenario(args.robot or DEFAULT_ROBOT, args.task or "sine")
+    scenario = _recorded_flags(args, scenario)
     task, plant = scenario.task, scenario.plant
     if args.amplitude is not None and task.kind != "sine":
         raise ScenarioError(f"--amplitude applies to the sine task, not to {task.kind!r}")
-    if args.period is not None and task.kind in ("step", "p2p", "custom"):
+    if args.period is not None and task.kind in ("step", "p2p", "custom", *FILE_TASK_KINDS):
         raise ScenarioError(f"--period applies to sine and end-effector tasks, not {task.kind!r}")
     if args.amplitude is not None:
         task = replace(task, amplitude_deg=args.amplitude)
@@ -269,12 +300,83 @@ def resolve_scenario(args: argparse.Namespace) -> Scenario:
             continue
         if not task.task_space:
             raise ScenarioError(f"{flag} applies to end-effector tasks, not to {task.kind!r}")
+        if task.recorded:
+            raise ScenarioError(f"{flag} applies to the generated end-effector tasks; a "
+                                "recorded path ('ee_file') is the file's")  # fmt: skip
         task = replace(task, **{field: value})
     if args.payload is not None:
         plant = replace(plant, payload_kg=args.payload)
     if args.seed is not None:
         plant = replace(plant, seed=args.seed)
     return replace(scenario, task=task, plant=plant)
+
+
+def _as_recorded(base: Scenario, kind: str, args: argparse.Namespace) -> Scenario:
+    """``base`` (the arm's sine or circle scenario: its plant, model and gains) with the
+    recorded task of ``--reference`` in place of its own."""
+    if args.reference is None:
+        raise ScenarioError(
+            f"--task {kind} needs --reference PATH (a CSV, .npz or Parquet file of recorded "
+            "samples)"
+        )
+    task = TaskSpec(kind=kind, reference=args.reference, kappa=base.task.kappa,
+                    posture_kp=base.task.posture_kp, posture_kd=base.task.posture_kd)  # fmt: skip
+    robot = base.robot.name
+    return replace(base, name=f"{robot}_{kind}", task=task,
+                   description=f"{robot} following {args.reference} (the plant, model and gains "
+                   f"of {base.name})")  # fmt: skip
+
+
+def _recorded_default(args: argparse.Namespace) -> Scenario:
+    base = "sine" if args.task == "file" else "circle"
+    return _as_recorded(default_scenario(args.robot or DEFAULT_ROBOT, base), args.task, args)
+
+
+def _recorded_flags(args: argparse.Namespace, scenario: Scenario) -> Scenario:
+    """--reference, --time-scale and --cutoff on a recorded task (else an error). A new file or
+    time scale also sets a new duration (the file's span), unless the scenario file gives one."""
+    task = scenario.task
+    flags = (("--reference", "reference", args.reference),
+             ("--time-scale", "time_scale", args.time_scale),
+             ("--cutoff", "cutoff_hz", args.cutoff))  # fmt: skip
+    changes = {}
+    for flag, field, value in flags:
+        if value is None:
+            continue
+        if not task.recorded:
+            raise ScenarioError(f"{flag} applies to recorded tasks (--task file or ee_file), "
+                                f"not to {task.kind!r}")  # fmt: skip
+        changes[field] = value
+    if not changes or changes == {"reference": task.reference}:
+        return scenario
+    if ("reference" in changes or "time_scale" in changes) and not _file_sets_duration(args):
+        changes["duration_s"] = None
+    return replace(scenario, task=replace(task, **changes))
+
+
+def _file_sets_duration(args: argparse.Namespace) -> bool:
+    if args.scenario is None:
+        return False
+    return "duration_s" in read_toml(args.scenario, "scenario").get("task", {})
+
+
+def recorded_report(scenario: Scenario, robot):
+    """What a recorded task's reference asks of the arm (an ``ee_file`` task: its inverse
+    kinematics' joint motion)."""
+    from cobot_uk.scenario.recorded import reference_report
+    from cobot_uk.scenario.tasks import task_ik
+
+    joint_traj = None
+    if scenario.task.kind == "ee_file":
+        ik = task_ik(scenario.task, robot, robot.ee_frame, scenario.simulation.dt)
+        joint_traj = ik.trajectory
+    return reference_report(scenario, robot, joint_traj)
+
+
+def report_document(report) -> dict:
+    doc = report._asdict()
+    doc["joints"] = {d.joint: d._asdict() for d in report.joints}
+    return doc
 
 
 def safe_name(name: str) -> str:
@@ -398,10 +500,13 @@ def main(argv: list[str] | None = None) -> int:
         for name in names:
             sims[name] = build_simulation(scenario, name, robot=robot)
             sims[name].check_memory(scenario.task.duration_s)
+        report = recorded_report(scenario, robot) if scenario.task.recorded else None
     except CobotUKError as exc:
         if str(exc).startswith(source):
             raise
         raise ScenarioError(f"{source}: {exc}") from exc
+    if report is not None:
+        print(format_report(report), flush=True)
     if args.out is not None and not args.out.strip():
         raise ScenarioError("--out: the folder name is empty")
     out = Path(args.out) if args.out is not None else fresh_folder(
@@ -421,6 +526,8 @@ def main(argv: list[str] | None = None) -> int:
                 print("meshcat viewer (open it now to watch the runs):", vis.url(), flush=True)
             tmp = stack.enter_context(folder)
             (tmp / "logs").mkdir()
+            if report is not None:
+                (tmp / "reference.json").write_text(_json(report_document(report)))
             runs, gains, failures = [], {}, []
             try:
                 for name in names:

@@ -48,7 +48,12 @@ def _per_joint_deg(name: str, value, n: int) -> np.ndarray:
 
 
 def make_trajectory(task: TaskSpec, robot: RobotDescription) -> Trajectory:
-    """The joint reference of a task, about the robot's home posture."""
+    """The joint reference of a task, about the robot's home posture (a ``file`` task: the
+    recorded one, checked against the arm)."""
+    if task.kind == "file":
+        from cobot_uk.scenario.recorded import joint_reference
+
+        return joint_reference(task, robot)
     n, home = robot.n, robot.home
     if task.kind == "sine":
         amp = _per_joint_deg("task.amplitude_deg", task.amplitude_deg, n)

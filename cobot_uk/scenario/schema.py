@@ -8,7 +8,8 @@ is reported with its field name.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+import math
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +22,8 @@ from cobot_uk.simulation.disturbance import Disturbance
 
 JOINT_TASK_KINDS = ("sine", "step", "p2p")
 TASK_SPACE_KINDS = ("circle", "line", "eight", "plane", "pose")
-TASK_KINDS = JOINT_TASK_KINDS + TASK_SPACE_KINDS + ("custom",)
+FILE_TASK_KINDS = ("file", "ee_file")  # a recorded joint trajectory / end-effector path
+TASK_KINDS = JOINT_TASK_KINDS + TASK_SPACE_KINDS + ("custom", *FILE_TASK_KINDS)
 FRICTION_KINDS = ("coulomb_viscous", "stribeck")
 NOMINAL_FRICTION_KINDS = ("viscous", *FRICTION_KINDS)
 
@@ -133,6 +135,15 @@ class TaskSpec:
 
     ``custom``: a constraint of one's own, ``constraint = "package.module:factory"``, called as
     ``factory(robot, **constraint_options)``; the run starts at home plus the initial offset.
+
+    ``file`` / ``ee_file``: a joint trajectory / an end-effector path recorded in the file
+    ``reference`` (CSV, .npz or Parquet; its columns: :mod:`cobot_uk.trajectories.samples`),
+    fitted by a quintic spline (``cutoff_hz``, ``resample_hz``:
+    :mod:`cobot_uk.trajectories.recorded`) and played ``time_scale`` times slower (2: half the
+    speeds, a quarter of the accelerations). The run starts at the first sample (plus the
+    initial offset) and lasts the file's span times ``time_scale`` unless ``duration_s`` is set
+    (after the last sample the reference holds it at rest). ``angle_unit = "deg"``: a joint
+    file in degrees.
     """
 
     kind: str = "sine"
@@ -141,7 +152,7 @@ class TaskSpec:
     step_deg: Number = 60.0  # step size (step) / displacement (p2p)
     move_s: float = 2.0  # p2p duration of the minimum-jerk move
     initial_offset_deg: Number = 0.0  # q(0) - q_d(0): initial incompatibility
-    duration_s: float = 10.0
+    duration_s: float | None = None  # default 10 s; a recorded task: the file's span
     kappa: float = 20.0  # constraint convergence rate in b = qdot_d - kappa (q - q_d) [1/s]
     size_m: float = 0.1
     centre_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -154,10 +165,19 @@ class TaskSpec:
     posture_kd: float = 10.0  # [1/s]
     constraint: str | None = None  # custom: "package.module:factory"
     constraint_options: dict = field(default_factory=dict)
+    reference: str | None = None  # file, ee_file: the recorded samples' file
+    time_scale: float = 1.0  # file, ee_file: the file's time stretched by this factor
+    cutoff_hz: float = 4.0  # the fit's smoothing (0: through every sample exactly)
+    resample_hz: float = 0.0  # the fit's knots per second (0: ten times cutoff_hz)
+    angle_unit: str = "rad"  # file: the file's angles in "rad" or "deg"
 
     @property
     def task_space(self) -> bool:
-        return self.kind in TASK_SPACE_KINDS
+        return self.kind in TASK_SPACE_KINDS or self.kind == "ee_file"
+
+    @property
+    def recorded(self) -> bool:
+        return self.kind in FILE_TASK_KINDS
 
     def __post_init__(self) -> None:
         if self.kind not in TASK_KINDS:
@@ -174,7 +194,10 @@ class TaskSpec:
         offset = _number_or_list("task.initial_offset_deg", self.initial_offset_deg)
         object.__setattr__(self, "initial_offset_deg", offset)
         v.positive("task.move_s", self.move_s)
-        v.positive("task.duration_s", self.duration_s)
+        if self.duration_s is None and not self.recorded:
+            object.__setattr__(self, "duration_s", 10.0)
+        if self.duration_s is not None:
+            v.positive("task.duration_s", self.duration_s)
         v.positive("task.kappa", self.kappa)
         v.positive("task.size_m", self.size_m)
         object.__setattr__(self, "centre_m", tuple(v.vector("task.centre_m", self.centre_m, 3)))
@@ -208,6 +231,29 @@ class TaskSpec:
             raise InvalidParameterError("task.constraint_options must be a table")
         if self.task_space and isinstance(self.period_s, tuple):
             raise InvalidParameterError("task.period_s must be one number for an end-effector task")
+        self._check_recorded()
+
+    def _check_recorded(self) -> None:
+        if self.recorded != (self.reference is not None):
+            raise InvalidParameterError(
+                "task.reference (a recorded file) goes with task.kind 'file' or 'ee_file', and "
+                f"those kinds need it; got kind {self.kind!r}, reference {self.reference!r}"
+            )
+        if self.reference is not None and not (isinstance(self.reference, str) and self.reference):
+            raise InvalidParameterError(
+                f"task.reference must be a file path, got {self.reference!r}"
+            )
+        v.positive("task.time_scale", self.time_scale)
+        if self.time_scale != 1.0 and not self.recorded:
+            raise InvalidParameterError(
+                f"task.time_scale applies to recorded tasks (file, ee_file), not {self.kind!r}"
+            )
+        v.nonnegative("task.cutoff_hz", self.cutoff_hz)
+        v.nonnegative("task.resample_hz", self.resample_hz)
+        if self.angle_unit not in ("rad", "deg"):
+            raise InvalidParameterError(
+                f"task.angle_unit must be 'rad' or 'deg', got {self.angle_unit!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -331,6 +377,17 @@ class Scenario:
                     f"{key} must be a string, got {type(getattr(self, key)).__name__}"
                 )
         dt, task = self.simulation.dt, self.task
+        if task.recorded and task.duration_s is None:  # the file's span, in whole periods
+            from cobot_uk.trajectories.reference_file import span
+
+            steps = math.floor(span(task.reference) * task.time_scale / dt + 1e-9)
+            if steps < 1:
+                raise InvalidParameterError(
+                    f"{task.reference}: the recorded samples span less than one control period "
+                    f"simulation.dt = {dt:g} s"
+                )
+            task = replace(task, duration_s=steps * dt)
+            object.__setattr__(self, "task", task)
         v.control_steps(task.duration_s, dt, "task.duration_s", "simulation.dt")
         if task.kind == "sine" or task.task_space:
             shortest = float(np.min(task.period_s))
@@ -386,6 +443,14 @@ def _relative_to(base: Path | None, robot: Any) -> Any:
     return robot
 
 
+def _reference_relative_to(base: Path | None, task: Any) -> Any:
+    """A scenario file's relative ``task.reference`` made relative to the file's folder."""
+    if base is None or not isinstance(task, dict) or not isinstance(task.get("reference"), str):
+        return task
+    ref = task["reference"]
+    return task if not ref or Path(ref).is_absolute() else {**task, "reference": str(base / ref)}
+
+
 def scenario_from_mapping(
     data: dict[str, Any], where: str = "scenario", base: Path | None = None
 ) -> Scenario:
@@ -422,7 +487,7 @@ def scenario_from_mapping(
             name=data.get("name", "unnamed"),
             description=data.get("description", ""),
             robot=_section(RobotSpec, _relative_to(base, data.get("robot", {})), "robot"),
-            task=_section(TaskSpec, data.get("task", {}), "task"),
+            task=_section(TaskSpec, _reference_relative_to(base, data.get("task", {})), "task"),
             plant=_section(PlantSpec, plant, "plant"),
             nominal=_section(NominalSpec, data.get("nominal", {}), "nominal"),
             simulation=_section(SimulationSpec, data.get("simulation", {}), "simulation"),

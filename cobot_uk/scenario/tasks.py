@@ -11,6 +11,7 @@ run, and the joint reference of the joint-space controllers.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -57,6 +58,8 @@ def make_task_constraint(
         raise InvalidParameterError(f"task {task.kind!r} is a joint task, not an end-effector one")
     k = task.kappa if kappa is None else kappa
     n = robot.n
+    if task.kind == "ee_file":
+        return _recorded_rows(task, robot, frame, k)
     p0, R0 = home_pose(robot, frame)
     centre = p0 + np.asarray(task.centre_m)
     kind = "circle" if task.kind in ("plane", "pose") else task.kind
@@ -82,12 +85,30 @@ def make_task_constraint(
     return Stack(*parts, posture=posture)
 
 
+def _recorded_rows(task: TaskSpec, robot: RobotDescription, frame: str, k: float) -> Stack:
+    """A recorded path's rows: its position, and its orientation where the file has one."""
+    from cobot_uk.scenario.recorded import ee_reference
+
+    path, orientation = ee_reference(task)
+    parts = [PositionConstraint(frame, path, robot.n, k)]
+    if orientation is not None:
+        parts.append(OrientationConstraint(frame, orientation, robot.n, k))
+    m = sum(p.m for p in parts)
+    posture = None
+    if task.posture and m < robot.n:
+        posture = Posture(tuple(robot.home), task.posture_kp, task.posture_kd)
+    return Stack(*parts, posture=posture)
+
+
 _IK_CACHE: dict[str, IKResult] = {}
 
 
 def task_ik(task: TaskSpec, robot: RobotDescription, frame: str, dt: float) -> IKResult:
     """The inverse kinematics of the task over its duration (cached per robot and task)."""
     key = repr((robot.name, hash(robot.urdf), tuple(robot.home), frame, task, dt))
+    if task.recorded:  # the file's content too
+        stat = Path(task.reference).stat()
+        key += repr((stat.st_mtime_ns, stat.st_size))
     if key not in _IK_CACHE:
         constraint = make_task_constraint(task, robot, frame)
         kin = KinematicModel(robot.urdf, robot.joint_names, constraint.frames)
@@ -96,5 +117,10 @@ def task_ik(task: TaskSpec, robot: RobotDescription, frame: str, dt: float) -> I
         q0 = ik.start(robot.home)
         if len(_IK_CACHE) > 32:
             _IK_CACHE.clear()
-        _IK_CACHE[key] = ik.follow(q0, task.duration_s, dt)
+        result = ik.follow(q0, task.duration_s, dt)
+        if task.kind == "ee_file":
+            from cobot_uk.scenario.recorded import check_ee_motion
+
+            check_ee_motion(task, robot, result.trajectory, dt)
+        _IK_CACHE[key] = result
     return _IK_CACHE[key]

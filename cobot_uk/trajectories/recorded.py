@@ -1,0 +1,224 @@
+"""A reference fitted to recorded samples: a quintic spline, continuous to ``qddot``.
+
+:func:`fit_spline` turns samples at irregular times into one piecewise quintic per coordinate;
+:class:`RecordedTrajectory` evaluates it (with a time scale) through the Trajectory interface.
+
+Two fits (``cutoff_hz``):
+
+- ``cutoff_hz > 0`` (the default, for logged data: noisy and irregular): a penalised quintic
+  B-spline (a P-spline, Eilers and Marx 1996) on knots ``1 / resample_hz`` apart, fitted by
+  least squares to the positions, and to the velocities and accelerations where given
+  (weighted by ``tau = 1 / (2 pi cutoff_hz)`` and ``tau^2``, so that each is in radians), with a
+  third-difference penalty on the coefficients. The penalty is set so that a sine of frequency
+  ``cutoff_hz`` comes out at about half its amplitude: the smoother's gain is about
+  ``1 / (1 + (f / cutoff_hz)^6)``, flat below the cutoff and falling 36 dB per octave above it.
+- ``cutoff_hz = 0`` (for clean exports from a planner): the spline passes through every sample.
+  Positions alone: the quintic interpolating spline (``make_interp_spline``, k = 5). With
+  velocities: the quintic Hermite spline through the positions, velocities and accelerations
+  (``BPoly.from_derivatives``); accelerations not given are the derivative of the cubic spline
+  through the velocities.
+
+Either way ``q``, ``qdot`` and ``qddot`` are continuous (the P-spline's up to the fourth
+derivative), as ``c = db/dt`` of the UK constraint needs.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from typing import NamedTuple
+
+import numpy as np
+from scipy import sparse
+from scipy.interpolate import BPoly, BSpline, CubicSpline, make_interp_spline
+from scipy.sparse.linalg import splu
+
+from cobot_uk import validation as v
+from cobot_uk.errors import InvalidParameterError
+from cobot_uk.trajectories.base import Trajectory
+
+DEGREE = 5  # quintic pieces: q, qdot, qddot continuous (and more, for the P-spline)
+PENALTY_ORDER = 3
+MIN_SAMPLES = DEGREE + 1
+KNOTS_PER_CUTOFF = 10.0  # default resample_hz = 10 cutoff_hz
+
+
+class Piecewise(NamedTuple):
+    """Piecewise polynomials of degree 5: ``f(x) = sum_m coef[i, m] (x - breaks[i])^m`` on
+    ``[breaks[i], breaks[i+1]]``; ``coef`` (pieces, 6, n)."""
+
+    breaks: np.ndarray
+    coef: np.ndarray
+
+
+def _to_piecewise(spline, breaks: np.ndarray) -> Piecewise:
+    """Local power coefficients of a scipy spline of degree <= 5 on ``breaks``."""
+    left = breaks[:-1]
+    coef = np.stack(
+        [
+            np.asarray(spline.derivative(m)(left) if m else spline(left)) / math.factorial(m)
+            for m in range(DEGREE + 1)
+        ],
+        axis=1,
+    )
+    return Piecewise(breaks.copy(), coef.reshape(len(left), DEGREE + 1, -1))
+
+
+def default_resample_hz(cutoff_hz: float, times: np.ndarray) -> float:
+    """Knots ten to a cutoff period, but no closer than the samples' median spacing."""
+    median = float(np.median(np.diff(times)))
+    return min(KNOTS_PER_CUTOFF * cutoff_hz, 1.0 / median)
+
+
+def _pspline(times, values, derivs, cutoff_hz: float, resample_hz: float) -> Piecewise:
+    t0, t1 = float(times[0]), float(times[-1])
+    pieces = max(1, math.ceil((t1 - t0) * resample_hz - 1e-9))
+    h = (t1 - t0) / pieces
+    k = DEGREE
+    knots = t0 + h * np.arange(-k, pieces + k + 1)
+    count = pieces + k  # coefficients
+    basis = BSpline.design_matrix(times, knots, k).tocsr()
+    rows, rhs = [basis], [values]
+    tau = 1.0 / (2.0 * math.pi * cutoff_hz)
+    low, degree, diff = knots, k, sparse.identity(count, format="csr")
+    for order, given in enumerate(derivs, start=1):  # f': B-splines of one degree less
+        size = diff.shape[0]
+        scale = degree / (low[degree + 1 : degree + size] - low[1:size])
+        step = sparse.diags([-scale, scale], [0, 1], shape=(size - 1, size))
+        diff, low, degree = (step @ diff).tocsr(), low[1:-1], degree - 1
+        if given is not None:
+            design = BSpline.design_matrix(times, low, degree).tocsr()
+            rows.append(tau**order * (design @ diff))
+            rhs.append(tau**order * given)
+    X = sparse.vstack(rows).tocsr()
+    Y = np.vstack(rhs)
+    D = sparse.identity(count, format="csr")
+    for _ in range(PENALTY_ORDER):
+        D = (D[1:] - D[:-1]).tocsr()
+    density = len(times) / pieces  # samples per knot interval
+    lam = density / (2.0 * math.sin(math.pi * min(cutoff_hz * h, 0.5))) ** (2 * PENALTY_ORDER)
+    system = (X.T @ X + lam * (D.T @ D)).tocsc()
+    coef = splu(system).solve(np.asarray(X.T @ Y))
+    return _to_piecewise(BSpline(knots, coef, k), t0 + h * np.arange(pieces + 1))
+
+
+def _interpolate(times, values, derivs) -> Piecewise:
+    qdot, qddot = derivs
+    if qdot is None:
+        return _to_piecewise(make_interp_spline(times, values, k=DEGREE), times)
+    if qddot is None:
+        qddot = CubicSpline(times, qdot).derivative()(times)
+    coef = []
+    for j in range(values.shape[1]):
+        y = np.column_stack([values[:, j], qdot[:, j], qddot[:, j]])
+        coef.append(_to_piecewise(BPoly.from_derivatives(times, y), times).coef[:, :, 0])
+    return Piecewise(times.copy(), np.stack(coef, axis=2))
+
+
+def fit_spline(
+    times, values, qdot=None, qddot=None, *, cutoff_hz: float = 4.0, resample_hz: float = 0.0
+) -> Piecewise:
+    """A quintic spline through (or near) samples at strictly increasing ``times`` [s].
+
+    ``values`` (N, n); ``qdot``, ``qddot`` (N, n) or None: the samples' derivatives where
+    recorded. ``cutoff_hz``: the smoothing (0: pass through every sample); ``resample_hz``: the
+    knots' rate when smoothing (0: ten times the cutoff, at most the samples' median rate).
+    """
+    times = v.vector("times", times)
+    values = np.array(values, dtype=float).reshape(len(times), -1)
+    if len(times) < MIN_SAMPLES:
+        raise InvalidParameterError(
+            f"{len(times)} samples are too few to fit a quintic spline (at least {MIN_SAMPLES})"
+        )
+    if np.any(np.diff(times) <= 0):
+        raise InvalidParameterError("times must be strictly increasing")
+    derivs = tuple(
+        None if d is None else np.array(d, float).reshape(values.shape) for d in (qdot, qddot)
+    )
+    cutoff_hz = v.nonnegative("cutoff_hz", cutoff_hz)
+    if cutoff_hz == 0.0:
+        return _interpolate(times, values, derivs)
+    resample_hz = v.nonnegative("resample_hz", resample_hz) or default_resample_hz(cutoff_hz, times)
+    if resample_hz < 2.0 * cutoff_hz:
+        raise InvalidParameterError(
+            f"resample_hz = {resample_hz:g} Hz cannot carry cutoff_hz = {cutoff_hz:g} Hz "
+            "(at least twice the cutoff)"
+        )
+    return _pspline(times, values, derivs, cutoff_hz, resample_hz)
+
+
+class RecordedTrajectory(Trajectory):
+    """A fitted spline (:func:`fit_spline`) as a reference, played ``time_scale`` times slower.
+
+    ``q_d(t) = f(t / time_scale)`` for ``0 <= t <= duration`` [s], with ``f`` starting at the
+    first sample (its time taken as 0); before 0 and after the end it holds the first / last
+    position at rest. ``duration = time_scale (t_last - t_first)``.
+    """
+
+    def __init__(self, spline: Piecewise, time_scale: float = 1.0):
+        breaks, coef = np.asarray(spline.breaks, float), np.asarray(spline.coef, float)
+        if coef.ndim != 3 or coef.shape[:2] != (len(breaks) - 1, DEGREE + 1):
+            raise InvalidParameterError(
+                f"coefficients must have shape ({len(breaks) - 1}, {DEGREE + 1}, n), got "
+                f"{coef.shape}"
+            )
+        super().__init__(coef.shape[2])
+        self.time_scale = v.positive("time_scale", time_scale)
+        self.spline = Piecewise(breaks, coef)
+        self._breaks = (breaks - breaks[0]).tolist()
+        self._coef = coef
+        self.span = self._breaks[-1]
+        self.duration = self.span * self.time_scale
+        self._first = coef[0, 0].copy()
+        s = self.span - self._breaks[-2]
+        self._last = sum(coef[-1, m] * s**m for m in range(DEGREE + 1))
+        # one (6, 3n) block per piece: the powers of s times it give q, qdot, qddot at once,
+        # the time scale folded in (d/dt = d/dx / time_scale)
+        m = np.arange(DEGREE + 1)[:, None]
+        r = 1.0 / self.time_scale
+        d1 = np.zeros_like(coef)
+        d1[:, :-1] = coef[:, 1:] * m[1:] * r
+        d2 = np.zeros_like(coef)
+        d2[:, :-2] = coef[:, 2:] * (m[1:-1] * m[2:]) * r * r
+        self._block = np.concatenate([coef, d1, d2], axis=2)
+        self._powers = np.zeros(DEGREE + 1)
+        self._buf = np.zeros((3, self.n))
+        self._flat = self._buf.reshape(-1)
+        self._scratch = np.zeros(3 * self.n)
+        self._q, self._qd, self._qdd = self._buf  # evaluate()'s buffers: views filled at once
+
+    def _fill(self, t, q, qd, qdd):
+        x = t / self.time_scale
+        if x < 0.0 or x > self.span:
+            q[:] = self._first if x < 0.0 else self._last
+            qd[:] = 0.0
+            qdd[:] = 0.0
+            return
+        i = min(bisect.bisect_right(self._breaks, x) - 1, len(self._breaks) - 2)
+        s = x - self._breaks[i]
+        s2 = s * s
+        self._powers[:] = (1.0, s, s2, s2 * s, s2 * s2, s2 * s2 * s)
+        if q.base is self._buf:  # evaluate()'s own buffers: filled at once
+            np.matmul(self._powers, self._block[i], out=self._flat)
+            return
+        out = np.matmul(self._powers, self._block[i], out=self._scratch).reshape(3, -1)
+        q[:], qd[:], qdd[:] = out  # sample()'s rows, or buffers of another name
+
+    @property
+    def breaks(self) -> np.ndarray:
+        """The pieces' joins [s of the reference's own time, from 0], shape (pieces + 1,)."""
+        return np.array(self._breaks)
+
+
+def evaluate_piecewise(spline: Piecewise, x: np.ndarray, time_scale: float = 1.0):
+    """``(q, qdot, qddot)``, each (len(x), n), of ``spline`` at the reference's times ``x``
+    [s, from 0, played ``time_scale`` times slower], vectorised (for checks and reports)."""
+    breaks = spline.breaks - spline.breaks[0]
+    u = np.clip(np.asarray(x, dtype=float) / time_scale, 0.0, breaks[-1])
+    i = np.clip(np.searchsorted(breaks, u, side="right") - 1, 0, len(breaks) - 2)
+    s = (u - breaks[i])[:, None]
+    c = spline.coef[i]  # (len(x), 6, n)
+    q = sum(c[:, m] * s**m for m in range(DEGREE + 1))
+    qd = sum(m * c[:, m] * s ** (m - 1) for m in range(1, DEGREE + 1)) / time_scale
+    qdd = sum(m * (m - 1) * c[:, m] * s ** (m - 2) for m in range(2, DEGREE + 1)) / time_scale**2
+    return q, qd, qdd

@@ -1,0 +1,159 @@
+"""A file's columns as the samples of a joint trajectory or of an end-effector path.
+
+Joint trajectories name each joint's position [rad] by the joint's name, and optionally its
+velocity ``<joint>_vel`` [rad/s] and acceleration ``<joint>_acc`` [rad/s^2], every joint or
+none (``angle_unit = "deg"``: all three in degrees). End-effector paths name the position
+``x, y, z`` [m, world frame] and optionally the orientation as a unit quaternion ``qw, qx, qy,
+qz`` (frame to world).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from cobot_uk.trajectories.reference_file import (
+    TIME,
+    Table,
+    check_finite,
+    first_beyond,
+    looks_like_degrees,
+)
+
+VELOCITY, ACCELERATION = "_vel", "_acc"
+POSITION = ("x", "y", "z")
+QUATERNION = ("qw", "qx", "qy", "qz")
+ANGLE_UNITS = ("rad", "deg")
+MAX_REACH_M = 3.0  # a position beyond it is millimetres, not metres
+
+
+class Samples(NamedTuple):
+    """Samples at ``time`` (N,) [s, from the first sample]: ``values`` (N, n) and their
+    derivatives where recorded (else None)."""
+
+    time: np.ndarray
+    values: np.ndarray
+    qdot: np.ndarray | None
+    qddot: np.ndarray | None
+    columns: tuple[str, ...]  # the column of each of the n values
+
+
+def _allowed(table: Table, allowed: list[str], what: str) -> None:
+    unknown = [c for c in table.columns if c not in allowed]
+    if unknown:
+        raise table.error(
+            f"unknown column for {what}; the columns may be: {', '.join(allowed)}", unknown[0]
+        )
+
+
+def _block(table: Table, names: list[str], what: str) -> np.ndarray | None:
+    """The columns ``names`` as (N, k), all of them or none (else the first one missing)."""
+    present = [c in table.columns for c in names]
+    if not any(present):
+        return None
+    if not all(present):
+        missing = names[present.index(False)]
+        raise table.error(f"missing; {what} are given for every joint or for none", missing)
+    return np.column_stack([table.columns[c] for c in names])
+
+
+def joint_samples(
+    table: Table, joints: tuple[str, ...], robot: str = "the arm", angle_unit: str = "rad"
+) -> Samples:
+    """The positions (and velocities, accelerations) of ``joints`` from ``table``, checked:
+    no unknown or missing column, every value finite, no angle that looks like degrees."""
+    if any(c.startswith("q[") for c in table.columns):  # an .npz 'q' without 'joints'
+        width = sum(1 for c in table.columns if c.startswith("q[") and c.endswith("]"))
+        if width != len(joints):
+            raise table.error(
+                f"has {width} columns; {robot} has {len(joints)} joints ({', '.join(joints)})", "q"
+            )
+        renamed = {}
+        for name, col in table.columns.items():
+            if name.startswith("q["):
+                j, _, suffix = name[2:].partition("]")
+                name = joints[int(j)] + suffix
+            renamed[name] = col
+        table = Table(table.path, renamed, table.lines)
+    if any(c in table.columns for c in POSITION) and not any(j in table.columns for j in joints):
+        raise table.error(
+            "x, y, z are an end-effector path; run it as task kind 'ee_file' (--task ee_file)", "x"
+        )
+    allowed = [TIME, *joints, *(j + VELOCITY for j in joints), *(j + ACCELERATION for j in joints)]
+    _allowed(table, allowed, f"{robot}'s joints")
+    missing = [j for j in joints if j not in table.columns]
+    if missing:
+        raise table.error(f"missing: {robot}'s joints are {', '.join(joints)}", missing[0])
+    q = _block(table, list(joints), "positions")
+    qdot = _block(table, [j + VELOCITY for j in joints], "velocities")
+    qddot = _block(table, [j + ACCELERATION for j in joints], "accelerations")
+    check_finite(table, [c for c in allowed if c in table.columns])
+    if angle_unit not in ANGLE_UNITS:
+        raise ValueError(f"angle_unit must be one of {ANGLE_UNITS}, got {angle_unit!r}")
+    if angle_unit == "rad":
+        k = looks_like_degrees(q)
+        if k is not None:
+            j = int(np.argmax(np.abs(q[k]) > 2 * math.pi + 1.0))
+            raise table.error(
+                f"{q[k, j]:.6g} rad is far outside +-2 pi: the file looks like degrees; "
+                "convert it to radians, or set task.angle_unit = 'deg'",
+                joints[j],
+                k,
+            )
+    else:
+        q, qdot, qddot = (None if a is None else np.deg2rad(a) for a in (q, qdot, qddot))
+    t = table.columns[TIME]
+    return Samples(t - t[0], q, qdot, qddot, tuple(joints))
+
+
+def pose_samples(table: Table) -> Samples:
+    """The positions ``x, y, z`` and, where given, the unit quaternions ``qw, qx, qy, qz``
+    (``values`` (N, 3) or (N, 7)); each quaternion's sign is chosen nearest the previous one,
+    so the orientation is continuous."""
+    if not any(c in table.columns for c in POSITION):
+        others = [c for c in table.columns if c != TIME]
+        raise table.error(
+            "an end-effector path needs the columns x, y, z [m] (and optionally qw, qx, qy, qz)"
+            + (
+                f"; {others[0]!r} looks like a joint trajectory: run it as task kind 'file'"
+                if others
+                else ""
+            ),
+            "x",
+        )
+    allowed = [TIME, *POSITION, *QUATERNION]
+    _allowed(table, allowed, "an end-effector path")
+    for c in POSITION:
+        if c not in table.columns:
+            raise table.error("missing; the position needs x, y and z [m]", c)
+    p = _block(table, list(POSITION), "positions")
+    quat = _block(table, list(QUATERNION), "the quaternion's components")
+    check_finite(table, [c for c in allowed if c in table.columns])
+    k = first_beyond(p, MAX_REACH_M)
+    if k is not None:
+        j = int(np.argmax(np.abs(p[k]) > MAX_REACH_M))
+        raise table.error(
+            f"{p[k, j]:.6g} m is beyond any cobot's reach ({MAX_REACH_M:g} m): the file "
+            "looks like millimetres; positions are in metres",
+            POSITION[j],
+            k,
+        )
+    values, columns = p, POSITION
+    if quat is not None:
+        norm = np.linalg.norm(quat, axis=1)
+        bad = np.flatnonzero(np.abs(norm - 1.0) > 1e-2)
+        if bad.size:
+            raise table.error(
+                f"the quaternion's norm is {norm[bad[0]]:.4g}, not 1 (qw, qx, qy, "
+                "qz must be a unit quaternion)",
+                "qw",
+                int(bad[0]),
+            )
+        quat = quat / norm[:, None]
+        flips = np.cumprod(np.where(np.sum(quat[1:] * quat[:-1], axis=1) < 0.0, -1.0, 1.0))
+        quat[1:] *= flips[:, None]
+        values, columns = np.column_stack([p, quat]), POSITION + QUATERNION
+    t = table.columns[TIME]
+    return Samples(t - t[0], values, None, None, columns)

@@ -1,0 +1,535 @@
+"""Recorded references (task kinds ``file`` and ``ee_file``): the fit's invariants, the file
+formats, every bad input with its file, column and row, and a logged-looking Panda trajectory
+(irregular samples, measurement noise) tracked in closed loop."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cobot_uk.analysis import tracking_metrics
+from cobot_uk.cli.run_arm import main
+from cobot_uk.errors import CobotUKError, InvalidParameterError
+from cobot_uk.paths.recorded import recorded_pose
+from cobot_uk.robots import load_robot
+from cobot_uk.scenario import build_simulation, load_scenario
+from cobot_uk.scenario.build import resolve_robot
+from cobot_uk.scenario.recorded import ee_reference, reference_report
+from cobot_uk.scenario.schema import TaskSpec
+from cobot_uk.trajectories.recorded import (
+    DEGREE,
+    RecordedTrajectory,
+    evaluate_piecewise,
+    fit_spline,
+)
+from cobot_uk.trajectories.reference_file import ReferenceFileError, read_table
+from cobot_uk.trajectories.samples import Samples, joint_samples
+
+ROOT = Path(__file__).resolve().parents[1]
+PANDA = load_robot("panda")
+JOINTS = PANDA.joint_names
+FAST = ["--controller", "pid", "--no-plots", "--no-animation"]
+
+
+# ---------------------------------------------------------------- a logged-looking trajectory
+def truth(t: np.ndarray):
+    """A smooth Panda motion about home (q, qdot), at rest at t = 0."""
+    w = 2 * np.pi * np.array([0.25, 0.3, 0.2, 0.35, 0.3, 0.25, 0.4])
+    amp = np.array([0.4, 0.25, 0.3, 0.3, 0.3, 0.3, 0.4])
+    q = PANDA.home + amp * (1 - np.cos(np.outer(t, w))) / 2
+    qd = amp * w * np.sin(np.outer(t, w)) / 2
+    return q, qd
+
+
+def logged(seed: int = 3, duration: float = 4.0, period: float = 0.008, noise: float = 2e-4):
+    """Irregular sample times (jitter +-40 %, 3 % dropped), noisy positions and velocities."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, duration + 1e-9, period)
+    t[1:-1] += rng.uniform(-0.4 * period, 0.4 * period, len(t) - 2)
+    keep = np.r_[True, rng.uniform(size=len(t) - 2) > 0.03, True]
+    t = t[keep]
+    q, qd = truth(t)
+    return t, q + rng.normal(0, noise, q.shape), qd + rng.normal(0, 5e-3, qd.shape)
+
+
+def write_csv(path: Path, t, q, qd=None, header=None, offset: float = 100.0) -> Path:
+    cols = ["time", *JOINTS] + ([f"{j}_vel" for j in JOINTS] if qd is not None else [])
+    data = np.column_stack([t + offset, q] + ([qd] if qd is not None else []))
+    lines = [",".join(header or cols)] + [",".join(f"{x:.9g}" for x in row) for row in data]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def joins(traj: RecordedTrajectory):
+    """q, qdot, qddot at every interior join, from the piece on its left and on its right."""
+    breaks, coef = traj.spline.breaks, traj.spline.coef
+    h = np.diff(breaks)[:-1, None]
+    out = []
+    for order in range(3):
+        m = np.arange(order, DEGREE + 1)
+        fact = np.array([math.factorial(k) / math.factorial(k - order) for k in m])
+        left = np.einsum("imn,m,im->in", coef[:-1, m], fact, h ** (m - order))
+        right = coef[1:, order] * math.factorial(order)
+        out.append((left, right))
+    return out
+
+
+# ---------------------------------------------------------------- the fit
+@pytest.mark.parametrize("mode", ["smoothed", "smoothed with velocities", "exact", "hermite"])
+def test_position_velocity_and_acceleration_are_continuous_at_every_join(mode):
+    t, q, qd = logged()
+    if mode in ("exact", "hermite"):  # clean samples, as a planner exports them
+        t = t[::5]
+        q, qd = truth(t)
+    fit = fit_spline(t, q, qd if "velocit" in mode or mode == "hermite" else None,
+                     cutoff_hz=0.0 if mode in ("exact", "hermite") else 4.0)  # fmt: skip
+    traj = RecordedTrajectory(fit)
+    assert len(traj.breaks) > 20
+    for order, (left, right) in enumerate(joins(traj)):
+        scale = max(1.0, float(np.abs(right).max()))
+        assert np.abs(left - right).max() < 1e-9 * scale * 10**order, (mode, order)
+
+
+def test_the_smoothed_reference_is_nearer_the_motion_than_the_noisy_samples():
+    t, q, qd = logged(noise=1e-3)
+    traj = RecordedTrajectory(fit_spline(t, q, qd))
+    ref = traj.sample(t)
+    q_true, qd_true = truth(t)
+    noise = np.sqrt(np.mean((q - q_true) ** 2))
+    assert np.sqrt(np.mean((ref.q - q_true) ** 2)) < noise / 3
+    assert np.abs(ref.q - q_true).max() < 1e-3  # at most the noise's sigma, anywhere
+    assert np.sqrt(np.mean((ref.qdot - qd_true) ** 2)) < 5e-3  # the logged velocity's sigma
+
+
+def test_the_exact_fits_pass_through_the_samples_and_their_velocities():
+    t, _, _ = logged()
+    t = t[::4]
+    q, qd = truth(t)
+    ref = RecordedTrajectory(fit_spline(t, q, cutoff_hz=0.0)).sample(t - t[0])
+    assert np.abs(ref.q - q).max() < 1e-12
+    ref = RecordedTrajectory(fit_spline(t, q, qd, cutoff_hz=0.0)).sample(t - t[0])
+    assert np.abs(ref.q - q).max() < 1e-12 and np.abs(ref.qdot - qd).max() < 1e-9
+
+
+def test_the_cutoff_keeps_slow_motion_and_removes_fast_noise():
+    t = np.arange(0.0, 10.0, 0.004)
+
+    def gain(f):
+        traj = RecordedTrajectory(fit_spline(t, np.sin(2 * np.pi * f * t), cutoff_hz=4.0))
+        return np.abs(traj.sample(t[500:2000]).q).max()
+
+    assert gain(1.0) > 0.999
+    assert 0.35 < gain(4.0) < 0.65  # about half at the cutoff
+    assert gain(8.0) < 0.05
+
+
+def test_time_scale_stretches_time_and_scales_the_derivatives():
+    t, q, qd = logged()
+    fit = fit_spline(t, q, qd)
+    one, two = RecordedTrajectory(fit), RecordedTrajectory(fit, 2.0)
+    assert two.duration == pytest.approx(2 * one.duration)
+    a, b = one.sample(np.array([1.3])), two.sample(np.array([2.6]))
+    np.testing.assert_allclose(b.q, a.q, atol=1e-12)
+    np.testing.assert_allclose(b.qdot, a.qdot / 2, atol=1e-12)
+    np.testing.assert_allclose(b.qddot, a.qddot / 4, atol=1e-12)
+    h = 1e-5  # and they are its derivatives
+    fd = (two.sample(np.array([2.6 + h])).q - two.sample(np.array([2.6 - h])).q) / (2 * h)
+    np.testing.assert_allclose(fd, b.qdot, atol=1e-7)
+
+
+def test_evaluate_matches_sample_and_the_vectorised_form_and_holds_after_the_end():
+    t, q, qd = logged()
+    traj = RecordedTrajectory(fit_spline(t, q, qd), 1.5)
+    times = np.sort(np.random.default_rng(0).uniform(0, traj.duration, 50))
+    batch = traj.sample(times)
+    vec = evaluate_piecewise(traj.spline, times, 1.5)
+    for k, x in enumerate(times):
+        point = traj.evaluate(float(x))
+        for a, b, c in zip(point, batch, vec, strict=True):
+            np.testing.assert_allclose(a, b[k], atol=1e-12)
+            np.testing.assert_allclose(a, c[k], atol=1e-9)
+    first = traj.evaluate(0.0).q.copy()
+    traj.sample(times)  # sample() must not disturb what evaluate() hands out
+    np.testing.assert_array_equal(traj.evaluate(0.0).q, first)
+    end = traj.evaluate(traj.duration + 1.0)
+    np.testing.assert_allclose(end.q, traj.sample(np.array([traj.duration])).q[0], atol=1e-12)
+    assert not end.qdot.any() and not end.qddot.any()
+
+
+def test_the_orientation_rates_are_the_derivatives_of_the_rotation():
+    import pinocchio as pin
+
+    t = np.linspace(0.0, 3.0, 400)
+    angle = 0.6 * np.sin(2 * np.pi * 0.3 * t)
+    axis = np.array([0.2, -0.5, 0.8]) / np.linalg.norm([0.2, -0.5, 0.8])
+    quat = np.column_stack([np.cos(angle / 2), np.outer(np.sin(angle / 2), axis)])
+    quat[::2] *= -1  # the file's signs flip: the same rotations
+    samples = Samples(t, np.column_stack([np.zeros((len(t), 3)), quat]), None, None, ())
+    flip = np.where(np.sum(quat[1:] * quat[:-1], axis=1) < 0, -1.0, 1.0)
+    quat[1:] *= np.cumprod(flip)[:, None]  # as pose_samples makes them continuous
+    samples = samples._replace(values=np.column_stack([np.zeros((len(t), 3)), quat]))
+    _, target = recorded_pose(samples, cutoff_hz=4.0)
+    h = 1e-5
+    for x in (0.4, 1.1, 2.5):
+        p, plus, minus = target.evaluate(x), target.evaluate(x + h), target.evaluate(x - h)
+        W = (plus.R - minus.R) / (2 * h) @ p.R.T
+        np.testing.assert_allclose([W[2, 1], W[0, 2], W[1, 0]], p.omega, atol=1e-7)
+        np.testing.assert_allclose((plus.omega - minus.omega) / (2 * h), p.omegadot, atol=1e-5)
+        np.testing.assert_allclose(p.R, pin.exp3(axis * 0.6 * np.sin(2 * np.pi * 0.3 * x)),
+                                   atol=1e-4)  # fmt: skip
+
+
+# ---------------------------------------------------------------- formats
+def test_csv_npz_and_parquet_give_the_same_samples(tmp_path):
+    t, q, qd = logged()
+    a = joint_samples(read_table(write_csv(tmp_path / "a.csv", t, q, qd)), JOINTS)
+    cols = {"time": t, **{j: q[:, k] for k, j in enumerate(JOINTS)},
+            **{f"{j}_vel": qd[:, k] for k, j in enumerate(JOINTS)}}  # fmt: skip
+    np.savez(tmp_path / "b.npz", **cols)
+    np.savez(tmp_path / "c.npz", time=t, q=q, qdot=qd, joints=np.array(JOINTS))
+    np.savez(tmp_path / "d.npz", time=t, q=q, qdot=qd)  # columns in the arm's order
+    others = ["b.npz", "c.npz", "d.npz"]
+    if _has_pyarrow():
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        pq.write_table(pa.table(cols), tmp_path / "e.parquet")
+        others.append("e.parquet")
+    for name in others:
+        b = joint_samples(read_table(tmp_path / name), JOINTS)
+        np.testing.assert_allclose(b.values, a.values, atol=1e-8)
+        np.testing.assert_allclose(b.qdot, a.qdot, atol=1e-8)
+        np.testing.assert_allclose(b.time, a.time, atol=1e-6)
+
+
+def _has_pyarrow() -> bool:
+    try:
+        import pyarrow.parquet  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def test_parquet_without_pyarrow_says_how_to_install_it(tmp_path, monkeypatch):
+    path = tmp_path / "log.parquet"
+    path.write_bytes(b"PAR1 not really")
+    monkeypatch.setitem(sys.modules, "pyarrow.parquet", None)
+    monkeypatch.setitem(sys.modules, "pyarrow", None)
+    with pytest.raises(ReferenceFileError, match=r"needs pyarrow.*pip install pyarrow"):
+        read_table(path)
+
+
+def test_degrees_are_accepted_when_the_task_says_so(tmp_path):
+    t, q, _ = logged()
+    deg = joint_samples(read_table(write_csv(tmp_path / "deg.csv", t, np.rad2deg(q))), JOINTS,
+                        angle_unit="deg")  # fmt: skip
+    np.testing.assert_allclose(deg.values, q, atol=1e-9)
+
+
+# ---------------------------------------------------------------- bad input
+def _csv_text(rows, header=None):
+    header = header or ["time", *JOINTS]
+    return "\n".join([",".join(header)] + [",".join(str(x) for x in r) for r in rows]) + "\n"
+
+
+def _good_rows(n=40, dt=0.01):
+    t = np.arange(n) * dt
+    q, _ = truth(t)
+    return [[f"{x:.6f}" for x in [ti, *qi]] for ti, qi in zip(t, q, strict=True)]
+
+
+def _with(rows, row, col, value):
+    rows = [list(r) for r in rows]
+    rows[row][col] = value
+    return rows
+
+
+def _npz_six(path):
+    t = np.arange(40) * 0.01
+    np.savez(path, time=t, q=truth(t)[0][:, :6])
+
+
+def _fast_acc(path):
+    """Joint 2 at 0.5 rad/s at most but 9 rad/s^2 (beyond its 7.5)."""
+    t = np.arange(0.0, 1.0, 0.002)
+    q = np.tile(PANDA.home, (len(t), 1))
+    q[:, 1] += 0.5 / 18 * (1 - np.cos(18 * t))
+    write_csv(path, t, q, offset=0.0)
+
+
+BAD = [
+    ("time not increasing", _with(_good_rows(), 7, 0, "0.05"), ("time", "row 8 (line 9)",
+                                                                 "strictly increasing")),
+    ("NaN", _with(_good_rows(), 12, 3, "nan"), ("'panda_joint3'", "row 13 (line 14)", "finite")),
+    ("inf", _with(_good_rows(), 5, 7, "inf"), ("'panda_joint7'", "row 6", "finite")),
+    ("not a number", _with(_good_rows(), 4, 2, "abc"), ("'panda_joint2'", "row 5", "not a number")),
+    ("missing joint", [r[:-1] for r in _good_rows()], ("'panda_joint7'", "missing")),
+    ("unknown column", [[*r, "1"] for r in _good_rows()], ("'gripper'", "unknown column")),
+    ("beyond joint limits", _with(_good_rows(), 9, 4, "0.5"), ("'panda_joint4'", "row 10",
+                                                               "beyond the joint's limits")),
+    ("degrees", [[r[0], *(f"{float(x) * 57.3:.3f}" for x in r[1:])] for r in _good_rows()],
+     ("'panda_joint2'", "row 1", "looks like degrees")),
+    ("too short", _good_rows()[:3], ("'time'", "too few to interpolate")),
+    ("header only", [], ("header and no samples",)),
+    ("field count", [*_good_rows()[:5], _good_rows()[5][:4], *_good_rows()[6:]],
+     ("row 6 (line 7)", "fields where the header names 8")),
+    ("partial velocities", [[*r, "0.0"] for r in _good_rows()],
+     ("'panda_joint2_vel'", "missing", "every joint or for none")),
+]  # fmt: skip
+HEADERS = {"unknown column": ["time", *JOINTS, "gripper"], "missing joint": ["time", *JOINTS[:-1]],
+           "partial velocities": ["time", *JOINTS, "panda_joint1_vel"]}  # fmt: skip
+
+
+def _run(argv, tmp_path, capsys):
+    before = {p.name for p in tmp_path.iterdir()}
+    try:
+        code = main(argv)
+    except SystemExit as exc:
+        code = exc.code
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    lines = [ln for ln in err.splitlines() if ln.startswith("error:")]
+    after = {p.name for p in tmp_path.iterdir()}
+    return code, lines or [err], after - before
+
+
+@pytest.mark.parametrize(("case", "rows", "expected"), BAD, ids=[b[0] for b in BAD])
+def test_each_bad_csv_exits_2_naming_the_file_column_and_row(case, rows, expected, tmp_path,
+                                                             capsys, monkeypatch):  # fmt: skip
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / "log.csv"
+    path.write_text(_csv_text(rows, HEADERS.get(case)))
+    code, lines, made = _run(["--task", "file", "--reference", str(path), *FAST, "--out",
+                              "out"], tmp_path, capsys)  # fmt: skip
+    assert code == 2 and len(lines) == 1, lines
+    assert str(path) in lines[0]
+    for part in expected:
+        assert part in lines[0], (part, lines[0])
+    assert not made  # no output folder, no runs/, no lock
+
+
+OTHER_BAD = [
+    ("empty file", lambda p: p.with_suffix(".csv").write_text(""), ".csv", ("the file is empty",)),
+    ("six columns for seven joints", lambda p: _npz_six(p.with_suffix(".npz")), ".npz",
+     ("'q'", "has 6 columns", "7 joints")),
+    ("unknown format", lambda p: p.with_suffix(".xlsx").write_text("x"), ".xlsx",
+     ("unknown format '.xlsx'",)),
+    ("acceleration beyond the limit", lambda p: _fast_acc(p.with_suffix(".csv")), ".csv",
+     ("'panda_joint2'", "row ", "acceleration of", "beyond the joint's limit 7.5",
+      "--time-scale")),
+    ("a Cartesian file as a joint task", lambda p: p.with_suffix(".csv").write_text(
+        "time,x,y,z\n" + "".join(f"{k * 0.01},0.3,0,0.5\n" for k in range(10))), ".csv",
+     ("'x'", "ee_file")),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("case", "make", "suffix", "expected"), OTHER_BAD,
+                         ids=[b[0] for b in OTHER_BAD])  # fmt: skip
+def test_other_bad_files_exit_2_naming_the_file_and_where(case, make, suffix, expected, tmp_path,
+                                                          capsys, monkeypatch):  # fmt: skip
+    monkeypatch.chdir(tmp_path)
+    make(tmp_path / "log")
+    path = (tmp_path / "log").with_suffix(suffix)
+    code, lines, made = _run(["--task", "file", "--reference", str(path), *FAST, "--out",
+                              "out"], tmp_path, capsys)  # fmt: skip
+    assert code == 2 and len(lines) == 1, lines
+    assert str(path) in lines[0]
+    for part in expected:
+        assert part in lines[0], (part, lines[0])
+    assert not made
+
+
+def test_a_speed_beyond_the_limit_after_the_time_scale_names_the_row(tmp_path, capsys,
+                                                                     monkeypatch):  # fmt: skip
+    monkeypatch.chdir(tmp_path)
+    t, q, qd = logged(duration=4.0)
+    path = write_csv(tmp_path / "log.csv", t, q, qd)
+    code, lines, made = _run(["--task", "file", "--reference", str(path), "--time-scale", "0.1",
+                              *FAST, "--out", "out"], tmp_path, capsys)  # fmt: skip
+    assert code == 2 and not made
+    m = re.search(r"column '(panda_joint\d)', row (\d+) \(line (\d+)\): a speed of ([\d.]+) "
+                  r"rad/s \(time scale 0.1\) at t = ([\d.]+) s", lines[0])  # fmt: skip
+    assert m, lines[0]
+    joint, row, speed, when = m.group(1), int(m.group(2)), float(m.group(4)), float(m.group(5))
+    assert int(m.group(3)) == row + 1
+    j = JOINTS.index(joint)
+    # the row is the sample at or before that moment
+    assert t[row - 1] - t[0] <= when / 0.1 + 1e-9 < t[row] - t[0] + 1e-9
+    assert speed > (2.175 if j < 4 else 2.61)
+    assert "--time-scale" in lines[0]
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("time,x,y,z\n" + "".join(f"{k * 0.01},300,0,500\n" for k in range(10)),
+         ("'x'", "row 1", "looks like millimetres")),
+        ("time,x,y,z,qw,qx,qy,qz\n" + "".join(f"{k * 0.01},0.3,0,0.5,0,0.5,0,0\n"
+                                              for k in range(10)),
+         ("'qw'", "row 1", "unit quaternion")),
+        ("time,x,y\n" + "".join(f"{k * 0.01},0.3,0\n" for k in range(10)), ("'z'", "missing")),
+        ("time,panda_joint1\n0,0\n0.1,0\n", ("x, y, z", "task kind 'file'")),
+    ],
+)  # fmt: skip
+def test_bad_end_effector_files_exit_2_naming_the_column_and_row(text, expected, tmp_path,
+                                                                 capsys, monkeypatch):  # fmt: skip
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / "tcp.csv"
+    path.write_text(text)
+    code, lines, made = _run(["--task", "ee_file", "--reference", str(path), *FAST, "--out",
+                              "out"], tmp_path, capsys)  # fmt: skip
+    assert code == 2 and len(lines) == 1 and not made, lines
+    for part in (str(path), *expected):
+        assert part in lines[0], (part, lines[0])
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["--task", "file"], "--task file needs --reference PATH"),
+        (["--task", "sine", "--time-scale", "2"], "--time-scale applies to recorded tasks"),
+        (["--task", "sine", "--reference", "x.csv"], "--reference applies to recorded tasks"),
+        (["--task", "file", "--reference", "nothere.csv"], "nothere.csv: no such reference file"),
+        (["--task", "ee_file", "--reference", "x.csv", "--size", "0.1"], "applies to the "),
+        (["--task", "file", "--reference", "x.csv", "--time-scale", "0"], "--time-scale must be"),
+    ],
+)
+def test_bad_recorded_flags_exit_2(argv, expected, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    write_csv(tmp_path / "x.csv", *logged()[:2])
+    code, lines, made = _run([*argv, *FAST, "--out", "out"], tmp_path, capsys)
+    assert code == 2 and not made
+    assert expected in lines[0], lines
+
+
+def test_the_scenario_fields_are_checked():
+    with pytest.raises(InvalidParameterError, match=r"task\.reference .* goes with task\.kind"):
+        TaskSpec(kind="file")
+    with pytest.raises(InvalidParameterError, match=r"task\.reference .* goes with task\.kind"):
+        TaskSpec(kind="sine", reference="x.csv")
+    with pytest.raises(InvalidParameterError, match=r"task\.time_scale must be > 0"):
+        TaskSpec(kind="file", reference="x.csv", time_scale=0)
+    with pytest.raises(InvalidParameterError, match=r"task\.angle_unit must be 'rad' or 'deg'"):
+        TaskSpec(kind="file", reference="x.csv", angle_unit="grad")
+    with pytest.raises(InvalidParameterError, match=r"task\.cutoff_hz must be >= 0"):
+        TaskSpec(kind="file", reference="x.csv", cutoff_hz=-1)
+
+
+# ---------------------------------------------------------------- closed loop
+@pytest.fixture(scope="module")
+def logged_scenario(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("logged")
+    t, q, qd = logged(duration=4.0)
+    write_csv(folder / "log.csv", t, q, qd)
+    sine = (ROOT / "scenarios" / "panda_sine.toml").read_text()
+    text = sine.replace('kind = "sine"', 'kind = "file"\nreference = "log.csv"')
+    text = re.sub(r"(?m)^(amplitude_deg|period_s|duration_s) = .*\n", "", text)
+    (folder / "logged.toml").write_text(text)
+    return load_scenario(folder / "logged.toml")
+
+
+def test_the_duration_is_the_files_span_in_whole_control_periods(logged_scenario):
+    t, _, _ = logged(duration=4.0)
+    dt = logged_scenario.simulation.dt
+    assert logged_scenario.task.duration_s == pytest.approx(math.floor((t[-1] - t[0]) / dt) * dt)
+
+
+@pytest.mark.parametrize("controller", ["uk-arc", "pid"])
+def test_a_logged_panda_trajectory_is_tracked_closely(logged_scenario, controller):
+    sim = build_simulation(logged_scenario, controller)
+    np.testing.assert_allclose(sim.q0, sim.task.trajectory.evaluate(0.0).q)  # its first sample
+    result = sim.run(logged_scenario.task.duration_s)
+    m = tracking_metrics(result)
+    assert result.completed
+    assert m.rms_error < 0.05 and m.max_error < 0.5, (m.rms_error, m.max_error)  # [deg]
+    q_true, _ = truth(result.time)  # and the arm follows the motion, not the noise
+    assert np.abs(result.q - q_true).max() < np.deg2rad(0.5)
+
+
+def test_the_initial_offset_starts_away_and_is_corrected(logged_scenario):
+    scenario = replace(logged_scenario, task=replace(logged_scenario.task, initial_offset_deg=3.0))
+    sim = build_simulation(scenario, "uk-arc")
+    np.testing.assert_allclose(sim.q0 - sim.task.trajectory.evaluate(0.0).q, np.deg2rad(3.0))
+    result = sim.run(1.5)
+    error = np.abs(result.q - result.q_ref)
+    assert np.rad2deg(error[0]).max() == pytest.approx(3.0, abs=0.05)
+    assert np.rad2deg(error[-200:]).max() < 0.1
+
+
+def test_the_report_gives_peaks_against_the_limits_and_scales_with_time(logged_scenario):
+    robot = resolve_robot(logged_scenario)
+    one = reference_report(logged_scenario, robot)
+    slow = replace(logged_scenario, task=replace(logged_scenario.task, time_scale=2.0,
+                                                 duration_s=None))  # fmt: skip
+    two = reference_report(slow, robot)
+    assert two.duration_s == pytest.approx(2 * one.duration_s)
+    _, qd_true = truth(np.linspace(0, 4, 4001))
+    for a, b, peak in zip(one.joints, two.joints, np.abs(qd_true).max(axis=0), strict=True):
+        assert a.speed == pytest.approx(peak, rel=0.02)
+        assert b.speed == pytest.approx(a.speed / 2, rel=1e-3)  # peaks on a 2 ms grid
+        assert b.acceleration == pytest.approx(a.acceleration / 4, rel=1e-3)
+        assert a.speed_limit in (2.175, 2.61) and a.torque_limit in (87.0, 12.0)
+        assert 0 < a.torque < a.torque_limit
+    # holding the arm costs torque, so the slow play needs less but not a quarter
+    assert two.joints[1].torque < one.joints[1].torque < 4 * two.joints[1].torque
+
+
+def test_a_run_from_a_file_on_the_command_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    t, q, qd = logged(duration=2.0)
+    path = write_csv(tmp_path / "log.csv", t, q, qd)
+    code = main(["--task", "file", "--reference", str(path), "--time-scale", "1.5", *FAST,
+                 "--out", "out"])  # fmt: skip
+    out = capsys.readouterr().out
+    assert code == 0
+    assert f"reference {path}: {len(t)} samples" in out and "time scale 1.5" in out
+    assert re.search(r"panda_joint1 +[\d.]+ / 2\.175", out)
+    doc = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert doc["task"] == "file" and doc["duration_s"] == pytest.approx(
+        math.floor((t[-1] - t[0]) * 1.5 / 1e-3) * 1e-3)  # fmt: skip
+    ref = json.loads((tmp_path / "out" / "reference.json").read_text())
+    assert ref["time_scale"] == 1.5 and set(ref["joints"]) == set(JOINTS)
+
+
+# ---------------------------------------------------------------- shipped files
+SHIPPED = sorted((ROOT / "scenarios" / "recorded").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+def test_the_shipped_recorded_scenarios_load_build_and_run(path):
+    scenario = load_scenario(path)
+    assert scenario.task.recorded
+    for name in scenario.controllers:
+        assert build_simulation(scenario, name).run(0.02).completed
+
+
+def test_the_logged_scenario_has_the_arms_joint_task_gains():
+    logged = load_scenario(ROOT / "scenarios" / "recorded" / "panda_logged.toml")
+    sine = load_scenario(ROOT / "scenarios" / "panda_sine.toml")
+    assert logged.controllers == sine.controllers
+
+
+def test_the_shipped_end_effector_path_is_followed():
+    scenario = load_scenario(ROOT / "scenarios" / "recorded" / "panda_tcp.toml")
+    path, orientation = ee_reference(scenario.task)
+    assert orientation is not None and path.n == 3
+    sim = build_simulation(scenario, "uk-arc")
+    result = sim.run(3.0)  # down, then across while turning
+    m = tracking_metrics(result)
+    assert result.completed and m.rms_error < 3.0, m.rms_error  # [mm]
+    assert m.extra["orientation_max_deg"] < 1.0
+
+
+def test_a_bad_reference_in_a_scenario_file_names_both_files(tmp_path):
+    (tmp_path / "log.csv").write_text(_csv_text(_with(_good_rows(), 3, 0, "0.0")))
+    (tmp_path / "s.toml").write_text('[robot]\nname = "panda"\n[task]\nkind = "file"\n'
+                                     'reference = "log.csv"\n')  # fmt: skip
+    with pytest.raises(CobotUKError, match=r"s\.toml: .*log\.csv: column 'time', row 4"):
+        load_scenario(tmp_path / "s.toml")
