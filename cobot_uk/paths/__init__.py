@@ -7,6 +7,7 @@ from cobot_uk.paths.orientation import (
     OrientationPoint,
     OrientationTarget,
 )
+from cobot_uk.paths.recorded import RecordedOrientation, recorded_pose
 from cobot_uk.paths.shapes import CirclePath, FigureEightPath, LinePath
 
 __all__ = [
@@ -18,6 +19,8 @@ __all__ = [
     "OrientationPoint",
     "OrientationTarget",
     "PeriodicPath",
+    "RecordedOrientation",
     "plane_basis",
     "ramped_phase",
+    "recorded_pose",
 ]
