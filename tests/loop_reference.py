@@ -5,6 +5,7 @@ registered controller on the shipped joint-module, Panda and UR5 sine scenarios 
 circle task for the task-space controllers), every logged column but those that follow from
 another (``qdot_ref``, ``current_ref``), every ``STRIDE``-th step, and the library versions and
 machine it was recorded with (numbers reproduce only there).
+With each column it keeps its rounding spread (:func:`spread`).
 ``tests/test_loop_regression.py`` compares today's runs with it. Record again only when a
 change of the numbers is intended, and say so in the commit.
 """
@@ -45,11 +46,16 @@ def columns(result) -> dict[str, np.ndarray]:
     return cols
 
 
-def run_case(robot: str, task: str, controller: str):
+def run_case(robot: str, task: str, controller: str, compiled: bool = True, nudge: bool = False):
+    """The recorded run; ``compiled = False`` on the Python path, ``nudge`` with the start
+    moved by one unit in the last place (what rounding alone changes)."""
     from cobot_uk.scenario import build_simulation
     from cobot_uk.scenario.defaults import default_scenario
 
     sim = build_simulation(default_scenario(robot, task), controller)
+    sim.compiled = compiled
+    if nudge:
+        sim.q0 = np.nextafter(sim.q0, np.inf)
     return sim.run(DURATION)
 
 
@@ -69,16 +75,39 @@ def key(robot: str, task: str, controller: str, column: str) -> str:
     return f"{robot}/{task}/{controller}/{column}"
 
 
-def record() -> None:
-    data = {}
+def spread(case) -> dict[str, float]:
+    """How far each column moves when the start moves by one unit in the last place: the
+    size of a rounding difference after the closed loop has carried it (most runs: 1e-15; a
+    saturated, switching run: far more)."""
+    a, b = columns(run_case(*case, compiled=False)), columns(run_case(*case, compiled=False,
+                                                                       nudge=True))  # fmt: skip
+    out = {}
+    for column, x in a.items():
+        y = b[column]
+        if x.dtype == bool:  # the share of flags that flip
+            out[column] = float(np.mean(x != y)) if x.size else 0.0
+        else:
+            out[column] = float(np.abs(x - y).max()) if x.size else 0.0
+    return out
+
+
+def record(spread_only: bool = False) -> None:
+    """Write the reference (``spread_only``: add the rounding spreads to the one there)."""
+    data = dict(np.load(PATH)) if spread_only else {}
     for case in cases():
-        for column, arr in columns(run_case(*case)).items():
-            data[key(*case, column)] = np.asarray(arr)[::STRIDE]
-    data["_platform"] = np.array(platform())
+        if not spread_only:
+            for column, arr in columns(run_case(*case, compiled=False)).items():
+                data[key(*case, column)] = np.asarray(arr)[::STRIDE]
+        for column, value in spread(case).items():
+            data["spread/" + key(*case, column)] = np.array(value)
+    if not spread_only:
+        data["_platform"] = np.array(platform())
     PATH.parent.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(PATH, **data)
     print(f"wrote {PATH} ({PATH.stat().st_size / 1e3:.0f} kB, {len(data)} arrays)")
 
 
 if __name__ == "__main__":
-    record()
+    import sys
+
+    record(spread_only="--spread-only" in sys.argv)

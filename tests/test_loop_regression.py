@@ -2,7 +2,9 @@
 
 The reference (tests/loop_reference.py) was recorded at commit f016657, before the loop was
 compiled; a change of the loop's arithmetic that moves any logged column beyond rounding fails
-here, naming the run and the column.
+here, on either path, naming the run and the column. "Rounding" is 1e-9 of the column's scale,
+or ten times what moving the start by one unit in the last place changes in that run (its
+rounding spread, recorded with it: 1e-15 for most runs, far more for a saturated switching one).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ same_platform = pytest.mark.skipif(
 # rounding: the compiled loop sums in another order than numpy / BLAS, and a closed loop
 # carries a 1e-16 difference forward; 1e-9 of a column's scale is far below any effect
 RTOL = 1e-9
+SPREADS = 10.0  # a difference up to ten rounding spreads is rounding
 
 
 def _compare(case, result) -> None:
@@ -31,14 +34,17 @@ def _compare(case, result) -> None:
         want = REFERENCE[name]
         got = np.asarray(arr)[:: ref.STRIDE]
         assert got.shape == want.shape, f"{name}: shape {got.shape}, reference {want.shape}"
-        if want.dtype == bool:
-            assert np.array_equal(got, want), f"{name}: differs from the reference"
+        spread = float(REFERENCE["spread/" + name])
+        if want.dtype == bool:  # the share of flags that differ, against the share rounding flips
+            flipped = float(np.mean(got != want)) if want.size else 0.0
+            assert flipped <= SPREADS * spread, f"{name}: {flipped:.1%} of the flags differ"
             continue
         if not want.size:
             continue
         scale = max(float(np.abs(want).max()), 1e-12)
         err = float(np.abs(got - want).max())
-        assert err <= RTOL * scale, f"{name}: differs by {err:.3g} (scale {scale:.3g})"
+        tol = max(RTOL * scale, SPREADS * spread)
+        assert err <= tol, f"{name}: differs by {err:.3g} (scale {scale:.3g}, allowed {tol:.3g})"
     missing = {k for k in REFERENCE.files if k.startswith(ref.key(*case, ""))} - {
         ref.key(*case, c) for c in cols
     }
@@ -46,9 +52,10 @@ def _compare(case, result) -> None:
 
 
 @same_platform
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "python"])
 @pytest.mark.parametrize("case", ref.cases(), ids=lambda c: "/".join(c))
-def test_loop_matches_the_recorded_reference(case):
-    _compare(case, ref.run_case(*case))
+def test_loop_matches_the_recorded_reference(case, compiled):
+    _compare(case, ref.run_case(*case, compiled=compiled))
 
 
 @same_platform

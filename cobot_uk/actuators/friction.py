@@ -73,8 +73,28 @@ def _stribeck(qdot, qddot, use_reversal, f_c, f_s, f_v, qdot_s, smoothing, l, k,
         slope[j] = dlevel * sg + level * dsg + f_v[j]
 
 
+COULOMB_VISCOUS, STRIBECK = 0, 1  # the compiled forms (``FrictionModel.compiled_kind``)
+
+
+@numba.njit(cache=True)
+def evaluate_compiled(kind, p, use_reversal, qdot, qddot, torque, slope):  # pragma: no cover
+    """:meth:`FrictionModel.evaluate` in compiled code: ``kind`` and ``p`` from
+    :meth:`FrictionModel.compiled`, ``use_reversal`` the eq. 10 term (a known ``qddot``)."""
+    if kind == COULOMB_VISCOUS:
+        _coulomb_viscous(qdot, p[0], p[2], p[4], torque, slope)
+    else:
+        _stribeck(qdot, qddot, use_reversal, p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7],
+                  torque, slope)  # fmt: skip
+
+
 class FrictionModel(ABC):
-    """Friction torque of ``n`` joints as a function of joint velocity (and acceleration)."""
+    """Friction torque of ``n`` joints as a function of joint velocity (and acceleration).
+
+    A model with a compiled form sets ``compiled_kind`` (the closed loop's fast path calls
+    :func:`evaluate_compiled`); one without it runs the loop on its Python path.
+    """
+
+    compiled_kind: int | None = None
 
     def __init__(self, params: Sequence[FrictionParams]):
         self.params = tuple(params)
@@ -86,6 +106,20 @@ class FrictionModel(ABC):
         self.qdot_s = np.array([x.qdot_s for x in p])
         self.smoothing = np.array([x.smoothing for x in p])
         self._zeros = np.zeros(self.n)
+
+    def compiled(self) -> tuple[int, np.ndarray, bool] | None:
+        """``(kind, parameters (8, n), velocity reversal)`` for :func:`evaluate_compiled`, or
+        ``None`` where the model has no compiled form (a subclass that redefines
+        :meth:`evaluate` without setting its own ``compiled_kind``)."""
+        if self.compiled_kind is None or "evaluate" in _own_methods(type(self), self._base):
+            return None
+        z = np.zeros(self.n)
+        rows = [getattr(self, name, z) for name in ("f_c", "f_s", "f_v", "qdot_s", "smoothing",
+                                                   "l", "k", "b")]  # fmt: skip
+        return self.compiled_kind, np.ascontiguousarray(np.vstack(rows)), self._reversal_on
+
+    _base: type | None = None  # the class whose evaluate the compiled kind reproduces
+    _reversal_on = False
 
     @abstractmethod
     def evaluate(
@@ -120,6 +154,8 @@ class FrictionModel(ABC):
 
 class CoulombViscousFriction(FrictionModel):
     """Eq. 8: ``T_f = f_v qdot + f_c sgn(qdot)``."""
+
+    compiled_kind = COULOMB_VISCOUS
 
     def evaluate(self, qdot, qddot, torque, slope) -> None:
         _coulomb_viscous(qdot, self.f_c, self.f_v, self.smoothing, torque, slope)
@@ -156,12 +192,15 @@ class StribeckFriction(FrictionModel):
     breaks it by passing the acceleration of the previous step.
     """
 
+    compiled_kind = STRIBECK
+
     def __init__(self, params: Sequence[FrictionParams], *, velocity_reversal: bool = True):
         super().__init__(params)
         self.l = np.array([x.l for x in self.params])
         self.k = np.array([x.k for x in self.params])
         self.b = np.array([x.b for x in self.params])
         self.velocity_reversal = bool(velocity_reversal)
+        self._reversal_on = self.velocity_reversal
 
     def evaluate(self, qdot, qddot, torque, slope) -> None:
         use = self.velocity_reversal and qddot is not None
@@ -190,6 +229,19 @@ class StribeckFriction(FrictionModel):
             ]
         )
 
+
+def _own_methods(cls: type, base: type | None) -> set[str]:
+    """Methods defined by ``cls`` or its bases below ``base`` (what a subclass changed)."""
+    names: set[str] = set()
+    for klass in cls.__mro__:
+        if klass is base or klass is FrictionModel:
+            break
+        names |= set(vars(klass))
+    return names
+
+
+CoulombViscousFriction._base = CoulombViscousFriction
+StribeckFriction._base = StribeckFriction
 
 FRICTION_MODELS = {
     "viscous": ViscousFriction,

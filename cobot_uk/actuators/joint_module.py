@@ -111,6 +111,22 @@ class JointModuleActuator:
         )  # fmt: skip
         return ActuatorOutput(self._tau, self._i_q, self._i_ref, self._u_q, self._sat)
 
+    def compiled_args(self) -> tuple:
+        """The arguments of :func:`step_compiled` after ``tau_cmd, qdot``: the constants and
+        this actuator's own state and output buffers (what :meth:`step` returns)."""
+        return (self.drive_gain, self.i_max, self._params, self.substeps, self.h, self.motor.z,
+                self.current_loop.xi, self._out, self._sat, self._i_ref)  # fmt: skip
+
+
+@numba.njit(cache=True)
+def step_compiled(
+    tau_cmd, qdot, drive_gain, i_max, params, substeps, h, z, xi, out, sat_out, i_ref
+):  # pragma: no cover - compiled
+    """:meth:`JointModuleActuator.step` in compiled code (the same arithmetic)."""
+    for j in range(tau_cmd.shape[0]):
+        i_ref[j] = min(max(tau_cmd[j] / drive_gain[j], -i_max[j]), i_max[j])
+    _control_period(i_ref, qdot, params, substeps, h, z, xi, out, sat_out)
+
 
 @numba.njit(cache=True)
 def _control_period(i_ref, qdot, params, substeps, h, z, xi, out, sat_out):

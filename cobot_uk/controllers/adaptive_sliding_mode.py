@@ -14,8 +14,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from cobot_uk.controllers.base import ControllerContext, Gain, check_gain, per_joint
+from cobot_uk.controllers.compiled import CompiledLaw, LoopBuffers
 from cobot_uk.controllers.parameter import Parameter
-from cobot_uk.controllers.sliding_mode import SMC_SPACE, SlidingModeController, SMCGains
+from cobot_uk.controllers.sliding_mode import (
+    SMC_SPACE,
+    SlidingModeController,
+    SMCGains,
+    _smc_compiled,
+)
 
 
 @dataclass(frozen=True)
@@ -68,3 +74,6 @@ class AdaptiveSlidingModeController(SlidingModeController):
 
     def diagnostic_sizes(self, task) -> dict[str, int]:
         return {"s": self.n, "K": self.n}
+
+    def compiled_law(self, task, buffers: LoopBuffers, diagnostics) -> CompiledLaw:
+        return _smc_compiled(self, buffers, diagnostics, adaptive=True)

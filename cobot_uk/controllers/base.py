@@ -123,6 +123,9 @@ class Controller(ABC):
     search_space: ClassVar[tuple] = ()
     # gains the generated tests use (default: the library defaults)
     test_gains: ClassVar[dict] = {}
+    # the methods a compiled law (compiled_law) reproduces: a subclass that redefines one of
+    # them, and not compiled_law as well, runs on the Python path
+    compiled_reproduces: ClassVar[tuple[str, ...]] = ("compute",)
 
     def __init__(self, context: ControllerContext, gains: Gains | Mapping[str, Any] | None = None):
         if not isinstance(gains, Gains):
@@ -145,6 +148,30 @@ class Controller(ABC):
         """Joint torque command [N m], shape (n,) (a buffer reused by the next call), from the
         nominal-model ``state`` at time ``t`` [s] and the ``task`` (see
         :class:`ControllerContext` for what each carries)."""
+
+    def compiled_law(self, task: Constraint, buffers, diagnostics: dict[str, np.ndarray]):
+        """This controller's step in compiled code on ``task``, or ``None`` (the default): the
+        closed loop then calls :meth:`compute` (the Python path, slower, the same results).
+
+        ``buffers`` is the run's :class:`~cobot_uk.controllers.compiled.LoopBuffers`,
+        ``diagnostics`` the log's arrays (steps, size) by :meth:`diagnostic_sizes`' names.
+        Returns a :class:`~cobot_uk.controllers.compiled.CompiledLaw`; see
+        :mod:`cobot_uk.controllers.compiled` for its contract."""
+        return None
+
+    def compiled_step(self, task: Constraint, buffers, diagnostics: dict[str, np.ndarray]):
+        """:meth:`compiled_law`, where it still reproduces this object's :meth:`compute`: ``None``
+        when a subclass redefines one of ``compiled_reproduces`` below the class that gives
+        the compiled law, or the object has its own (an attribute set on it)."""
+        mro = type(self).__mro__
+        owner = next(c for c in mro if "compiled_law" in vars(c))
+        for name in self.compiled_reproduces:
+            if name in vars(self):  # replaced on this object
+                return None
+            defined = next((c for c in mro if name in vars(c)), None)
+            if defined is not None and defined is not owner and issubclass(defined, owner):
+                return None
+        return self.compiled_law(task, buffers, diagnostics)
 
     def diagnostics(self) -> dict[str, np.ndarray]:
         """Internal signals worth logging (e.g. ``rho``, ``iota``); arrays are copied by the log."""

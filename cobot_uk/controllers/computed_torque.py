@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from cobot_uk.constraints.base import Constraint
@@ -21,6 +22,7 @@ from cobot_uk.controllers.base import (
     joint_reference,
     per_joint,
 )
+from cobot_uk.controllers.compiled import CompiledLaw, LoopBuffers, model_torque
 from cobot_uk.controllers.parameter import Parameter
 from cobot_uk.dynamics.model import RobotState
 
@@ -55,3 +57,18 @@ class ComputedTorqueController(Controller):
         acc = ref.qddot + self.kd * (ref.qdot - state.qdot) + self.kp * (ref.q - state.q)
         self._tau[:] = state.M @ acc + state.h + state.F
         return self._tau
+
+    def compiled_law(self, task: Constraint, buffers: LoopBuffers, diagnostics) -> CompiledLaw:
+        b = buffers
+        return CompiledLaw(_ctc_law, (b.q_ref, b.qdot_ref, b.qddot_ref, b.q, b.qdot, b.M, b.h,
+                                      b.F, b.tau, self.kp, self.kd, np.zeros(self.n)))  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _ctc_law(
+    k, q_ref, qdot_ref, qddot_ref, q, qdot, M, h, F, tau, kp, kd, acc
+):  # pragma: no cover - compiled
+    """:meth:`ComputedTorqueController.compute` at step ``k``, compiled."""
+    for j in range(q.shape[0]):
+        acc[j] = qddot_ref[k, j] + kd[j] * (qdot_ref[k, j] - qdot[j]) + kp[j] * (q_ref[k, j] - q[j])
+    model_torque(M, acc, h, F, tau)

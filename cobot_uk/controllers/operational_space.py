@@ -15,11 +15,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from cobot_uk import validation as v
 from cobot_uk.constraints.base import Constraint
 from cobot_uk.controllers.base import Controller, ControllerContext, Gain, Gains, check_gain
+from cobot_uk.controllers.compiled import CompiledLaw, LoopBuffers, model_torque
 from cobot_uk.controllers.damping import DampedInverse, null_space_posture, warn_singular
 from cobot_uk.controllers.parameter import Parameter
 from cobot_uk.dynamics.model import RobotState
@@ -93,3 +95,24 @@ class OperationalSpaceController(Controller):
     def diagnostic_sizes(self, task: Constraint) -> dict[str, int]:
         self._task_space = not task.identity_A
         return {"sigma_min": 1} if self._task_space else {}
+
+    def compiled_law(self, task: Constraint, buffers: LoopBuffers, diagnostics):
+        """On a joint task (``A = I``) only: the Python path runs task-space rows."""
+        if not task.identity_A:
+            return None
+        b, n = buffers, self.n
+        kp = np.broadcast_to(self._per_row(self.kp, n, "kp"), (n,)).copy()
+        kd = np.broadcast_to(self._per_row(self.kd, n, "kd"), (n,)).copy()
+        return CompiledLaw(_osc_joint_law, (b.q_ref, b.qdot_ref, b.qddot_ref, b.q, b.qdot, b.M,
+                                            b.h, b.F, b.tau, kp, kd, np.zeros(n)))  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _osc_joint_law(
+    k, q_ref, qdot_ref, qddot_ref, q, qdot, M, h, F, tau, kp, kd, acc
+):  # pragma: no cover - compiled
+    """:meth:`OperationalSpaceController.compute` on a joint task at step ``k``, compiled:
+    ``acc = qddot_d - kd (qdot - qdot_d) - kp (q - q_d)``."""
+    for j in range(q.shape[0]):
+        acc[j] = qddot_ref[k, j] - kd[j] * (qdot[j] - qdot_ref[k, j]) - kp[j] * (q[j] - q_ref[k, j])
+    model_torque(M, acc, h, F, tau)

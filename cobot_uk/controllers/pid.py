@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from cobot_uk import validation as v
@@ -33,6 +34,7 @@ from cobot_uk.controllers.base import (
     joint_reference,
     per_joint,
 )
+from cobot_uk.controllers.compiled import CompiledLaw, LoopBuffers, sign
 from cobot_uk.controllers.parameter import Parameter
 from cobot_uk.dynamics.model import RobotState
 
@@ -79,19 +81,19 @@ class PIDController(Controller):
         f = g.derivative_filter_hz
         self.alpha = 0.0 if f is None else math.exp(-2.0 * math.pi * f * self.dt)
         self.de = np.zeros(n)  # (filtered) derivative of the error [rad/s]
-        self._fresh = True
+        self._fresh = np.ones(1, dtype=bool)  # the derivative filter starts on its input
 
     def reset(self) -> None:
         self.integral[:] = 0.0
-        self._fresh = True
+        self._fresh[0] = True
 
     def compute(self, state: RobotState, t: float, task: Constraint) -> np.ndarray:
         ref = joint_reference(self, task, t)
         e = ref.q - state.q
         de = self.de
-        if self._fresh or self.alpha == 0.0:  # the filter starts on its input (no kick)
+        if self._fresh[0] or self.alpha == 0.0:  # the filter starts on its input (no kick)
             np.subtract(ref.qdot, state.qdot, out=de)
-            self._fresh = False
+            self._fresh[0] = False
         else:
             de *= self.alpha
             de += (1.0 - self.alpha) * (ref.qdot - state.qdot)
@@ -101,3 +103,28 @@ class PIDController(Controller):
         winding = (np.abs(tau) >= self.limit) & (np.sign(e) == np.sign(tau))
         self.integral += np.where(winding, 0.0, e * self.dt)
         return tau
+
+    def compiled_law(self, task: Constraint, buffers: LoopBuffers, diagnostics) -> CompiledLaw:
+        b = buffers
+        return CompiledLaw(_pid_law, (b.q_ref, b.qdot_ref, b.q, b.qdot, b.tau, self.kp, self.ki,
+                                      self.kd, self.limit, self.alpha, self.dt, self.integral,
+                                      self.de, self._fresh))  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _pid_law(
+    k, q_ref, qdot_ref, q, qdot, tau, kp, ki, kd, limit, alpha, dt, integral, de, fresh
+):  # pragma: no cover - compiled
+    """:meth:`PIDController.compute` at step ``k``, compiled (the same arithmetic)."""
+    start = fresh[0] or alpha == 0.0
+    fresh[0] = False
+    for j in range(q.shape[0]):
+        e = q_ref[k, j] - q[j]
+        if start:
+            de[j] = qdot_ref[k, j] - qdot[j]
+        else:
+            de[j] = de[j] * alpha + (1.0 - alpha) * (qdot_ref[k, j] - qdot[j])
+        t = kp[j] * e + ki[j] * integral[j] + kd[j] * de[j]
+        tau[j] = t
+        if not (abs(t) >= limit[j] and sign(e) == sign(t)):
+            integral[j] += e * dt

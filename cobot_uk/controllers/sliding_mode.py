@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from cobot_uk.constraints.base import Constraint
@@ -24,6 +25,7 @@ from cobot_uk.controllers.base import (
     joint_reference,
     per_joint,
 )
+from cobot_uk.controllers.compiled import CompiledLaw, LoopBuffers, model_torque, sign
 from cobot_uk.controllers.parameter import Parameter
 from cobot_uk.dynamics.model import RobotState
 
@@ -59,6 +61,7 @@ SMC_SPACE = (
 class SlidingModeController(Controller):
     name = "smc"
     Gains = SMCGains
+    compiled_reproduces = ("compute", "switching_gain")
     search_space = SMC_SPACE
 
     def __init__(self, context: ControllerContext, gains=None):
@@ -87,3 +90,60 @@ class SlidingModeController(Controller):
 
     def diagnostic_sizes(self, task: Constraint) -> dict[str, int]:
         return {"s": self.n}
+
+    def compiled_law(self, task: Constraint, buffers: LoopBuffers, diagnostics) -> CompiledLaw:
+        return _smc_compiled(self, buffers, diagnostics, adaptive=False)
+
+
+def _smc_compiled(ctrl, b: LoopBuffers, diagnostics, adaptive: bool) -> CompiledLaw:
+    """The compiled law of ``smc`` (``adaptive = False``) or ``asmc``."""
+    if adaptive:
+        K, extra = ctrl.K_hat, (ctrl.gamma, ctrl.mu, ctrl.K_min, diagnostics["K"])
+    else:
+        K, extra = ctrl.K, (ctrl.K, ctrl.K, ctrl.K, np.zeros((0, ctrl.n)))
+    return CompiledLaw(_smc_law, (b.q_ref, b.qdot_ref, b.qddot_ref, b.q, b.qdot, b.M, b.h, b.F,
+                                  b.tau, ctrl.lam, K, ctrl.width, ctrl.s, np.zeros(ctrl.n),
+                                  diagnostics["s"], adaptive, ctrl.dt, *extra))  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _smc_law(
+    k,
+    q_ref,
+    qdot_ref,
+    qddot_ref,
+    q,
+    qdot,
+    M,
+    h,
+    F,
+    tau,
+    lam,
+    K,
+    width,
+    s,
+    acc,
+    s_log,
+    adaptive,
+    dt,
+    gamma,
+    mu,
+    K_min,
+    K_log,
+):  # pragma: no cover - compiled
+    """:meth:`SlidingModeController.compute` at step ``k`` (and the adaptive gain of
+    ``asmc`` where ``adaptive``), compiled."""
+    for j in range(q.shape[0]):
+        ed = qdot_ref[k, j] - qdot[j]
+        s[j] = ed + lam[j] * (q_ref[k, j] - q[j])
+        sw = min(max(s[j] / width[j], -1.0), 1.0) if width[j] > 0 else sign(s[j])
+        gain = K[j]
+        if adaptive:
+            a = abs(s[j])
+            K[j] += dt * gamma[j] * a * sign(a - mu[j])
+            if K[j] < K_min[j]:
+                K[j] = K_min[j]
+            K_log[k, j] = K[j]
+        acc[j] = qddot_ref[k, j] + lam[j] * ed + gain * sw
+        s_log[k, j] = s[j]
+    model_torque(M, acc, h, F, tau)

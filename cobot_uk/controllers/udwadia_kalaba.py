@@ -30,11 +30,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from cobot_uk import validation as v
 from cobot_uk.constraints.base import Constraint
 from cobot_uk.controllers.base import Controller, ControllerContext, Gains, check_gain
+from cobot_uk.controllers.compiled import CompiledLaw, LoopBuffers, matvec
 from cobot_uk.controllers.damping import DampedInverse, null_space_posture, warn_singular
 from cobot_uk.controllers.parameter import Parameter
 from cobot_uk.dynamics.model import RobotState
@@ -107,6 +109,8 @@ class UdwadiaKalabaController(Controller):
 
     name = "uk-arc"
     Gains = UKGains
+    compiled_reproduces = ("compute", "bounding_function", "boundary", "constraint_force",
+                           "_correction_direction")  # fmt: skip
     follows_constraint = True
     task_space = True
     search_space = (KAPPA, ETA, *UK_ROBUST)
@@ -223,6 +227,26 @@ class UdwadiaKalabaController(Controller):
             self._warned = True
             warn_singular(self.name, t, self._S_inv)
 
+    def compiled_law(self, task: Constraint, buffers: LoopBuffers, diagnostics):
+        """On a joint task (``A = I``); the Python path runs task-space rows."""
+        return self._joint_law(task, buffers, diagnostics, slope=0.0)
+
+    def _joint_law(self, task, buffers, diagnostics, slope: float):
+        if not task.identity_A:
+            return None
+        b, n, g = buffers, self.n, self.gains
+        settings = np.array([g.eta, g.eta1, g.eta2, self._decay, g.epsilon, slope,
+                             float(self.use_p2), float(self.use_p3)])  # fmt: skip
+        Pinv = np.broadcast_to(self._row_weights(n), (n,)).copy()
+        scratch = np.zeros((4, n))  # b, c, rho, the correction direction
+        self._rho = scratch[2]  # what diagnostics() gives after a compiled run
+        d = diagnostics
+        return CompiledLaw(_uk_joint_law, (b.q_ref, b.qdot_ref, b.qddot_ref, b.q, b.qdot, b.M,
+                                           b.h, b.F, b.tau, task.kappa, Pinv, settings,
+                                           self.iota, self._pitilde, self._orders, self._p2,
+                                           self._p3, self._Pi, scratch, d["rho"], d["iota"],
+                                           d["p2"], d["p3"], d["Pi"]))  # fmt: skip
+
     def diagnostics(self) -> dict[str, np.ndarray]:
         d = {"rho": self._rho, "iota": self.iota, "p2": self._p2, "p3": self._p3, "Pi": self._Pi}
         if self._task_space:
@@ -235,6 +259,88 @@ class UdwadiaKalabaController(Controller):
         if self._task_space:
             sizes["sigma_min"] = 1
         return sizes
+
+
+@numba.njit(cache=True)
+def _uk_joint_law(
+    k,
+    q_ref,
+    qdot_ref,
+    qddot_ref,
+    q,
+    qdot,
+    M,
+    h,
+    F,
+    tau,
+    kappa,
+    Pinv,
+    settings,
+    iota,
+    pitilde,
+    orders,
+    p2,
+    p3,
+    Pi_out,
+    scratch,
+    rho_log,
+    iota_log,
+    p2_log,
+    p3_log,
+    Pi_log,
+):  # pragma: no cover - compiled
+    """:meth:`UdwadiaKalabaController.compute` on a joint constraint (``A = I``,
+    ``b = qdot_d - kappa (q - q_d)``, ``c = db/dt``) at step ``k``, compiled: the same
+    arithmetic as the Python path (``settings``: eta, eta1, eta2, the leakage's decay over one
+    period, epsilon, the boundary layer's slope (0: the paper's boundary), use p2, use p3)."""
+    eta, eta1, eta2, decay, epsilon, slope = (settings[0], settings[1], settings[2],
+                                              settings[3], settings[4], settings[5])  # fmt: skip
+    use_p2, use_p3 = settings[6] != 0.0, settings[7] != 0.0
+    n = q.shape[0]
+    b, c, rho, direction = scratch[0], scratch[1], scratch[2], scratch[3]
+    speed2, rho2 = 0.0, 0.0
+    for j in range(n):
+        b[j] = (q_ref[k, j] - q[j]) * kappa[j] + qdot_ref[k, j]
+        c[j] = (qdot_ref[k, j] - qdot[j]) * kappa[j] + qddot_ref[k, j]
+        rho[j] = qdot[j] - b[j]
+        speed2 += qdot[j] * qdot[j]
+        rho2 += rho[j] * rho[j]
+        rho_log[k, j] = rho[j]
+    matvec(M, c, tau)  # p1 = Mbar c + h + Fbar (A = I)
+    for j in range(n):
+        tau[j] = tau[j] + h[j] + F[j]
+    speed = np.sqrt(speed2)
+    for i in range(pitilde.shape[0]):
+        pitilde[i] = speed ** orders[i]
+    rho_norm = np.sqrt(rho2)
+    if use_p2 or use_p3:
+        for j in range(n):
+            c[j] = Pinv[j] * rho[j]  # c is free now: P^-1 rho
+        matvec(M, c, direction)
+        scale_p2 = eta if use_p2 else 0.0
+        scale_p3 = 0.0
+        if use_p3:
+            Pi = 0.0
+            for i in range(iota.shape[0]):
+                Pi += iota[i] * pitilde[i]
+            Pi_out[0] = Pi
+            phi_norm = rho_norm * Pi
+            eps = epsilon if slope == 0.0 else max(epsilon, Pi * Pi / slope)
+            gamma = 1.0 / phi_norm if phi_norm > eps else 1.0 / eps
+            scale_p3 = gamma * Pi * Pi
+            forcing = eta1 * rho_norm / eta2
+            for i in range(iota.shape[0]):
+                iota[i] = iota[i] * decay + forcing * (1.0 - decay) * pitilde[i]
+        for j in range(n):
+            p2[j] = direction[j] * -scale_p2
+            p3[j] = direction[j] * -scale_p3
+            tau[j] = tau[j] + p2[j] + p3[j]
+    for i in range(iota.shape[0]):
+        iota_log[k, i] = iota[i]
+    for j in range(n):
+        p2_log[k, j] = p2[j]
+        p3_log[k, j] = p3[j]
+    Pi_log[k, 0] = Pi_out[0]
 
 
 def literal_constraint_force(state: RobotState, A: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -289,3 +395,6 @@ class UKBoundaryLayerController(UdwadiaKalabaController):
     def boundary(self, Pi: float) -> float:
         g = self.gains
         return max(g.epsilon, Pi * Pi / g.slope)
+
+    def compiled_law(self, task: Constraint, buffers: LoopBuffers, diagnostics):
+        return self._joint_law(task, buffers, diagnostics, slope=self.gains.slope)

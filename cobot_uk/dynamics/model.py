@@ -8,11 +8,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numba
 import numpy as np
 import pinocchio as pin
 from scipy.linalg import lapack
 
-from cobot_uk.actuators.friction import FrictionModel
+from cobot_uk.actuators.friction import FrictionModel, evaluate_compiled
 from cobot_uk.errors import InvalidParameterError, ModelError, UnknownNameError
 
 
@@ -217,6 +218,55 @@ class NominalModel(KinematicModel):
         s.chol[:] = chol
         self._update_frames(pq, pv)
         return s
+
+
+def compiled_args(model: NominalModel) -> tuple | None:
+    """What the closed loop's fast path needs of ``model``: ``(Pinocchio's M and nle buffers,
+    the arguments of :func:`friction_compiled` after ``qdot``)``, or ``None`` where the model
+    has no compiled form (frames to compute, a joint order other than Pinocchio's, a friction
+    model without a compiled form)."""
+    friction = model.friction.compiled()
+    if friction is None or not model.identity_order or model.frame_ids:
+        return None
+    kind, params, _ = friction
+    data = model.pin_data
+    # data.M and data.nle are views of Pinocchio's own buffers, rewritten by crba / nle
+    return data.M, data.nle, (kind, params, model.damping, model._slope, model.state.F)
+
+
+@numba.njit(cache=True)
+def friction_compiled(qdot, kind, params, damping, slope, F):  # pragma: no cover - compiled
+    """The nominal friction ``Fbar`` of :meth:`NominalModel.update`, compiled."""
+    evaluate_compiled(kind, params, False, qdot, qdot, F, slope)
+    for j in range(qdot.shape[0]):
+        F[j] += damping[j] * qdot[j]
+
+
+@numba.njit(cache=True)
+def terms_compiled(M_upper, nle, M, h, chol):  # pragma: no cover - compiled
+    """``M`` from the upper triangle Pinocchio's crba fills, ``h`` from its nle, and ``M``'s
+    lower Cholesky factor; False where ``M`` is not positive definite (as
+    :meth:`NominalModel.update` checks)."""
+    n = M.shape[0]
+    h[:] = nle
+    for i in range(n):
+        for j in range(i, n):
+            M[i, j] = M_upper[i, j]
+            M[j, i] = M_upper[i, j]
+    for j in range(n):
+        d = M[j, j]
+        for p in range(j):
+            d -= chol[j, p] * chol[j, p]
+        if not d > 0.0:
+            return False
+        chol[j, j] = np.sqrt(d)
+        for i in range(j + 1, n):
+            x = M[i, j]
+            for p in range(j):
+                x -= chol[i, p] * chol[j, p]
+            chol[i, j] = x / chol[j, j]
+            chol[j, i] = 0.0
+    return True
 
 
 def resolve_frames(model: pin.Model, frames: Sequence[str]) -> dict[str, int]:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import numba
 import numpy as np
 
 from cobot_uk import validation as v
@@ -97,3 +98,28 @@ class Encoders:
         self.qdot += self._diff
         self._q_prev[:] = qm
         return qm, self.qdot
+
+    def compiled_args(self) -> tuple:
+        """The arguments of :func:`measure_compiled` after ``q, qdot``: this sensor's settings
+        and its own buffers (``self.q``, ``self.qdot`` are what it measured)."""
+        return (self.ideal, self.quantise, self.quantum, self.offset, self.alpha, self.dt,
+                self._q_prev, self.q, self.qdot)  # fmt: skip
+
+
+@numba.njit(cache=True)
+def measure_compiled(
+    q, qdot, ideal, quantise, quantum, offset, alpha, dt, q_prev, q_meas, qdot_est
+):  # pragma: no cover - compiled
+    """:meth:`Encoders.measure` in compiled code, the same arithmetic in the same order."""
+    if ideal:
+        q_meas[:] = q
+        qdot_est[:] = qdot
+        return
+    for j in range(q.shape[0]):
+        x = q[j]
+        if quantise:
+            x = np.rint((x + offset[j]) / quantum[j]) * quantum[j] - offset[j]
+        diff = (x - q_prev[j]) * ((1.0 - alpha[j]) / dt)
+        qdot_est[j] = qdot_est[j] * alpha[j] + diff
+        q_meas[j] = x
+        q_prev[j] = x

@@ -18,10 +18,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import mujoco
+import numba
 import numpy as np
 
 from cobot_uk import validation as v
-from cobot_uk.actuators.friction import FrictionModel
+from cobot_uk.actuators.friction import FrictionModel, evaluate_compiled
 from cobot_uk.errors import InvalidParameterError, ModelError
 from cobot_uk.robots import urdf as urdf_tools
 from cobot_uk.simulation.disturbance import Disturbance
@@ -171,8 +172,87 @@ class MujocoPlant:
             self.friction_torque[:] = f + slope * (v1 - v0)
             self.qddot[:] = (v1 - v0) / m.opt.timestep
 
+    def compiled_args(self) -> tuple | None:
+        """The arguments of :func:`before_step_compiled` after ``tau``, or ``None`` where the
+        plant has no compiled form (a friction model without one, or several substeps)."""
+        friction = self.friction.compiled()
+        if friction is None or self.substeps != 1:
+            return None
+        kind, params, reversal = friction
+        d = self.data
+        return (d.qvel, d.qfrc_applied, self.model.dof_damping, self.dadr, self.base_damping,
+                kind, params, reversal, self.qddot, self._f, self._slope, self._v0,
+                self._dist_amp, self.disturbance_torque)  # fmt: skip
+
+    def after_step_args(self) -> tuple:
+        """The arguments of :func:`after_step_compiled`."""
+        return (self.data.qvel, self.dadr, self._f, self._slope, self._v0, self.model.opt.timestep,
+                self.friction_torque, self.qddot)  # fmt: skip
+
+    def disturbance_profile(self, steps: int) -> tuple[bool, np.ndarray]:
+        """``(any disturbance, its time profile at the start of each of ``steps`` steps)``, at
+        the times MuJoCo's clock reads (its timestep added once per step from 0)."""
+        out = np.zeros(steps)
+        if self.disturbance.kind == "none":
+            return False, out
+        t, h = 0.0, self.model.opt.timestep
+        for k in range(steps):
+            out[k] = self.disturbance.scale(t)
+            t += h
+        return True, out
+
     def inertia(self) -> np.ndarray:
         """True joint-space inertia (with armature) at the present state, (n, n)."""
         full = np.zeros((self.model.nv, self.model.nv))
         mujoco.mj_fullM(self.model, self.data, full)
         return full[np.ix_(self.dadr, self.dadr)]
+
+
+@numba.njit(cache=True)
+def before_step_compiled(
+    tau,
+    has_disturbance,
+    scale,
+    qvel,
+    qfrc,
+    damping,
+    dadr,
+    base_damping,
+    kind,
+    params,
+    reversal,
+    qddot,
+    f,
+    slope,
+    v0,
+    dist_amp,
+    dist_torque,
+):  # pragma: no cover - compiled
+    """The part of :meth:`MujocoPlant.step` before ``mj_step`` (one substep), compiled: the
+    friction's explicit part and slope at the present speed, into MuJoCo's applied force and
+    joint damping."""
+    n = tau.shape[0]
+    for j in range(n):
+        v0[j] = qvel[dadr[j]]
+    evaluate_compiled(kind, params, reversal, v0, qddot, f, slope)
+    for j in range(n):
+        if slope[j] < 0.0:
+            slope[j] = 0.0
+        damping[dadr[j]] = base_damping[j] + slope[j]
+        if has_disturbance:
+            dist_torque[j] = dist_amp[j] * scale
+            qfrc[dadr[j]] = tau[j] + dist_torque[j] - (f[j] - slope[j] * v0[j])
+        else:
+            qfrc[dadr[j]] = tau[j] - (f[j] - slope[j] * v0[j])
+
+
+@numba.njit(cache=True)
+def after_step_compiled(
+    qvel, dadr, f, slope, v0, timestep, friction_torque, qddot
+):  # pragma: no cover - compiled
+    """The part of :meth:`MujocoPlant.step` after ``mj_step``: the friction applied over the
+    step and the acceleration."""
+    for j in range(f.shape[0]):
+        v1 = qvel[dadr[j]]
+        friction_torque[j] = f[j] + slope[j] * (v1 - v0[j])
+        qddot[j] = (v1 - v0[j]) / timestep

@@ -15,14 +15,12 @@ from cobot_uk.controllers.base import Controller
 from cobot_uk.dynamics.model import NominalModel
 from cobot_uk.errors import SimulationDivergedError
 from cobot_uk.sensors.encoder import Encoders
+from cobot_uk.simulation.compiled import PROGRESS, run_compiled, why_not_compiled
 from cobot_uk.simulation.measurement import TaskMeasurement
 from cobot_uk.simulation.plant import MujocoPlant
 from cobot_uk.simulation.result import RunResult
 
 MAX_LOG_BYTES = 4e9  # the largest log a run may allocate [bytes]
-# a command beyond its limit for torque_fault_s is a fault unless the error fell below this
-# share of where it stood when the command went beyond (a saturated step is not a fault)
-PROGRESS = 0.9
 
 
 @numba.njit(cache=True)
@@ -69,6 +67,12 @@ class Simulation:
     Ctrl-C stops it with :class:`SimulationInterruptedError` (a ``KeyboardInterrupt``) that
     carries the finished steps the same way. A log that would need more than
     ``max_log_bytes`` is refused before it is allocated.
+
+    A run takes the compiled fast path (:mod:`cobot_uk.simulation.compiled`) where every part
+    has a compiled form (a joint trajectory task, a registered controller, the shipped sensors,
+    actuator and friction models) and ``compiled`` is True, and the Python path otherwise (a
+    controller or constraint of one's own, task-space rows); both give the same log to
+    rounding. :meth:`path` says which a run takes and why; ``last_path`` which the last took.
     """
 
     def __init__(
@@ -93,6 +97,7 @@ class Simulation:
         max_error: float | None = None,
         max_task_error: float | None = None,
         max_log_bytes: float = MAX_LOG_BYTES,
+        compiled: bool = True,
     ):
         self.robot_name = robot_name
         self.joint_names = tuple(joint_names)
@@ -116,6 +121,9 @@ class Simulation:
         self.max_task_error = (None if max_task_error is None
                                else v.positive("max_task_error", max_task_error))  # fmt: skip
         self.max_log_bytes = v.positive("max_log_bytes", max_log_bytes)
+        # the fast path where every part has a compiled form (cobot_uk.simulation.compiled)
+        self.compiled = bool(compiled)
+        self.last_path = ""  # the path the last run took: "compiled" or "python"
         if abs(plant.timestep * plant.substeps - self.dt) > 1e-12:
             raise v.InvalidParameterError(
                 f"plant timestep x substeps ({plant.timestep:g} x {plant.substeps}) must equal "
@@ -129,6 +137,13 @@ class Simulation:
             kappa = self.task.kappa
             gains["kappa"] = float(kappa[0]) if np.all(kappa == kappa[0]) else kappa.tolist()
         return gains
+
+    def path(self) -> tuple[str, str]:
+        """``("compiled" | "python", why)``: the path a run of this simulation takes."""
+        if not self.compiled:
+            return "python", "compiled = False"
+        why = why_not_compiled(self)
+        return ("python", why) if why else ("compiled", "every part has a compiled form")
 
     def steps_for(self, duration: float) -> int:
         """The number of control steps of ``duration`` [s]: a whole number of periods."""
@@ -195,6 +210,12 @@ class Simulation:
             pos_rows = np.array([u == "m" for u in log.task.units], dtype=bool)
             if not pos_rows.any():
                 pos_rows = None
+        self.last_path = "compiled"
+        if self.path()[0] == "compiled" and run_compiled(self, log, steps, progress):
+            if progress is not None:
+                progress(1.0)
+            return log
+        self.last_path = "python"
         k = 0
         try:
             for k in range(steps):
@@ -253,13 +274,7 @@ class Simulation:
                             over, err0 = 0, err
                         else:
                             j = int(np.argmax(np.abs(tau_cmd) / over_limit))
-                            what = (
-                                f"the torque command of joint {self.joint_names[j]!r} stayed "
-                                f"beyond {self.max_torque_ratio:g}x its limit "
-                                f"({over_limit[j] / self.max_torque_ratio:.4g} N m) for "
-                                f"{self.torque_fault_s:g} s (now {tau_cmd[j]:.4g} N m) while "
-                                f"the error did not fall (from {err0:.4g} to {err:.4g})"
-                            )
+                            what = self._runaway(j, tau_cmd, over_limit, err0, err)
                             raise self._diverged(log, k, t, what)
                 else:
                     over = 0
@@ -278,12 +293,21 @@ class Simulation:
                 if progress is not None and k % every == 0:
                     progress(k / steps)
         except KeyboardInterrupt:
-            message = (f"controller {ctrl.name!r} on {self.robot_name!r}: interrupted at "
-                       f"t = {k * self.dt:.4f} s after {k} of {steps} steps")  # fmt: skip
-            raise SimulationInterruptedError(message, log.truncated(k, message)) from None
+            raise self._interrupted(log, k, steps) from None
         if progress is not None:
             progress(1.0)
         return log
+
+    def _runaway(self, j: int, tau_cmd, over_limit, err0: float, err: float) -> str:
+        return (f"the torque command of joint {self.joint_names[j]!r} stayed beyond "
+                f"{self.max_torque_ratio:g}x its limit ({over_limit[j] / self.max_torque_ratio:.4g}"
+                f" N m) for {self.torque_fault_s:g} s (now {tau_cmd[j]:.4g} N m) while the "
+                f"error did not fall (from {err0:.4g} to {err:.4g})")  # fmt: skip
+
+    def _interrupted(self, log: RunResult, k: int, steps: int) -> SimulationInterruptedError:
+        message = (f"controller {self.controller.name!r} on {self.robot_name!r}: interrupted at "
+                   f"t = {k * self.dt:.4f} s after {k} of {steps} steps")  # fmt: skip
+        return SimulationInterruptedError(message, log.truncated(k, message))
 
     @staticmethod
     def _error_now(log: RunResult, k: int, has_ref: bool, pos_rows) -> float:

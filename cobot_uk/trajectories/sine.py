@@ -8,7 +8,7 @@ import numpy as np
 
 from cobot_uk import validation as v
 from cobot_uk.errors import InvalidParameterError
-from cobot_uk.trajectories.base import Trajectory
+from cobot_uk.trajectories.base import Trajectory, TrajectoryPoint
 
 
 class SineTrajectory(Trajectory):
@@ -40,3 +40,14 @@ class SineTrajectory(Trajectory):
         np.multiply(self._amp_a, s, out=qdd)
         np.multiply(self.amplitude, s, out=q)
         q += self.center
+
+    def sample(self, times: np.ndarray) -> TrajectoryPoint:
+        """:meth:`_fill` at every time at once (the same operations, on (len(times), n))."""
+        arg = np.multiply(self.omega, np.asarray(times, dtype=float)[:, None])
+        arg += self.phase
+        s = np.sin(arg)
+        qd = np.cos(arg)
+        qd *= self._amp_v
+        q = np.multiply(self.amplitude, s)
+        q += self.center
+        return TrajectoryPoint(q, qd, np.multiply(self._amp_a, s))

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from cobot_uk import validation as v
-from cobot_uk.trajectories.base import Trajectory
+from cobot_uk.trajectories.base import Trajectory, TrajectoryPoint
 
 
 class StepTrajectory(Trajectory):
@@ -19,6 +21,13 @@ class StepTrajectory(Trajectory):
         self.initial = v.vector("initial", initial, final.size)
         self.final = final
         self.t_step = v.nonnegative("t_step", t_step)
+
+    def sample(self, times: np.ndarray) -> TrajectoryPoint:
+        """:meth:`_fill` at every time at once."""
+        times = np.asarray(times, dtype=float)
+        q = np.where((times >= self.t_step)[:, None], self.final, self.initial)
+        zero = np.zeros((len(times), self.n))
+        return TrajectoryPoint(q, zero, zero.copy())
 
     def _fill(self, t, q, qd, qdd):
         q[:] = self.final if t >= self.t_step else self.initial

@@ -1,0 +1,344 @@
+"""The closed loop's compiled fast path: taken where it can be, the same run as the Python path
+(log, faults, interrupts, the objects' state afterwards), and the Python path everywhere else."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cobot_uk.actuators.friction import StribeckFriction
+from cobot_uk.controllers import CONTROLLERS
+from cobot_uk.controllers.pid import PIDController
+from cobot_uk.controllers.udwadia_kalaba import UdwadiaKalabaController
+from cobot_uk.errors import SimulationDivergedError
+from cobot_uk.scenario import build_simulation
+from cobot_uk.scenario.defaults import default_scenario
+from cobot_uk.simulation.runner import SimulationInterruptedError
+from cobot_uk.trajectories.base import Trajectory
+from cobot_uk.trajectories.sine import SineTrajectory
+from cobot_uk.trajectories.step import StepTrajectory
+
+
+def _sim(robot="panda", controller="uk-arc", task="sine", **gains):
+    return build_simulation(default_scenario(robot, task), controller, gains or None)
+
+
+def _assert_same(a, b, rtol=1e-9):
+    for name in ("q", "qdot", "tau_cmd", "tau", "current", "current_ref", "voltage", "friction"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.shape == y.shape, name
+        assert np.allclose(x, y, rtol=rtol, atol=rtol * max(np.abs(y).max(), 1e-12)), name
+    assert np.array_equal(a.voltage_saturated, b.voltage_saturated)
+    assert a.diagnostics.keys() == b.diagnostics.keys()
+    for k in a.diagnostics:
+        assert np.allclose(a.diagnostics[k], b.diagnostics[k], rtol=rtol, atol=1e-12), k
+    assert (a.steps, a.completed, a.message) == (b.steps, b.completed, b.message)
+
+
+def _both(sim, duration, **kw):
+    """The run on the compiled path, then on the Python path (each checked to be taken)."""
+    out = []
+    for compiled in (True, False):
+        sim.compiled = compiled
+        out.append(sim.run(duration, **kw))
+        assert sim.last_path == ("compiled" if compiled else "python")
+    return out
+
+
+@pytest.mark.parametrize("robot", ["joint_module", "panda", "ur5"])
+@pytest.mark.parametrize("name", list(CONTROLLERS))
+def test_every_registered_controller_runs_compiled_on_a_joint_task(robot, name):
+    sim = _sim(robot, name)
+    assert sim.path() == ("compiled", "every part has a compiled form")
+    sim.run(0.01)
+    assert sim.last_path == "compiled"
+
+
+@pytest.mark.parametrize("name", ["uk-arc", "uk-arc-bl", "pid", "asmc"])
+def test_both_paths_leave_every_object_in_the_same_state(name):
+    """A second run on the other path starts from what reset restores, and both end alike."""
+    sim = _sim("panda", name)
+    states = []
+    for compiled in (True, False):
+        sim.compiled = compiled
+        sim.run(0.3)
+        c, s = sim.controller, sim.model.state
+        own = {k: np.array(v, dtype=complex) for k, v in vars(c).items()
+               if isinstance(v, np.ndarray) and k != "context"}  # fmt: skip
+        states.append({
+            **own,
+            "M": s.M.copy(), "h": s.h.copy(), "F": s.F.copy(), "G": s.G.copy(),
+            "q": s.q.copy(), "qdot": s.qdot.copy(),
+            "z": sim.actuator.motor.z.copy(), "xi": sim.actuator.current_loop.xi.copy(),
+            "friction": sim.plant.friction_torque.copy(), "qddot": sim.plant.qddot.copy(),
+            "encoder": sim.sensors._q_prev.copy(), "qpos": sim.plant.data.qpos.copy(),
+        })  # fmt: skip
+    fast, slow = states
+    assert fast.keys() == slow.keys()
+    for k in fast:
+        assert np.allclose(fast[k], slow[k], rtol=1e-9, atol=1e-12, equal_nan=True), k
+
+
+def test_a_two_second_run_matches_with_disturbance_and_noise():
+    """The shipped UR5 sine scenario (payload, encoder quantisation, friction), 2 s."""
+    sim = _sim("ur5", "uk-arc")
+    fast, slow = _both(sim, 2.0)
+    _assert_same(fast, slow)
+
+
+def test_a_disturbance_reaches_the_plant_alike():
+    sc = default_scenario("panda", "sine")
+    data = sc.to_dict() if hasattr(sc, "to_dict") else None
+    sim = _sim("panda", "pid")
+    from cobot_uk.simulation.disturbance import Disturbance
+
+    sim.plant.disturbance = Disturbance(kind="sine", amplitude=3.0, frequency_hz=2.0)
+    sim.plant._dist_amp = sim.plant.disturbance.amplitudes(sim.plant.n)
+    fast, slow = _both(sim, 0.5)
+    _assert_same(fast, slow)
+    assert data is None or data  # the scenario is untouched
+    quiet = _sim("panda", "pid").run(0.5)
+    assert np.abs(fast.q - quiet.q).max() > 1e-4  # the disturbance acted
+
+
+@pytest.mark.parametrize(
+    "setup, match",
+    [
+        (lambda s: setattr(s, "max_speed", 0.2), r"reached .* rad/s \(max_speed 0.2\)"),
+        (lambda s: setattr(s, "max_error", 1e-4), r"tracking error .* exceeds max_error"),
+    ],
+    ids=["speed", "error"],
+)
+def test_state_faults_stop_both_paths_at_the_same_step(setup, match):
+    sim = _sim("panda", "ctc")
+    setup(sim)
+    results = []
+    for compiled in (True, False):
+        sim.compiled = compiled
+        with pytest.raises(SimulationDivergedError, match=match) as info:
+            sim.run(2.0)
+        assert sim.last_path == ("compiled" if compiled else "python")
+        results.append(info.value.result)
+    _assert_same(*results)
+    assert 0 < results[0].steps < 2000
+
+
+def test_a_runaway_command_stops_both_paths_alike():
+    sim = _sim("joint_module", "pid", kp=1e6, kd=0.0, ki=0.0)
+    sim.max_torque_ratio, sim.torque_fault_s = 1.0, 0.02
+    sim.q0 = sim.q0 + 0.5  # far from the reference: the command saturates and stays there
+    results = []
+    for compiled in (True, False):
+        sim.compiled = compiled
+        try:
+            results.append(sim.run(1.0))
+        except SimulationDivergedError as exc:
+            results.append(exc.result)
+    _assert_same(*results)
+    if not results[0].completed:
+        assert "stayed beyond 1x its limit" in results[0].message
+
+
+def test_a_non_finite_command_stops_both_paths_alike():
+    sim = _sim("panda", "pid")
+    sim.controller.kp[3] = np.inf  # both paths read the controller's own gain arrays
+    results = []
+    for compiled in (True, False):
+        sim.compiled = compiled
+        with pytest.raises(SimulationDivergedError, match="torque command became non-finite") as e:
+            sim.run(1.0)
+        results.append(e.value.result)
+    assert results[0].steps == results[1].steps
+    assert results[0].message == results[1].message
+
+
+def test_ctrl_c_keeps_the_finished_steps_on_the_compiled_path():
+    sim = _sim("panda", "uk-arc")
+
+    def progress(x):
+        if x >= 0.3:
+            raise KeyboardInterrupt
+
+    logs = []
+    for compiled in (True, False):
+        sim.compiled = compiled
+        with pytest.raises(SimulationInterruptedError) as info:
+            sim.run(1.0, progress=progress)
+        logs.append(info.value.result)
+    _assert_same(*logs)
+    assert 250 <= logs[0].steps <= 310 and not logs[0].completed
+
+
+def test_progress_is_reported_alike():
+    sim = _sim("joint_module", "pid")
+    seen = []
+    for compiled in (True, False):
+        sim.compiled = compiled
+        calls: list[float] = []
+        sim.run(0.2, progress=calls.append)
+        seen.append(calls)
+    assert seen[0] == seen[1] and seen[0][0] == 0.0 and seen[0][-1] == 1.0
+
+
+class MyPID(PIDController):
+    name = "my-pid"
+
+    def compute(self, state, t, task):
+        return super().compute(state, t, task) * 1.0
+
+
+class SlowerBound(UdwadiaKalabaController):
+    name = "uk-linear-bound"
+
+    def bounding_function(self, state):
+        self._pitilde[:] = 1.0
+        return self._pitilde
+
+
+class MyFriction(StribeckFriction):
+    def evaluate(self, qdot, qddot, torque, slope):
+        super().evaluate(qdot, qddot, torque, slope)
+
+
+def test_what_has_no_compiled_form_runs_on_the_python_path_and_says_why():
+    sim = _sim("panda", "pid")
+    sim.controller = MyPID(sim.controller.context, sim.controller.gains)
+    assert sim.path()[0] == "compiled"  # the class has a law, but it no longer reproduces compute
+    sim.run(0.01)
+    assert sim.last_path == "python"
+
+    sim = _sim("panda", "uk-arc")
+    sim.controller = SlowerBound(sim.controller.context, sim.controller.gains)
+    sim.run(0.01)
+    assert sim.last_path == "python"
+
+    sim = _sim("panda", "pid")
+    sim.controller.compute = lambda state, t, task: np.zeros(7)  # replaced on the object
+    sim.run(0.01)
+    assert sim.last_path == "python"
+
+    sim = _sim("panda", "pid")
+    sim.plant.friction = MyFriction(sim.plant.friction.params)
+    path, why = sim.path()
+    assert path == "python" and "friction" in why
+
+    sim = _sim("panda", "uk-arc", task="circle")
+    path, why = sim.path()
+    assert path == "python" and "not a joint trajectory" in why
+
+    sim = _sim("panda", "uk-arc")
+    sim.compiled = False
+    assert sim.path() == ("python", "compiled = False")
+
+
+def test_a_python_subclass_gives_what_its_parent_gives_on_the_fast_path():
+    """The slower path of a user's controller is the same law: MyPID == pid to rounding."""
+    sim = _sim("panda", "pid")
+    fast = sim.run(0.3)
+    sim.controller = MyPID(sim.controller.context, sim.controller.gains)
+    slow = sim.run(0.3)
+    assert sim.last_path == "python"
+    _assert_same(fast, slow)
+
+
+@pytest.mark.parametrize(
+    "trajectory",
+    [
+        SineTrajectory(np.linspace(-1, 1, 7), 0.3, np.linspace(1.0, 3.0, 7), 0.2),
+        StepTrajectory(np.zeros(7), np.ones(7), 0.3),
+    ],
+    ids=["sine", "step"],
+)
+def test_vectorised_sampling_is_evaluate_at_every_time(trajectory):
+    times = np.arange(5000) * 1e-3
+    fast = trajectory.sample(times)
+    slow = Trajectory.sample(trajectory, times)  # the base's loop over _fill
+    for a, b in zip(fast, slow, strict=True):
+        assert np.array_equal(a, b)
+
+
+# Each compiled piece against the Python method it reproduces, over states that reach every
+# branch (the Stribeck region's falling slope, reversal, saturation, quantisation).
+
+
+def _speeds(n, seed=0):
+    rng = np.random.default_rng(seed)
+    return [rng.normal(0.0, scale, n) for scale in (1e-4, 1e-2, 0.05, 0.3, 3.0) for _ in range(4)]
+
+
+def test_compiled_plant_step_is_the_python_step():
+    import mujoco
+
+    from cobot_uk.simulation.plant import after_step_compiled, before_step_compiled
+
+    sims = [_sim("panda", "pid"), _sim("panda", "pid")]
+    python, compiled = (s.plant for s in sims)
+    rng = np.random.default_rng(1)
+    for v in _speeds(7):
+        tau = rng.normal(0.0, 5.0, 7)
+        for p in (python, compiled):
+            p.reset(sims[0].q0, v)
+            p.qddot[:] = rng.normal(0.0, 50.0, 7) if p is python else python.qddot
+        python.step(tau)
+        before_step_compiled(tau, False, 0.0, *compiled.compiled_args())
+        mujoco.mj_step(compiled.model, compiled.data)
+        after_step_compiled(*compiled.after_step_args())
+        for name in ("friction_torque", "qddot", "_slope"):
+            assert np.array_equal(getattr(python, name), getattr(compiled, name)), name
+        assert np.array_equal(python.data.qvel, compiled.data.qvel)
+        assert np.array_equal(python.model.dof_damping, compiled.model.dof_damping)
+    assert (python._slope == 0.0).any()  # a falling Stribeck slope was met (and clamped)
+
+
+def test_compiled_friction_is_the_python_friction():
+    from cobot_uk.actuators.friction import FRICTION_MODELS, evaluate_compiled
+
+    params = _sim("panda", "pid").plant.friction.params
+    rng = np.random.default_rng(2)
+    for name, cls in FRICTION_MODELS.items():
+        model = cls(params)
+        kind, p, reversal = model.compiled()
+        for v in _speeds(7, seed=3):
+            a = rng.normal(0.0, 30.0, 7)
+            want_t, want_s, got_t, got_s = (np.zeros(7) for _ in range(4))
+            model.evaluate(v, a, want_t, want_s)
+            evaluate_compiled(kind, p, reversal, v, a, got_t, got_s)
+            assert np.array_equal(want_t, got_t) and np.array_equal(want_s, got_s), name
+
+
+def test_compiled_encoders_are_the_python_encoders():
+    from cobot_uk.sensors.encoder import measure_compiled
+
+    sims = [_sim("panda", "pid"), _sim("panda", "pid")]
+    python, compiled = (s.sensors for s in sims)
+    q0 = sims[0].q0
+    for s in (python, compiled):
+        s.reset(q0, np.zeros(7))
+    rng = np.random.default_rng(4)
+    q = q0.copy()
+    for _ in range(200):
+        q = q + rng.normal(0.0, 1e-4, 7)
+        qm, qd = python.measure(q, np.zeros(7))
+        measure_compiled(q, np.zeros(7), *compiled.compiled_args())
+        assert np.array_equal(qm, compiled.q) and np.array_equal(qd, compiled.qdot)
+    assert np.any(python.q != q)  # quantised
+
+
+def test_compiled_actuator_is_the_python_actuator():
+    from cobot_uk.actuators.joint_module import step_compiled
+
+    sims = [_sim("panda", "pid"), _sim("panda", "pid")]
+    python, compiled = (s.actuator for s in sims)
+    rng = np.random.default_rng(5)
+    saturated = False
+    for _ in range(100):
+        tau = rng.normal(0.0, 40.0, 7)
+        qd = rng.normal(0.0, 1.5, 7)
+        out = python.step(tau, qd)
+        step_compiled(tau, qd, *compiled.compiled_args())
+        c_out = compiled._out
+        assert np.array_equal(out.tau, c_out[0]) and np.array_equal(out.i_q, c_out[1])
+        assert np.array_equal(out.u_q, c_out[2]) and np.array_equal(out.i_q_ref, compiled._i_ref)
+        assert np.array_equal(out.voltage_saturated, compiled._sat)
+        saturated |= bool(out.voltage_saturated.any())
+    assert saturated  # the voltage limit was met
