@@ -97,6 +97,21 @@ def test_position_velocity_and_acceleration_are_continuous_at_every_join(mode):
         assert np.abs(left - right).max() < 1e-9 * scale * 10**order, (mode, order)
 
 
+@pytest.mark.parametrize("seed", range(20))
+def test_any_span_and_origin_fits(seed):
+    rng = np.random.default_rng(seed)
+    t = np.sort(rng.uniform(0.0, rng.uniform(0.5, 30.0), rng.integers(6, 400))) + rng.uniform(
+        -1e3, 1e9)  # fmt: skip
+    t = np.unique(t)
+    if len(t) < 6:
+        return
+    y = np.column_stack([np.sin(t - t[0]), np.cos(2 * (t - t[0]))])
+    for cutoff in (0.0, 4.0):
+        traj = RecordedTrajectory(fit_spline(t - t[0], y, cutoff_hz=cutoff))
+        assert traj.span == pytest.approx(t[-1] - t[0], abs=1e-9)
+        assert np.all(np.isfinite(traj.sample(np.linspace(0, traj.duration, 50)).qddot))
+
+
 def test_the_smoothed_reference_is_nearer_the_motion_than_the_noisy_samples():
     t, q, qd = logged(noise=1e-3)
     traj = RecordedTrajectory(fit_spline(t, q, qd))

@@ -35,7 +35,7 @@ from scipy.sparse.linalg import splu
 
 from cobot_uk import validation as v
 from cobot_uk.errors import InvalidParameterError
-from cobot_uk.trajectories.base import Trajectory
+from cobot_uk.trajectories.base import Trajectory, TrajectoryPoint
 
 DEGREE = 5  # quintic pieces: q, qdot, qddot continuous (and more, for the P-spline)
 PENALTY_ORDER = 3
@@ -64,10 +64,9 @@ def _to_piecewise(spline, breaks: np.ndarray) -> Piecewise:
     return Piecewise(breaks.copy(), coef.reshape(len(left), DEGREE + 1, -1))
 
 
-def default_resample_hz(cutoff_hz: float, times: np.ndarray) -> float:
-    """Knots ten to a cutoff period, but no closer than the samples' median spacing."""
-    median = float(np.median(np.diff(times)))
-    return min(KNOTS_PER_CUTOFF * cutoff_hz, 1.0 / median)
+def default_resample_hz(cutoff_hz: float) -> float:
+    """Ten knots to a cutoff period (sparse samples too: the penalty bridges them)."""
+    return KNOTS_PER_CUTOFF * cutoff_hz
 
 
 def _pspline(times, values, derivs, cutoff_hz: float, resample_hz: float) -> Piecewise:
@@ -76,6 +75,7 @@ def _pspline(times, values, derivs, cutoff_hz: float, resample_hz: float) -> Pie
     h = (t1 - t0) / pieces
     k = DEGREE
     knots = t0 + h * np.arange(-k, pieces + k + 1)
+    knots[k], knots[k + pieces] = t0, t1  # the samples' span exactly (h * pieces may round)
     count = pieces + k  # coefficients
     basis = BSpline.design_matrix(times, knots, k).tocsr()
     rows, rhs = [basis], [values]
@@ -99,7 +99,7 @@ def _pspline(times, values, derivs, cutoff_hz: float, resample_hz: float) -> Pie
     lam = density / (2.0 * math.sin(math.pi * min(cutoff_hz * h, 0.5))) ** (2 * PENALTY_ORDER)
     system = (X.T @ X + lam * (D.T @ D)).tocsc()
     coef = splu(system).solve(np.asarray(X.T @ Y))
-    return _to_piecewise(BSpline(knots, coef, k), t0 + h * np.arange(pieces + 1))
+    return _to_piecewise(BSpline(knots, coef, k), knots[k : k + pieces + 1])
 
 
 def _interpolate(times, values, derivs) -> Piecewise:
@@ -122,7 +122,7 @@ def fit_spline(
 
     ``values`` (N, n); ``qdot``, ``qddot`` (N, n) or None: the samples' derivatives where
     recorded. ``cutoff_hz``: the smoothing (0: pass through every sample); ``resample_hz``: the
-    knots' rate when smoothing (0: ten times the cutoff, at most the samples' median rate).
+    knots' rate when smoothing (0: ten times the cutoff).
     """
     times = v.vector("times", times)
     values = np.array(values, dtype=float).reshape(len(times), -1)
@@ -138,7 +138,7 @@ def fit_spline(
     cutoff_hz = v.nonnegative("cutoff_hz", cutoff_hz)
     if cutoff_hz == 0.0:
         return _interpolate(times, values, derivs)
-    resample_hz = v.nonnegative("resample_hz", resample_hz) or default_resample_hz(cutoff_hz, times)
+    resample_hz = v.nonnegative("resample_hz", resample_hz) or default_resample_hz(cutoff_hz)
     if resample_hz < 2.0 * cutoff_hz:
         raise InvalidParameterError(
             f"resample_hz = {resample_hz:g} Hz cannot carry cutoff_hz = {cutoff_hz:g} Hz "
@@ -203,6 +203,16 @@ class RecordedTrajectory(Trajectory):
             return
         out = np.matmul(self._powers, self._block[i], out=self._scratch).reshape(3, -1)
         q[:], qd[:], qdd[:] = out  # sample()'s rows, or buffers of another name
+
+    def sample(self, times: np.ndarray) -> TrajectoryPoint:
+        """:meth:`_fill` at every time at once (vectorised), arrays (len(times), n)."""
+        times = np.asarray(times, dtype=float)
+        q, qd, qdd = evaluate_piecewise(self.spline, times, self.time_scale)
+        before, after = times < 0.0, times / self.time_scale > self.span
+        q[before], q[after] = self._first, self._last
+        qd[before | after] = 0.0
+        qdd[before | after] = 0.0
+        return TrajectoryPoint(q, qd, qdd)
 
     @property
     def breaks(self) -> np.ndarray:
