@@ -1,18 +1,21 @@
 #!/usr/bin/env python
 """Cost per control step of cobot_uk's pieces, in microseconds, and real-time factors.
 
-    python scripts/bench.py [--robot joint_module] [--controller uk-arc,pid,...] [--steps N]
+    python scripts/bench.py [--robot joint_module,panda,ur5] [--controller uk-arc,pid,...]
+                            [--steps N] [--first-run] [--no-campaign]
 
-Prints, per robot: the nominal-model update (Pinocchio), each controller's step, the actuator
-step (FOC current loop at 10 kHz + PMSM), the plant step (friction + mj_step), the loop's floor
-(one mj_step and Pinocchio's computeAllTerms on the same models), the full closed loop per step
+Prints, per robot: the nominal-model update (Pinocchio), the actuator step (FOC current loop
+at 10 kHz + PMSM), the plant step (friction + mj_step), the loop's floor (one mj_step and
+Pinocchio's computeAllTerms on the same models); then per controller its step on the Python
+path (``compute``) and its compiled law, the full closed loop per step (the path a run takes)
 and its ratio to the floor, and the wall time and real-time factor of a 10 s run at 1 kHz
-(median of three runs); ``--first-run`` adds the main job's first run in a fresh process.
-Step timings are the median of repeated batches (time.perf_counter).
-
-For the arms it then times the task-space UK step on the full pose task (``pose``: 6 rows)
-against the same step with p1 written as eq. 22 reads, a matrix square root and a
-pseudo-inverse every step (``literal_constraint_force``), in the same run, with the ratio.
+(median of three runs). Then the UK step (p1 + p2 + p3 + the adaptive law) on the joint task,
+compiled and in Python, against the naive law (eq. 22 written literally, a matrix square root
+and pseudo-inverses every step) with the ratio; for the arms the task-space UK step on the
+full pose task (6 rows) against the same with eq. 22's p1; and the campaign throughput with 1
+and 2 workers (the robot's sine campaign, 4 plants afresh, plant-runs per minute).
+``--first-run`` adds the main job's first run in a fresh process. Step timings are the median
+of repeated batches (time.perf_counter).
 """
 
 from __future__ import annotations
@@ -46,6 +49,74 @@ def per_call_us(fn, steps: int, repeats: int = 5) -> float:
     return statistics.median(batches)
 
 
+def compiled_step_us(sim, steps: int) -> float | None:
+    """The controller's compiled law per call (``None`` where it has none for the task)."""
+    from cobot_uk.simulation.compiled import compiled_law
+    from cobot_uk.simulation.result import RunResult
+
+    if sim.path()[0] != "compiled":
+        return None
+    log = RunResult.allocate(sim.controller.name, sim.robot_name, sim.joint_names, sim.dt,
+                             steps, sim.controller.diagnostic_sizes(sim.task))  # fmt: skip
+    found = compiled_law(sim, log, steps)
+    if found is None:
+        return None
+    law, args, _ = found
+    sim.model.update(sim.q0, np.full(sim.model.n, 0.3), 0.1)
+    k = iter(range(10**9))
+    return per_call_us(lambda: law(next(k) % steps, *args), steps)
+
+
+def naive_uk_step(ctrl, state, task, t: float) -> np.ndarray:
+    """The UK law as the paper writes it, every step: p1 by eq. 22 (a matrix square root and a
+    pseudo-inverse), ``Mbar A^T (A A^T)^+ P^-1`` by a pseudo-inverse for p2 and p3 (eqs. 29,
+    35), the bound and eq. 36 (the gains of ``ctrl``, which it updates like the law)."""
+    from cobot_uk.controllers.udwadia_kalaba import literal_constraint_force
+
+    g = ctrl.gains
+    A, b, c = task.evaluate(state, t)
+    rho = A @ state.qdot - b
+    p1 = literal_constraint_force(state, A, c)
+    W = state.M @ A.T @ np.linalg.pinv(A @ A.T) @ np.diag(np.broadcast_to(ctrl.Pinv, len(b)))
+    pitilde = np.linalg.norm(state.qdot) ** np.arange(ctrl.n_bound)
+    Pi = float(ctrl.iota @ pitilde)
+    phi = rho * Pi
+    gamma = 1.0 / np.linalg.norm(phi) if np.linalg.norm(phi) > g.epsilon else 1.0 / g.epsilon
+    p2 = -g.eta * W @ rho
+    p3 = -W @ (gamma * phi * Pi)
+    decay = np.exp(-g.eta2 * ctrl.dt)
+    ctrl.iota[:] = ctrl.iota * decay + g.eta1 * np.linalg.norm(rho) / g.eta2 * (1 - decay) * pitilde
+    return p1 + p2 + p3
+
+
+def bench_uk(robot: str, steps: int) -> None:
+    """The UK step on the joint task: compiled, Python, and the naive law."""
+    sim = build_simulation(default_scenario(robot, "sine"), "uk-arc")
+    sim.run(0.01)
+    ctrl, task = sim.controller, sim.task
+    state = sim.model.update(sim.q0, np.full(sim.model.n, 0.3), 0.1)
+    t_python = per_call_us(lambda: ctrl.compute(state, 0.1, task), steps)
+    t_naive = per_call_us(lambda: naive_uk_step(ctrl, state, task, 0.1), steps)
+    t_compiled = compiled_step_us(sim, steps)
+    print(f"\n-- {robot}: the UK step (p1 + p2 + p3 + eq. 36) on the joint task --")
+    print(f"{'compiled law':44s} {t_compiled:8.2f} us")
+    print(f"{'Python path (compute)':44s} {t_python:8.2f} us")
+    print(f"{'naive (eq. 22 as written: sqrtm + pinv)':44s} {t_naive:8.2f} us   "
+          f"({t_naive / t_compiled:.0f}x the compiled law)")  # fmt: skip
+
+
+def bench_campaign(robot: str) -> None:
+    from cobot_uk.campaigns import CampaignSpec
+    from cobot_uk.campaigns.run import measure_throughput
+
+    spec = CampaignSpec(robot=robot)
+    rates = measure_throughput(spec)
+    print(f"\n-- {robot}: campaign throughput ({', '.join(spec.controllers)}; 10 s runs, "
+          "4 plants afresh, build included) --")  # fmt: skip
+    print("  ".join(f"{w} worker(s): {r:.1f} plant-runs/min" for w, r in rates.items())
+          + f"   (2 / 1 workers: {rates[2] / rates[1]:.2f}x)")  # fmt: skip
+
+
 def bench_robot(robot: str, controllers: list[str], steps: int) -> None:
     scenario = default_scenario(robot, "sine")
     sim = build_simulation(scenario, "uk-arc")
@@ -72,18 +143,20 @@ def bench_robot(robot: str, controllers: list[str], steps: int) -> None:
         ctrl = s.controller
         state = s.model.update(q, qd, 0.1)
         t_ctrl = per_call_us(lambda c=ctrl, st=state, tk=s.task: c.compute(st, 0.1, tk), steps)
+        t_law = compiled_step_us(s, steps)
         walls = []
         for _ in range(3):
             t0 = time.perf_counter()
             s.run(10.0)
             walls.append(time.perf_counter() - t0)
         wall = statistics.median(walls)
-        rows.append((name, t_ctrl, wall * 1e6 / 10000, wall))
-    base = next((r[1] for r in rows if r[0] == "pid"), rows[0][1])
-    print(f"\n{'controller':10s} {'step [us]':>10s} {'vs pid':>8s} {'loop [us/step]':>15s} "
-          f"{'loop / floor':>13s} {'10 s run [s]':>13s} {'real-time x':>12s}")  # fmt: skip
-    for name, t_ctrl, loop, wall in rows:
-        print(f"{name:10s} {t_ctrl:10.2f} {t_ctrl / base:8.2f} {loop:15.1f} "
+        rows.append((name, t_ctrl, t_law, s.last_path, wall * 1e6 / 10000, wall))
+    print(f"\n{'controller':10s} {'Python step':>12s} {'compiled':>9s} {'path':>9s} "
+          f"{'loop [us/step]':>15s} {'loop / floor':>13s} {'10 s run [s]':>13s} "
+          f"{'real-time x':>12s}")  # fmt: skip
+    for name, t_ctrl, t_law, path, loop, wall in rows:
+        law = "-" if t_law is None else f"{t_law:.2f}"
+        print(f"{name:10s} {t_ctrl:12.2f} {law:>9s} {path:>9s} {loop:15.1f} "
               f"{loop / t_floor:13.1f} {wall:13.3f} {10.0 / wall:12.1f}")  # fmt: skip
 
 
@@ -154,6 +227,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", type=positive_int("--steps"), default=2000)
     p.add_argument("--first-run", action="store_true",
                    help="also time the main job's first run in a fresh process")  # fmt: skip
+    p.add_argument("--no-campaign", action="store_true",
+                   help="leave out the campaign throughput (the slowest part)")  # fmt: skip
     a = p.parse_args(argv)
     robots = [r for r in a.robot.split(",") if r]
     for robot in robots:  # every name checked before any timing
@@ -163,8 +238,11 @@ def main(argv: list[str] | None = None) -> int:
         controller_class(name)
     for robot in robots:
         bench_robot(robot, a.controller.split(","), a.steps)
+        bench_uk(robot, a.steps)
         if robot != "joint_module":
             bench_task_space(robot, a.steps)
+            if not a.no_campaign:
+                bench_campaign(robot)
     if a.first_run:
         print(f"\nmain job's first run in a fresh process (uk-arc, 10 s): {first_run_s():.2f} s")
     return 0

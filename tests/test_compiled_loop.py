@@ -342,3 +342,43 @@ def test_compiled_actuator_is_the_python_actuator():
         assert np.array_equal(out.voltage_saturated, compiled._sat)
         saturated |= bool(out.voltage_saturated.any())
     assert saturated  # the voltage limit was met
+
+
+class Rows:
+    """A task's rows, with its first row repeated (``duplicate``: A loses rank, the damped
+    inverse acts) and with or without its posture."""
+
+    def __init__(self, task, duplicate: bool, posture: bool):
+        self.task, self.duplicate = task, duplicate
+        self.m, self.n = task.m + duplicate, task.n
+        self.identity_A, self.posture = False, task.posture if posture else None
+
+    def evaluate(self, state, t):
+        A, b, c = self.task.evaluate(state, t)
+        if not self.duplicate:
+            return A, b, c
+        return np.vstack([A, A[:1]]), np.append(b, b[0]), np.append(c, c[0])
+
+
+@pytest.mark.filterwarnings("ignore::cobot_uk.errors.SingularityWarning")
+@pytest.mark.parametrize("task", ["circle", "pose", "plane", "singular", "pose-no-posture"])
+@pytest.mark.parametrize("name", ["uk-arc", "uk-p1", "uk-p1p2", "uk-arc-bl"])
+def test_the_compiled_task_space_step_is_the_python_step(task, name):
+    """The UK step on task rows (compiled) against the same controller's Python terms."""
+    sim = _sim("panda", name, task=task.split("-")[0].replace("singular", "pose"))
+    constraint = Rows(sim.task, duplicate=task == "singular", posture=task != "pose-no-posture")
+    fast, slow = sim.controller, type(sim.controller)(sim.controller.context, sim.controller.gains)
+    slow._fast = False
+    rng = np.random.default_rng(7)
+    for k in range(20):
+        q = sim.q0 + rng.normal(0.0, 0.05, 7)
+        state = sim.model.update(q, rng.normal(0.0, 0.5, 7), 0.01 * k)
+        got = fast.compute(state, state.t, constraint).copy()
+        want = slow.compute(state, state.t, constraint)
+        assert np.allclose(got, want, rtol=1e-9, atol=1e-9), k
+        for attr in ("iota", "_p2", "_p3", "_Pi", "_rho"):
+            assert np.allclose(getattr(fast, attr), getattr(slow, attr), rtol=1e-9, atol=1e-12)
+        # sigma_min = sqrt(lambda_min): at a rank loss lambda_min is a rounding of 0
+        assert np.allclose(fast._sigma, slow._sigma, rtol=1e-9, atol=1e-7)
+        assert fast._S_inv.damped == slow._S_inv.damped
+    assert fast._S_inv.damped == (task == "singular")

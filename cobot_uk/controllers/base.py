@@ -163,15 +163,23 @@ class Controller(ABC):
         """:meth:`compiled_law`, where it still reproduces this object's :meth:`compute`: ``None``
         when a subclass redefines one of ``compiled_reproduces`` below the class that gives
         the compiled law, or the object has its own (an attribute set on it)."""
+        if not self.reproduced_by_compiled_law():
+            return None
+        return self.compiled_law(task, buffers, diagnostics)
+
+    def reproduced_by_compiled_law(self) -> bool:
+        """Whether the class that gives :meth:`compiled_law` still defines every method of
+        ``compiled_reproduces`` this object runs (no subclass below it, no attribute set on
+        the object, redefines one)."""
         mro = type(self).__mro__
         owner = next(c for c in mro if "compiled_law" in vars(c))
         for name in self.compiled_reproduces:
             if name in vars(self):  # replaced on this object
-                return None
+                return False
             defined = next((c for c in mro if name in vars(c)), None)
             if defined is not None and defined is not owner and issubclass(defined, owner):
-                return None
-        return self.compiled_law(task, buffers, diagnostics)
+                return False
+        return True
 
     def diagnostics(self) -> dict[str, np.ndarray]:
         """Internal signals worth logging (e.g. ``rho``, ``iota``); arrays are copied by the log."""

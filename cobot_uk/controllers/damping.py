@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 import warnings
 
+import numba
 import numpy as np
 from scipy.linalg import lapack
 
@@ -69,6 +70,58 @@ class DampedInverse:
         z = V.T @ y
         z = (self._inv * z.T).T
         return V @ z
+
+
+@numba.njit(cache=True)
+def damped_factor(S, ratio, V, inv):  # pragma: no cover - compiled
+    """:meth:`DampedInverse.factor` in compiled code, into ``V`` (m, m) and ``inv`` (m,):
+    ``(sigma_min, condition, damped)``."""
+    m = S.shape[0]
+    finite = True
+    for i in range(m):
+        for j in range(m):
+            finite = finite and math.isfinite(S[i, j])
+    if finite:
+        w, vecs = np.linalg.eigh(S)
+        for i in range(m):
+            finite = finite and math.isfinite(w[i])
+    if not finite:
+        w, vecs = np.zeros(m), np.eye(m)
+    V[:, :] = vecs
+    lam_max, lam_min = max(w[m - 1], 0.0), max(w[0], 0.0)
+    sigma_min = math.sqrt(lam_min)
+    condition = math.sqrt(lam_max / lam_min) if lam_min > 0 else math.inf
+    lam_t = ratio * ratio * lam_max
+    damped = w[0] < lam_t or lam_max == 0.0
+    for i in range(m):
+        if not damped:
+            inv[i] = 1.0 / w[i]
+        elif lam_t > 0.0:
+            lam = max(w[i], 0.0)
+            if lam >= lam_t:
+                inv[i] = 1.0 / max(lam, lam_t)
+            else:
+                inv[i] = lam / (lam * lam + (1.0 - lam / lam_t) * lam_t * lam_t)
+        else:
+            inv[i] = 0.0
+    return sigma_min, condition, damped
+
+
+@numba.njit(cache=True)
+def damped_solve(V, inv, y, out):  # pragma: no cover - compiled
+    """:meth:`DampedInverse.solve` of a vector in compiled code: ``out = V diag(inv) V^T y``."""
+    m = y.shape[0]
+    z = np.empty(m)
+    for i in range(m):
+        s = 0.0
+        for j in range(m):
+            s += V[j, i] * y[j]
+        z[i] = inv[i] * s
+    for i in range(m):
+        s = 0.0
+        for j in range(m):
+            s += V[i, j] * z[j]
+        out[i] = s
 
 
 def warn_singular(controller: str, t: float, S_inv: DampedInverse) -> None:

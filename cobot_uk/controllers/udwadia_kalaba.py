@@ -37,7 +37,13 @@ from cobot_uk import validation as v
 from cobot_uk.constraints.base import Constraint
 from cobot_uk.controllers.base import Controller, ControllerContext, Gains, check_gain
 from cobot_uk.controllers.compiled import CompiledLaw, LoopBuffers, matvec
-from cobot_uk.controllers.damping import DampedInverse, null_space_posture, warn_singular
+from cobot_uk.controllers.damping import (
+    DampedInverse,
+    damped_factor,
+    damped_solve,
+    null_space_posture,
+    warn_singular,
+)
 from cobot_uk.controllers.parameter import Parameter
 from cobot_uk.dynamics.model import RobotState
 from cobot_uk.errors import InvalidParameterError
@@ -136,6 +142,8 @@ class UdwadiaKalabaController(Controller):
         self._AAt_inv = DampedInverse(g.singular_ratio)  # A A^T
         self._warned = False
         self._task_space = False
+        self._compiled_rows = None  # (rows m, the compiled task step's arrays), made at first use
+        self._fast = self.reproduced_by_compiled_law()
 
     def reset(self) -> None:
         self.iota[:] = self.iota0
@@ -189,6 +197,8 @@ class UdwadiaKalabaController(Controller):
 
     def compute(self, state: RobotState, t: float, task: Constraint) -> np.ndarray:
         A, b, c = task.evaluate(state, t)
+        if not task.identity_A and self._fast and "compute" not in vars(self):
+            return self._compute_rows(state, t, task, A, b, c)
         rho = A @ state.qdot - b
         self._rho = rho
         identity = task.identity_A
@@ -222,21 +232,57 @@ class UdwadiaKalabaController(Controller):
                 tau += null_space_posture(state, A, self._S_inv, task.posture)
         return tau
 
+    def _layer_slope(self) -> float:
+        """The boundary layer's slope of ``uk-arc-bl`` (0: the paper's boundary)."""
+        return 0.0
+
+    def _settings(self) -> np.ndarray:
+        """The scalars of the compiled laws: eta, eta1, eta2, the leakage's decay over one
+        period, epsilon, the layer's slope, use p2, use p3."""
+        g = self.gains
+        return np.array([g.eta, g.eta1, g.eta2, self._decay, g.epsilon, self._layer_slope(),
+                         float(self.use_p2), float(self.use_p3)])  # fmt: skip
+
+    def _compute_rows(self, state, t, task, A, b, c) -> np.ndarray:
+        """:meth:`compute` on task-space rows in one compiled call (:func:`_uk_rows_step`):
+        the same terms as :meth:`constraint_force`, :meth:`_correction_direction` and the
+        posture, to rounding."""
+        m, n = len(b), self.n
+        if self._compiled_rows is None or self._compiled_rows[0] != m:
+            Pinv = np.broadcast_to(self._row_weights(m), (m,)).copy()
+            z, zz = np.zeros, lambda: np.zeros((m, m))
+            self._compiled_rows = (m, self._settings(), Pinv, z(m), zz(), z(m), zz(), z(m), z(n))
+        _, settings, Pinv, rho, V, inv, V2, inv2, a = self._compiled_rows
+        posture = task.posture
+        if posture is not None:
+            a[:] = posture.acceleration(state.q, state.qdot)
+        S = self._S_inv
+        S.sigma_min, S.condition, S.damped = _uk_rows_step(
+            state.M, state.chol, state.h, state.F, state.qdot, np.ascontiguousarray(A), b, c,
+            settings, Pinv, S.ratio, self.iota, self._pitilde, self._orders, self._tau,
+            self._p2, self._p3, self._Pi, rho, V, inv, V2, inv2, a, posture is not None,
+        )  # fmt: skip
+        S._V, S._inv = V, inv
+        self._rho = rho
+        self._sigma[0] = S.sigma_min
+        self._singularity_warning(t)
+        return self._tau
+
     def _singularity_warning(self, t: float) -> None:
         if self._S_inv.damped and not self._warned:
             self._warned = True
             warn_singular(self.name, t, self._S_inv)
 
     def compiled_law(self, task: Constraint, buffers: LoopBuffers, diagnostics):
-        """On a joint task (``A = I``); the Python path runs task-space rows."""
-        return self._joint_law(task, buffers, diagnostics, slope=0.0)
+        """On a joint task (``A = I``); the Python path runs task-space rows (whose UK step is
+        compiled as well, :func:`_uk_rows_step`)."""
+        return self._joint_law(task, buffers, diagnostics)
 
-    def _joint_law(self, task, buffers, diagnostics, slope: float):
+    def _joint_law(self, task, buffers, diagnostics):
         if not task.identity_A:
             return None
-        b, n, g = buffers, self.n, self.gains
-        settings = np.array([g.eta, g.eta1, g.eta2, self._decay, g.epsilon, slope,
-                             float(self.use_p2), float(self.use_p3)])  # fmt: skip
+        b, n = buffers, self.n
+        settings = self._settings()
         Pinv = np.broadcast_to(self._row_weights(n), (n,)).copy()
         scratch = np.zeros((4, n))  # b, c, rho, the correction direction
         self._rho = scratch[2]  # what diagnostics() gives after a compiled run
@@ -343,6 +389,143 @@ def _uk_joint_law(
     Pi_log[k, 0] = Pi_out[0]
 
 
+@numba.njit(cache=True)
+def _uk_rows_step(
+    M,
+    chol,
+    h,
+    F,
+    qdot,
+    A,
+    b,
+    c,
+    settings,
+    Pinv,
+    ratio,
+    iota,
+    pitilde,
+    orders,
+    tau,
+    p2,
+    p3,
+    Pi_out,
+    rho,
+    V,
+    inv,
+    V2,
+    inv2,
+    a,
+    has_posture,
+):  # pragma: no cover - compiled; fmt: skip
+    """:meth:`UdwadiaKalabaController.compute` on ``m`` task-space rows ``A`` (m, n), compiled:
+    p1 by two Cholesky solves and the damped inverse of ``A Mbar^-1 A^T`` (factor in ``V``,
+    ``inv``), the correction direction by the damped inverse of ``A A^T`` (``V2``, ``inv2``),
+    p2, p3, eq. 36, and where ``has_posture`` the posture ``Mbar a - A^T S^-1 A a`` in the
+    rows' null space. Returns ``(sigma_min, condition, damped)`` of ``A Mbar^-1 A^T``."""
+    eta, eta1, eta2, decay, epsilon, slope = (settings[0], settings[1], settings[2],
+                                              settings[3], settings[4], settings[5])  # fmt: skip
+    use_p2, use_p3 = settings[6] != 0.0, settings[7] != 0.0
+    m, n = A.shape
+    rho2, speed2 = 0.0, 0.0
+    for i in range(m):
+        s = 0.0
+        for j in range(n):
+            s += A[i, j] * qdot[j]
+        rho[i] = s - b[i]
+        rho2 += rho[i] * rho[i]
+    hF = np.empty(n)
+    for j in range(n):
+        hF[j] = h[j] + F[j]
+        speed2 += qdot[j] * qdot[j]
+    X = np.empty((n, m))  # Mbar^-1 A^T by the Cholesky factor: L z = A^T, L^T X = z
+    for i in range(m):
+        for r in range(n):
+            s = A[i, r]
+            for p in range(r):
+                s -= chol[r, p] * X[p, i]
+            X[r, i] = s / chol[r, r]
+        for r in range(n - 1, -1, -1):
+            s = X[r, i]
+            for p in range(r + 1, n):
+                s -= chol[p, r] * X[p, i]
+            X[r, i] = s / chol[r, r]
+    y = np.empty(m)
+    S = np.empty((m, m))
+    for i in range(m):
+        s = 0.0
+        for j in range(n):
+            s += X[j, i] * hF[j]
+        y[i] = c[i] + s
+        for k in range(m):
+            s = 0.0
+            for j in range(n):
+                s += A[i, j] * X[j, k]
+            S[i, k] = s
+    sigma_min, condition, damped = damped_factor(S, ratio, V, inv)
+    x = np.empty(m)
+    damped_solve(V, inv, y, x)
+    for j in range(n):
+        s = 0.0
+        for i in range(m):
+            s += A[i, j] * x[i]
+        tau[j] = s  # p1 = A^T S^-1 y
+    speed = np.sqrt(speed2)
+    for i in range(pitilde.shape[0]):
+        pitilde[i] = speed ** orders[i]
+    rho_norm = np.sqrt(rho2)
+    if use_p2 or use_p3:
+        for i in range(m):
+            for k in range(m):
+                s = 0.0
+                for j in range(n):
+                    s += A[i, j] * A[k, j]
+                S[i, k] = s  # A A^T
+            y[i] = Pinv[i] * rho[i]
+        damped_factor(S, ratio, V2, inv2)
+        damped_solve(V2, inv2, y, x)
+        Atw = np.empty(n)
+        for j in range(n):
+            s = 0.0
+            for i in range(m):
+                s += A[i, j] * x[i]
+            Atw[j] = s
+        direction = np.empty(n)
+        matvec(M, Atw, direction)
+        scale_p2 = eta if use_p2 else 0.0
+        scale_p3 = 0.0
+        if use_p3:
+            Pi = 0.0
+            for i in range(iota.shape[0]):
+                Pi += iota[i] * pitilde[i]
+            Pi_out[0] = Pi
+            phi_norm = rho_norm * Pi
+            eps = epsilon if slope == 0.0 else max(epsilon, Pi * Pi / slope)
+            gamma = 1.0 / phi_norm if phi_norm > eps else 1.0 / eps
+            scale_p3 = gamma * Pi * Pi
+            forcing = eta1 * rho_norm / eta2
+            for i in range(iota.shape[0]):
+                iota[i] = iota[i] * decay + forcing * (1.0 - decay) * pitilde[i]
+        for j in range(n):
+            p2[j] = direction[j] * -scale_p2
+            p3[j] = direction[j] * -scale_p3
+            tau[j] = tau[j] + p2[j] + p3[j]
+    if has_posture:  # Mbar a - A^T S^-1 A a, S = A Mbar^-1 A^T as factored for p1
+        for i in range(m):
+            s = 0.0
+            for j in range(n):
+                s += A[i, j] * a[j]
+            y[i] = s
+        damped_solve(V, inv, y, x)
+        Ma = np.empty(n)
+        matvec(M, a, Ma)
+        for j in range(n):
+            s = 0.0
+            for i in range(m):
+                s += A[i, j] * x[i]
+            tau[j] += Ma[j] - s
+    return sigma_min, condition, damped
+
+
 def literal_constraint_force(state: RobotState, A: np.ndarray, c: np.ndarray) -> np.ndarray:
     """p1 as eq. 22 reads (Fbar inside the bracket): ``Mbar^1/2 (A Mbar^-1/2)^+ [c + A Mbar^-1
     (h + Fbar)]``, with a matrix square root and a pseudo-inverse at every call. Slow: for the
@@ -396,5 +579,8 @@ class UKBoundaryLayerController(UdwadiaKalabaController):
         g = self.gains
         return max(g.epsilon, Pi * Pi / g.slope)
 
+    def _layer_slope(self) -> float:
+        return self.gains.slope
+
     def compiled_law(self, task: Constraint, buffers: LoopBuffers, diagnostics):
-        return self._joint_law(task, buffers, diagnostics, slope=self.gains.slope)
+        return self._joint_law(task, buffers, diagnostics)

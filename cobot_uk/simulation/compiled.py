@@ -67,21 +67,31 @@ def why_not_compiled(sim) -> str | None:
     return None
 
 
-def run_compiled(sim, log, steps: int, progress) -> bool:
-    """Fill ``log`` with ``steps`` control steps of ``sim`` (reset already), as the Python
-    path does, and return True; raise what it raises, with the log of the finished steps.
-    False, having run no step, where the controller gives no compiled law for the task."""
-    plant, model, ctrl, task, sensors, actuator = (sim.plant, sim.model, sim.controller,
-                                                   sim.task, sim.sensors, sim.actuator)  # fmt: skip
-    dt = sim.dt
-    ref = task.trajectory.sample(np.arange(steps) * dt)
+def compiled_law(sim, log, steps: int):
+    """``(law, args, reference)``: the controller's compiled step for a run of ``steps`` into
+    ``log`` (``law(k, *args)`` is step ``k``; ``reference`` the task's joint reference at
+    every step), or ``None`` where it gives none for the task."""
+    model, ctrl, task = sim.model, sim.controller, sim.task
+    ref = task.trajectory.sample(np.arange(steps) * sim.dt)
     state = model.state
     buffers = LoopBuffers(log.q_ref, log.qdot_ref, np.ascontiguousarray(ref.qddot), state.q,
                           state.qdot, state.M, state.h, state.F, ctrl._tau)  # fmt: skip
     compiled = ctrl.compiled_step(task, buffers, log.diagnostics)
     if compiled is None:
+        return None
+    return _entry(compiled.law, compiled.args), compiled.args, ref
+
+
+def run_compiled(sim, log, steps: int, progress) -> bool:
+    """Fill ``log`` with ``steps`` control steps of ``sim`` (reset already), as the Python
+    path does, and return True; raise what it raises, with the log of the finished steps.
+    False, having run no step, where the controller gives no compiled law for the task."""
+    plant, model, sensors, actuator = sim.plant, sim.model, sim.sensors, sim.actuator
+    dt, task, state = sim.dt, sim.task, model.state
+    compiled = compiled_law(sim, log, steps)
+    if compiled is None:
         return False
-    law, law_args = compiled
+    law, law_args, ref = compiled
     log.q_ref[:] = ref.q
     log.qdot_ref[:] = ref.qdot
     check_constraint(task, model.update(sim.q0, sim.qdot0, 0.0), 0.0)
@@ -95,7 +105,7 @@ def run_compiled(sim, log, steps: int, progress) -> bool:
     over_limit = sim.max_torque_ratio * actuator.torque_limit
     fault_steps = max(1, round(sim.torque_fault_s / dt))
     fault = np.array([0.0, math.inf])  # steps beyond over_limit in a row, the error then
-    tau = buffers.tau
+    tau = sim.controller._tau
     sense_args = (log.q, log.qdot, log.friction, d.qpos, plant.qadr, log.q_ref, sim.max_speed,
                   bound, *after, *sensors.compiled_args(), state.q, state.qdot,
                   *friction)  # fmt: skip
@@ -105,7 +115,7 @@ def run_compiled(sim, log, steps: int, progress) -> bool:
                     *actuator.compiled_args())  # fmt: skip
     every = max(1, steps // 100)
     crba, nle, mj_step = pin.crba, pin.nonLinearEffects, mujoco.mj_step
-    sense, law = _entry(_sense, sense_args), _entry(law, law_args)
+    sense = _entry(_sense, sense_args)
     actuate, terms = _entry(_actuate, actuate_args), _entry(nominal.terms_compiled, ())
     q, qdot, M, h, chol = state.q, state.qdot, state.M, state.h, state.chol
     k = 0
