@@ -207,6 +207,8 @@ def bench_task_space(robot: str, steps: int) -> None:
     t_model = per_call_us(lambda: model.update(q, qd, 0.1), steps)
     t_rows = per_call_us(lambda: task.evaluate(state, 0.1), steps)
     t_step = per_call_us(lambda: ctrl.compute(state, 0.1, task), steps)
+    b = task.evaluate(state, 0.1)[1].copy()
+    t_uk = per_call_us(lambda: ctrl._compute_rows(state, 0.1, task, A, b, c), steps)
     t_p1 = per_call_us(lambda: ctrl.constraint_force(state, A, c), steps)
     t_naive = per_call_us(lambda: literal_constraint_force(state, A, c), steps)
     print(f"\n-- {robot}: task-space UK step on the pose task ({task.m} rows), median of 5 "
@@ -214,6 +216,7 @@ def bench_task_space(robot: str, steps: int) -> None:
     print(f"{'nominal model update with the frame':44s} {t_model:8.2f} us")
     print(f"{'constraint rows (A, b, c)':44s} {t_rows:8.2f} us")
     print(f"{'uk-arc step (rows + p1 + p2 + p3 + posture)':44s} {t_step:8.2f} us")
+    print(f"{'  of which the UK step, compiled (no rows)':44s} {t_uk:8.2f} us")
     print(f"{'p1, two solves and a damped inverse':44s} {t_p1:8.2f} us")
     print(f"{'p1 as eq. 22 reads (sqrtm + pinv)':44s} {t_naive:8.2f} us   "
           f"({t_naive / t_p1:.1f}x the p1 above)")  # fmt: skip

@@ -382,3 +382,64 @@ def test_the_compiled_task_space_step_is_the_python_step(task, name):
         assert np.allclose(fast._sigma, slow._sigma, rtol=1e-9, atol=1e-7)
         assert fast._S_inv.damped == slow._S_inv.damped
     assert fast._S_inv.damped == (task == "singular")
+
+
+def _symmetric(rng, m, kind):
+    X = rng.normal(size=(m, m + 1))
+    S = X @ X.T * 10.0 ** rng.uniform(-3, 3)
+    if kind == "singular":
+        S[-1], S[:, -1] = S[0], S[:, 0]
+    elif kind == "repeated":
+        Q = np.linalg.qr(rng.normal(size=(m, m)))[0]
+        S = Q @ np.diag([1.0, 1.0, 2.0, 2.0, 2.0, 5.0][:m]) @ Q.T
+    return S
+
+
+@pytest.mark.parametrize("kind", ["generic", "singular", "repeated"])
+@pytest.mark.parametrize("m", [1, 3, 6])
+def test_jacobi_eigen_is_lapacks_to_rounding_cold_and_warm(m, kind):
+    from cobot_uk.controllers.damping import symmetric_eigen
+
+    rng = np.random.default_rng(m)
+    V, w = np.eye(m), np.zeros(m)
+    S_last = None
+    for trial in range(50):
+        if trial % 2 and S_last is not None:  # warm: the last matrix a little changed
+            E = rng.normal(size=(m, m))
+            S = S_last + 1e-4 * np.abs(S_last).max() * (E + E.T)
+        else:  # cold for these vectors
+            S = _symmetric(rng, m, kind)
+        sweeps = symmetric_eigen(S, V, w)
+        scale = np.abs(S).max()
+        assert np.allclose(np.sort(w), np.linalg.eigh(S)[0], rtol=0, atol=1e-13 * scale)
+        assert np.allclose(V @ np.diag(w) @ V.T, S, rtol=0, atol=1e-13 * scale)
+        assert np.allclose(V.T @ V, np.eye(m), rtol=0, atol=1e-13)
+        assert sweeps <= 12
+        S_last = S
+
+
+def test_the_compiled_damped_inverse_is_the_python_one():
+    from cobot_uk.controllers.damping import DampedInverse, damped_factor, damped_solve
+
+    rng = np.random.default_rng(11)
+    python = DampedInverse(0.01)
+    V, inv, x = np.eye(6), np.zeros(6), np.zeros(6)
+    damped_seen = set()
+    for trial in range(300):
+        S = _symmetric(rng, 6, ["generic", "singular", "repeated"][trial % 3])
+        if trial % 7 == 0:  # a weak direction just beyond and just within the ratio
+            w, Q = np.linalg.eigh(S)
+            w[0] = w[-1] * (1e-4 * rng.uniform(0.5, 2.0))
+            S = Q @ np.diag(w) @ Q.T
+        y = rng.normal(size=6)
+        python.factor(S)
+        sigma, _, damped = damped_factor(S, 0.01, V, inv)
+        damped_solve(V, inv, y, x)
+        assert damped == python.damped
+        assert np.isclose(sigma, python.sigma_min, rtol=1e-9, atol=1e-7 * np.sqrt(np.abs(S).max()))
+        want = python.solve(y)
+        assert np.allclose(x, want, rtol=1e-8, atol=1e-8 * np.abs(want).max())
+        damped_seen.add(damped)
+    assert damped_seen == {True, False}
+    nan = np.full((6, 6), np.nan)
+    assert damped_factor(nan, 0.01, V, inv)[2] and np.all(inv == 0.0)  # no force from NaN rows

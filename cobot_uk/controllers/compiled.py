@@ -46,6 +46,13 @@ class CompiledLaw(NamedTuple):
     args: tuple
 
 
+def entry_point(dispatcher, args: tuple):
+    """``dispatcher``'s compiled entry point for the types of ``args``: a call that skips the
+    dispatcher's type resolution (a third of a small kernel's cost), for a hot loop whose
+    arguments keep their types."""
+    return dispatcher.compile(tuple(numba.typeof(a) for a in args))
+
+
 @numba.njit(cache=True, inline="always")
 def model_torque(M, acc, h, F, tau):  # pragma: no cover - compiled
     """``tau = M acc + h + F``: the nominal model's torque for the joint acceleration ``acc``."""

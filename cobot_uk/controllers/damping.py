@@ -16,6 +16,8 @@ with ``S = V diag(lambda) V^T`` and ``lambda_t = ratio^2 lambda_max``, each dire
 0.01: singular values below 1 % of the largest are damped). ``sigma_min = sqrt(lambda_min)``
 is kept for the log. The decomposition is an eigen-decomposition of an m x m matrix (m <= 6):
 it is needed anyway to know ``lambda_min``; joint-space tasks (``A = I``) never come here.
+:class:`DampedInverse` uses LAPACK's; the compiled UK step (:func:`damped_factor`) Jacobi
+rotations started from the last step's eigenvectors, one or two sweeps a step.
 """
 
 from __future__ import annotations
@@ -72,27 +74,117 @@ class DampedInverse:
         return V @ z
 
 
+EPS = float(np.finfo(float).eps)
+
+
+@numba.njit(cache=True)
+def _orthonormalise(V):  # pragma: no cover - compiled
+    """Modified Gram-Schmidt on the columns of ``V`` in place; the identity where a column is
+    lost (a first call, or a start that was not a basis)."""
+    m = V.shape[0]
+    for j in range(m):
+        for i in range(j):
+            d = 0.0
+            for k in range(m):
+                d += V[k, i] * V[k, j]
+            for k in range(m):
+                V[k, j] -= d * V[k, i]
+        norm = 0.0
+        for k in range(m):
+            norm += V[k, j] * V[k, j]
+        norm = math.sqrt(norm)
+        if not norm > 0.5:  # V was no near-orthonormal basis: start afresh
+            for a in range(m):
+                for b in range(m):
+                    V[a, b] = 1.0 if a == b else 0.0
+            return
+        for k in range(m):
+            V[k, j] /= norm
+
+
+@numba.njit(cache=True)
+def symmetric_eigen(S, V, w):  # pragma: no cover - compiled
+    """``S = V diag(w) V^T`` for a symmetric ``S`` (m, m) by cyclic Jacobi rotations, started
+    from the ``V`` given (the last call's, re-orthonormalised): the matrices of a closed loop
+    change little from one step to the next, so one or two sweeps finish it (a cold start takes
+    about six for m = 6). Each rotation zeroes an off-diagonal entry; it stops when every one
+    is below the machine epsilon times the geometric mean of its two diagonal entries, i.e. to
+    rounding (eigenvalues within a few units in the last place of ``||S||`` of LAPACK's
+    dsyevd; a tighter bound would rotate rounding noise between equal eigenvalues forever).
+    ``w`` is not sorted. Returns the number of sweeps."""
+    m = S.shape[0]
+    _orthonormalise(V)
+    T = np.empty((m, m))
+    B = np.empty((m, m))
+    for i in range(m):
+        for j in range(m):
+            x = 0.0
+            for k in range(m):
+                x += S[i, k] * V[k, j]
+            T[i, j] = x
+    for i in range(m):
+        for j in range(m):
+            x = 0.0
+            for k in range(m):
+                x += V[k, i] * T[k, j]
+            B[i, j] = x
+    sweeps, rotated = 0, True
+    while rotated and sweeps < 30:
+        sweeps += 1
+        rotated = False
+        for p in range(m - 1):
+            for q in range(p + 1, m):
+                bpq = B[p, q]
+                if bpq == 0.0 or abs(bpq) <= EPS * math.sqrt(abs(B[p, p] * B[q, q])):
+                    continue
+                rotated = True
+                theta = (B[q, q] - B[p, p]) / (2.0 * bpq)
+                t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(m):
+                    bkp, bkq = B[k, p], B[k, q]
+                    B[k, p] = c * bkp - s * bkq
+                    B[k, q] = s * bkp + c * bkq
+                for k in range(m):
+                    bpk, bqk = B[p, k], B[q, k]
+                    B[p, k] = c * bpk - s * bqk
+                    B[q, k] = s * bpk + c * bqk
+                for k in range(m):
+                    vkp, vkq = V[k, p], V[k, q]
+                    V[k, p] = c * vkp - s * vkq
+                    V[k, q] = s * vkp + c * vkq
+    for i in range(m):
+        w[i] = B[i, i]
+    return sweeps
+
+
 @numba.njit(cache=True)
 def damped_factor(S, ratio, V, inv):  # pragma: no cover - compiled
-    """:meth:`DampedInverse.factor` in compiled code, into ``V`` (m, m) and ``inv`` (m,):
-    ``(sigma_min, condition, damped)``."""
+    """:meth:`DampedInverse.factor` in compiled code: the eigen-decomposition by
+    :func:`symmetric_eigen` (``V`` (m, m) holds the last call's vectors and receives the new
+    ones), the inverted or damped eigenvalues into ``inv`` (m,); returns ``(sigma_min,
+    condition, damped)``."""
     m = S.shape[0]
     finite = True
     for i in range(m):
         for j in range(m):
             finite = finite and math.isfinite(S[i, j])
+    w = np.zeros(m)
     if finite:
-        w, vecs = np.linalg.eigh(S)
+        symmetric_eigen(S, V, w)
         for i in range(m):
             finite = finite and math.isfinite(w[i])
     if not finite:
-        w, vecs = np.zeros(m), np.eye(m)
-    V[:, :] = vecs
-    lam_max, lam_min = max(w[m - 1], 0.0), max(w[0], 0.0)
+        for i in range(m):
+            w[i] = 0.0
+            for j in range(m):
+                V[i, j] = 1.0 if i == j else 0.0
+    lam_max, lam_min = max(w.max(), 0.0), max(w.min(), 0.0)
     sigma_min = math.sqrt(lam_min)
     condition = math.sqrt(lam_max / lam_min) if lam_min > 0 else math.inf
     lam_t = ratio * ratio * lam_max
-    damped = w[0] < lam_t or lam_max == 0.0
+    damped = w.min() < lam_t or lam_max == 0.0
     for i in range(m):
         if not damped:
             inv[i] = 1.0 / w[i]

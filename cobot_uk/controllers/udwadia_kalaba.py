@@ -35,8 +35,9 @@ import numpy as np
 
 from cobot_uk import validation as v
 from cobot_uk.constraints.base import Constraint
+from cobot_uk.constraints.posture import Posture
 from cobot_uk.controllers.base import Controller, ControllerContext, Gains, check_gain
-from cobot_uk.controllers.compiled import CompiledLaw, LoopBuffers, matvec
+from cobot_uk.controllers.compiled import CompiledLaw, LoopBuffers, entry_point, matvec
 from cobot_uk.controllers.damping import (
     DampedInverse,
     damped_factor,
@@ -247,26 +248,40 @@ class UdwadiaKalabaController(Controller):
         """:meth:`compute` on task-space rows in one compiled call (:func:`_uk_rows_step`):
         the same terms as :meth:`constraint_force`, :meth:`_correction_direction` and the
         posture, to rounding."""
-        m, n = len(b), self.n
-        if self._compiled_rows is None or self._compiled_rows[0] != m:
-            Pinv = np.broadcast_to(self._row_weights(m), (m,)).copy()
-            z, zz = np.zeros, lambda: np.zeros((m, m))
-            self._compiled_rows = (m, self._settings(), Pinv, z(m), zz(), z(m), zz(), z(m), z(n))
-        _, settings, Pinv, rho, V, inv, V2, inv2, a = self._compiled_rows
-        posture = task.posture
-        if posture is not None:
+        m, posture = len(b), task.posture
+        key = (m, posture)
+        if self._compiled_rows is None or self._compiled_rows[0] != key:
+            self._compiled_rows = (key, self._rows_arrays(m, posture, state, A, b, c))
+        call, args, a, mode = self._compiled_rows[1]
+        args[0][:, :] = A  # the rows into the kernel's own arrays (A may be a view)
+        args[1][:] = b
+        args[2][:] = c
+        if mode == 2:  # a posture of one's own: its acceleration from Python
             a[:] = posture.acceleration(state.q, state.qdot)
         S = self._S_inv
-        S.sigma_min, S.condition, S.damped = _uk_rows_step(
-            state.M, state.chol, state.h, state.F, state.qdot, np.ascontiguousarray(A), b, c,
-            settings, Pinv, S.ratio, self.iota, self._pitilde, self._orders, self._tau,
-            self._p2, self._p3, self._Pi, rho, V, inv, V2, inv2, a, posture is not None,
-        )  # fmt: skip
-        S._V, S._inv = V, inv
-        self._rho = rho
+        S.sigma_min, S.condition, S.damped = call(*args)
         self._sigma[0] = S.sigma_min
         self._singularity_warning(t)
         return self._tau
+
+    def _rows_arrays(self, m: int, posture, state, A, b, c):
+        """The compiled task step's call and arrays for ``m`` rows and ``posture``: mode 0 no
+        posture, 1 the shipped :class:`Posture` (computed in the kernel), 2 another."""
+        n = self.n
+        Pinv = np.broadcast_to(self._row_weights(m), (m,)).copy()
+        V, inv, V2, inv2 = np.eye(m), np.zeros(m), np.eye(m), np.zeros(m)  # eigenvectors' start
+        mode = 0 if posture is None else (1 if type(posture) is Posture else 2)
+        a = np.zeros(n)
+        gains = np.array([posture.kp, posture.kd] if mode == 1 else [0.0, 0.0])
+        q_rest = np.asarray(posture.q_rest, dtype=float) if mode == 1 else np.zeros(n)
+        rho = np.zeros(m)
+        self._rho = rho
+        self._S_inv._V, self._S_inv._inv = V, inv
+        args = (np.zeros((m, n)), np.zeros(m), np.zeros(m), state.M, state.chol, state.h,
+                state.F, state.q, state.qdot, self._settings(), Pinv, self._S_inv.ratio,
+                self.iota, self._pitilde, self._orders, self._tau, self._p2, self._p3, self._Pi,
+                rho, V, inv, V2, inv2, mode, gains, q_rest, a)  # fmt: skip
+        return entry_point(_uk_rows_step, args), args, a, mode
 
     def _singularity_warning(self, t: float) -> None:
         if self._S_inv.damped and not self._warned:
@@ -391,14 +406,15 @@ def _uk_joint_law(
 
 @numba.njit(cache=True)
 def _uk_rows_step(
+    A,
+    b,
+    c,
     M,
     chol,
     h,
     F,
+    q,
     qdot,
-    A,
-    b,
-    c,
     settings,
     Pinv,
     ratio,
@@ -414,14 +430,17 @@ def _uk_rows_step(
     inv,
     V2,
     inv2,
+    posture,
+    posture_gains,
+    q_rest,
     a,
-    has_posture,
 ):  # pragma: no cover - compiled; fmt: skip
     """:meth:`UdwadiaKalabaController.compute` on ``m`` task-space rows ``A`` (m, n), compiled:
     p1 by two Cholesky solves and the damped inverse of ``A Mbar^-1 A^T`` (factor in ``V``,
     ``inv``), the correction direction by the damped inverse of ``A A^T`` (``V2``, ``inv2``),
-    p2, p3, eq. 36, and where ``has_posture`` the posture ``Mbar a - A^T S^-1 A a`` in the
-    rows' null space. Returns ``(sigma_min, condition, damped)`` of ``A Mbar^-1 A^T``."""
+    p2, p3, eq. 36, and the posture ``Mbar a - A^T S^-1 A a`` in the rows' null space
+    (``posture`` 0: none; 1: ``a = kp (q_rest - q) - kd qdot``, ``posture_gains = (kp, kd)``;
+    2: ``a`` as given). Returns ``(sigma_min, condition, damped)`` of ``A Mbar^-1 A^T``."""
     eta, eta1, eta2, decay, epsilon, slope = (settings[0], settings[1], settings[2],
                                               settings[3], settings[4], settings[5])  # fmt: skip
     use_p2, use_p3 = settings[6] != 0.0, settings[7] != 0.0
@@ -509,7 +528,10 @@ def _uk_rows_step(
             p2[j] = direction[j] * -scale_p2
             p3[j] = direction[j] * -scale_p3
             tau[j] = tau[j] + p2[j] + p3[j]
-    if has_posture:  # Mbar a - A^T S^-1 A a, S = A Mbar^-1 A^T as factored for p1
+    if posture:  # Mbar a - A^T S^-1 A a, S = A Mbar^-1 A^T as factored for p1
+        if posture == 1:
+            for j in range(n):
+                a[j] = posture_gains[0] * (q_rest[j] - q[j]) - posture_gains[1] * qdot[j]
         for i in range(m):
             s = 0.0
             for j in range(n):

@@ -38,6 +38,7 @@ from cobot_uk.actuators.joint_module import JointModuleActuator, step_compiled
 from cobot_uk.constraints.base import check_constraint
 from cobot_uk.constraints.joint_trajectory import JointTrajectoryConstraint
 from cobot_uk.controllers.compiled import LoopBuffers
+from cobot_uk.controllers.compiled import entry_point as _entry
 from cobot_uk.dynamics import model as nominal
 from cobot_uk.errors import ModelError
 from cobot_uk.sensors.encoder import Encoders, measure_compiled
@@ -79,7 +80,7 @@ def compiled_law(sim, log, steps: int):
     compiled = ctrl.compiled_step(task, buffers, log.diagnostics)
     if compiled is None:
         return None
-    return _entry(compiled.law, compiled.args), compiled.args, ref
+    return _entry(compiled.law, (0, *compiled.args)), compiled.args, ref
 
 
 def run_compiled(sim, log, steps: int, progress) -> bool:
@@ -115,8 +116,8 @@ def run_compiled(sim, log, steps: int, progress) -> bool:
                     *actuator.compiled_args())  # fmt: skip
     every = max(1, steps // 100)
     crba, nle, mj_step = pin.crba, pin.nonLinearEffects, mujoco.mj_step
-    sense = _entry(_sense, sense_args)
-    actuate, terms = _entry(_actuate, actuate_args), _entry(nominal.terms_compiled, ())
+    sense, actuate = _entry(_sense, (0, *sense_args)), _entry(_actuate, (0, *actuate_args))
+    terms = _entry(nominal.terms_compiled, (M_pin, nle_pin, state.M, state.h, state.chol))
     q, qdot, M, h, chol = state.q, state.qdot, state.M, state.h, state.chol
     k = 0
     try:
@@ -145,16 +146,6 @@ def run_compiled(sim, log, steps: int, progress) -> bool:
     # Gbar, which no compiled law reads, at the last measured state (as the Python path)
     state.G[:] = pin.computeGeneralizedGravity(pm, pd, q)
     return True
-
-
-def _entry(dispatcher, args: tuple):
-    """``dispatcher``'s compiled entry point for ``(k, *args)``'s types (``args`` empty: for
-    the types it was first called with): a call that skips the dispatcher's type resolution,
-    a third of a small kernel's cost, safe because the arguments keep their types all run."""
-    if not args:
-        return dispatcher
-    sig = tuple(numba.typeof(a) for a in (0, *args))
-    return dispatcher.compile(sig)
 
 
 def _state_fault(sim, log, k, found, j, bound):
