@@ -113,8 +113,11 @@ def bench_campaign(robot: str) -> None:
     rates = measure_throughput(spec)
     print(f"\n-- {robot}: campaign throughput ({', '.join(spec.controllers)}; 10 s runs, "
           "4 plants afresh, build included) --")  # fmt: skip
-    print("  ".join(f"{w} worker(s): {r:.1f} plant-runs/min" for w, r in rates.items())
-          + f"   (2 / 1 workers: {rates[2] / rates[1]:.2f}x)")  # fmt: skip
+    for w, r in rates.items():
+        print(f"{w} worker(s): {r.overall:7.1f} plant-runs/min overall, {r.steady:7.1f} once "
+              "every worker is up")  # fmt: skip
+    print(f"2 / 1 workers: {rates[2].overall / rates[1].overall:.2f}x overall, "
+          f"{rates[2].steady / rates[1].steady:.2f}x once up")  # fmt: skip
 
 
 def bench_robot(robot: str, controllers: list[str], steps: int) -> None:

@@ -214,7 +214,8 @@ def test_throughput_is_measured_afresh_for_each_worker_count():
     from cobot_uk.campaigns.run import measure_throughput
 
     rates = measure_throughput(_spec(duration_s=0.2), workers=(1,), plants=1)
-    assert set(rates) == {1} and rates[1] > 0  # 2 runs timed, nothing taken from a store
+    assert set(rates) == {1} and rates[1].overall > 0  # 2 runs timed, nothing from a store
+    assert rates[1].steady >= rates[1].overall * 0.5  # the same runs, less the first
 
 
 def test_the_paired_verdict_separates_only_what_the_plants_agree_on(tmp_path):

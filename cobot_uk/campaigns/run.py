@@ -12,7 +12,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from cobot_uk.analysis.metrics import tracking_metrics
 from cobot_uk.campaigns.sampling import PlantSample, sample_plants
@@ -159,11 +159,19 @@ def run_robustness(
                        workers, store.skipped_lines)  # fmt: skip
 
 
+class Throughput(NamedTuple):
+    """Plant-runs per minute: ``overall`` from the engine's start to the last result (start-up
+    included), ``steady`` between each worker's first result and the last one (what a long
+    campaign gets once the workers are up)."""
+
+    overall: float
+    steady: float
+
+
 def measure_throughput(spec: CampaignSpec, workers: tuple[int, ...] = (1, 2), plants: int = 4,
-                       engine: str = "process") -> dict[int, float]:  # fmt: skip
-    """Plant-runs per minute of this campaign's runs with each number of ``workers``: the
-    first ``plants`` plants (every controller) run afresh in a temporary folder, timed from
-    the start of the engine to the last result (the workers' start-up included)."""
+                       engine: str = "process") -> dict[int, Throughput]:  # fmt: skip
+    """The :class:`Throughput` of this campaign's runs with each number of ``workers``: the
+    first ``plants`` plants (every controller) run afresh in a temporary folder."""
     import tempfile
     from dataclasses import replace
 
@@ -171,8 +179,14 @@ def measure_throughput(spec: CampaignSpec, workers: tuple[int, ...] = (1, 2), pl
     out = {}
     for w in workers:
         with tempfile.TemporaryDirectory() as tmp:
+            times: list[float] = []
             t0 = time.perf_counter()
+            record = lambda *a, t=times: t.append(a[-1])  # noqa: E731 - the elapsed time
             run = run_robustness(small, Path(tmp), engine=engine if w > 1 else "serial",
-                                 workers=w)  # fmt: skip
-            out[w] = run.ran_now / (time.perf_counter() - t0) * 60.0
+                                 workers=w, progress=record)  # fmt: skip
+            overall = run.ran_now / (time.perf_counter() - t0) * 60.0
+            first = min(w, len(times)) - 1  # every worker has given one result from here on
+            span = times[-1] - times[first] if times else 0.0
+            steady = (len(times) - 1 - first) / span * 60.0 if span > 0 else overall
+            out[w] = Throughput(overall, steady)
     return out

@@ -190,9 +190,11 @@ def main(argv: list[str] | None = None) -> int:
         from cobot_uk.campaigns.run import measure_throughput
 
         rates = measure_throughput(spec, engine="ray" if a.backend == "ray" else "process")
-        print("throughput: " + ", ".join(f"{w} worker(s) {r:.1f} plant-runs/min"
+        print("throughput: " + ", ".join(f"{w} worker(s) {r.overall:.1f} plant-runs/min "
+                                         f"({r.steady:.1f} once started)"
                                          for w, r in rates.items())
-              + f" (ratio {rates[2] / rates[1]:.2f})")  # fmt: skip
+              + f" (ratio {rates[2].overall / rates[1].overall:.2f}, once started "
+                f"{rates[2].steady / rates[1].steady:.2f})")  # fmt: skip
     return 0
 
 
