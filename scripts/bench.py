@@ -9,11 +9,12 @@ at 10 kHz + PMSM), the plant step (friction + mj_step), the loop's floor (one mj
 Pinocchio's computeAllTerms on the same models); then per controller its step on the Python
 path (``compute``) and its compiled law, the full closed loop per step (the path a run takes)
 and its ratio to the floor, and the wall time and real-time factor of a 10 s run at 1 kHz
-(median of three runs). Then the UK step (p1 + p2 + p3 + the adaptive law) on the joint task,
-compiled and in Python, against the naive law (eq. 22 written literally, a matrix square root
-and pseudo-inverses every step) with the ratio; for the arms the task-space UK step on the
-full pose task (6 rows) against the same with eq. 22's p1; and the campaign throughput with 1
-and 2 workers (the robot's sine campaign, 4 plants afresh, plant-runs per minute).
+(median of three runs; the first controller's also on the Python path, one run). Then the UK
+step (p1 + p2 + p3 + the adaptive law) on the joint task, compiled and in Python, against the
+naive law (eq. 22 written literally, a matrix square root and pseudo-inverses every step) with
+the ratio; for the arms the task-space UK step on the full pose task (6 rows), compiled, and
+its p1 against eq. 22's; and the campaign throughput with 1 and 2 workers (the robot's sine
+campaign, 4 plants afresh, plant-runs per minute, overall and once every worker is up).
 ``--first-run`` adds the main job's first run in a fresh process. Step timings are the median
 of repeated batches (time.perf_counter).
 """
@@ -154,6 +155,12 @@ def bench_robot(robot: str, controllers: list[str], steps: int) -> None:
             walls.append(time.perf_counter() - t0)
         wall = statistics.median(walls)
         rows.append((name, t_ctrl, t_law, s.last_path, wall * 1e6 / 10000, wall))
+        if name == controllers[0]:  # the same run on the Python path, for comparison
+            s.compiled = False
+            t0 = time.perf_counter()
+            s.run(10.0)
+            wall = time.perf_counter() - t0
+            rows.append((name, t_ctrl, None, s.last_path, wall * 1e6 / 10000, wall))
     print(f"\n{'controller':10s} {'Python step':>12s} {'compiled':>9s} {'path':>9s} "
           f"{'loop [us/step]':>15s} {'loop / floor':>13s} {'10 s run [s]':>13s} "
           f"{'real-time x':>12s}")  # fmt: skip
