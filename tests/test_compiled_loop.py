@@ -409,7 +409,7 @@ def test_jacobi_eigen_is_lapacks_to_rounding_cold_and_warm(m, kind):
             S = S_last + 1e-4 * np.abs(S_last).max() * (E + E.T)
         else:  # cold for these vectors
             S = _symmetric(rng, m, kind)
-        sweeps = symmetric_eigen(S, V, w)
+        sweeps = symmetric_eigen(S, V, w, np.zeros(2 * m * m))
         scale = np.abs(S).max()
         assert np.allclose(np.sort(w), np.linalg.eigh(S)[0], rtol=0, atol=1e-13 * scale)
         assert np.allclose(V @ np.diag(w) @ V.T, S, rtol=0, atol=1e-13 * scale)
@@ -423,7 +423,7 @@ def test_the_compiled_damped_inverse_is_the_python_one():
 
     rng = np.random.default_rng(11)
     python = DampedInverse(0.01)
-    V, inv, x = np.eye(6), np.zeros(6), np.zeros(6)
+    V, inv, x, work = np.eye(6), np.zeros(6), np.zeros(6), np.zeros(6 + 2 * 36)
     damped_seen = set()
     for trial in range(300):
         S = _symmetric(rng, 6, ["generic", "singular", "repeated"][trial % 3])
@@ -433,8 +433,8 @@ def test_the_compiled_damped_inverse_is_the_python_one():
             S = Q @ np.diag(w) @ Q.T
         y = rng.normal(size=6)
         python.factor(S)
-        sigma, _, damped = damped_factor(S, 0.01, V, inv)
-        damped_solve(V, inv, y, x)
+        sigma, _, damped = damped_factor(S, 0.01, V, inv, work)
+        damped_solve(V, inv, y, x, np.zeros(6))
         assert damped == python.damped
         assert np.isclose(sigma, python.sigma_min, rtol=1e-9, atol=1e-7 * np.sqrt(np.abs(S).max()))
         want = python.solve(y)
@@ -442,4 +442,6 @@ def test_the_compiled_damped_inverse_is_the_python_one():
         damped_seen.add(damped)
     assert damped_seen == {True, False}
     nan = np.full((6, 6), np.nan)
-    assert damped_factor(nan, 0.01, V, inv)[2] and np.all(inv == 0.0)  # no force from NaN rows
+    assert damped_factor(nan, 0.01, V, inv, work)[2] and np.all(
+        inv == 0.0
+    )  # no force from NaN rows

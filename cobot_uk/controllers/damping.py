@@ -103,7 +103,7 @@ def _orthonormalise(V):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def symmetric_eigen(S, V, w):  # pragma: no cover - compiled
+def symmetric_eigen(S, V, w, work):  # pragma: no cover - compiled
     """``S = V diag(w) V^T`` for a symmetric ``S`` (m, m) by cyclic Jacobi rotations, started
     from the ``V`` given (the last call's, re-orthonormalised): the matrices of a closed loop
     change little from one step to the next, so one or two sweeps finish it (a cold start takes
@@ -111,11 +111,12 @@ def symmetric_eigen(S, V, w):  # pragma: no cover - compiled
     is below the machine epsilon times the geometric mean of its two diagonal entries, i.e. to
     rounding (eigenvalues within a few units in the last place of ``||S||`` of LAPACK's
     dsyevd; a tighter bound would rotate rounding noise between equal eigenvalues forever).
-    ``w`` is not sorted. Returns the number of sweeps."""
+    ``w`` is not sorted; ``work`` is scratch of at least ``2 m^2`` numbers. Returns the number
+    of sweeps."""
     m = S.shape[0]
     _orthonormalise(V)
-    T = np.empty((m, m))
-    B = np.empty((m, m))
+    T = work[: m * m].reshape((m, m))
+    B = work[m * m : 2 * m * m].reshape((m, m))
     for i in range(m):
         for j in range(m):
             x = 0.0
@@ -160,19 +161,20 @@ def symmetric_eigen(S, V, w):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def damped_factor(S, ratio, V, inv):  # pragma: no cover - compiled
+def damped_factor(S, ratio, V, inv, work):  # pragma: no cover - compiled
     """:meth:`DampedInverse.factor` in compiled code: the eigen-decomposition by
     :func:`symmetric_eigen` (``V`` (m, m) holds the last call's vectors and receives the new
-    ones), the inverted or damped eigenvalues into ``inv`` (m,); returns ``(sigma_min,
-    condition, damped)``."""
+    ones), the inverted or damped eigenvalues into ``inv`` (m,), ``work`` scratch of at least
+    ``m + 2 m^2`` numbers; returns ``(sigma_min, condition, damped)``."""
     m = S.shape[0]
     finite = True
     for i in range(m):
         for j in range(m):
             finite = finite and math.isfinite(S[i, j])
-    w = np.zeros(m)
+    w = work[:m]
+    w[:] = 0.0
     if finite:
-        symmetric_eigen(S, V, w)
+        symmetric_eigen(S, V, w, work[m:])
         for i in range(m):
             finite = finite and math.isfinite(w[i])
     if not finite:
@@ -200,10 +202,10 @@ def damped_factor(S, ratio, V, inv):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def damped_solve(V, inv, y, out):  # pragma: no cover - compiled
-    """:meth:`DampedInverse.solve` of a vector in compiled code: ``out = V diag(inv) V^T y``."""
+def damped_solve(V, inv, y, out, z):  # pragma: no cover - compiled
+    """:meth:`DampedInverse.solve` of a vector in compiled code: ``out = V diag(inv) V^T y``
+    (``z`` scratch of ``m`` numbers)."""
     m = y.shape[0]
-    z = np.empty(m)
     for i in range(m):
         s = 0.0
         for j in range(m):

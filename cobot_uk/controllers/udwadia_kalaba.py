@@ -280,7 +280,8 @@ class UdwadiaKalabaController(Controller):
         args = (np.zeros((m, n)), np.zeros(m), np.zeros(m), state.M, state.chol, state.h,
                 state.F, state.q, state.qdot, self._settings(), Pinv, self._S_inv.ratio,
                 self.iota, self._pitilde, self._orders, self._tau, self._p2, self._p3, self._Pi,
-                rho, V, inv, V2, inv2, mode, gains, q_rest, a)  # fmt: skip
+                rho, V, inv, V2, inv2, mode, gains, q_rest, a,
+                np.zeros(rows_work_size(m, n)))  # fmt: skip
         return entry_point(_uk_rows_step, args), args, a, mode
 
     def _singularity_warning(self, t: float) -> None:
@@ -434,13 +435,15 @@ def _uk_rows_step(
     posture_gains,
     q_rest,
     a,
-):  # pragma: no cover - compiled; fmt: skip
+    work,
+):  # pragma: no cover - compiled
     """:meth:`UdwadiaKalabaController.compute` on ``m`` task-space rows ``A`` (m, n), compiled:
     p1 by two Cholesky solves and the damped inverse of ``A Mbar^-1 A^T`` (factor in ``V``,
     ``inv``), the correction direction by the damped inverse of ``A A^T`` (``V2``, ``inv2``),
     p2, p3, eq. 36, and the posture ``Mbar a - A^T S^-1 A a`` in the rows' null space
     (``posture`` 0: none; 1: ``a = kp (q_rest - q) - kd qdot``, ``posture_gains = (kp, kd)``;
-    2: ``a`` as given). Returns ``(sigma_min, condition, damped)`` of ``A Mbar^-1 A^T``."""
+    2: ``a`` as given); ``work`` scratch of :func:`rows_work_size` numbers (no allocation per
+    step). Returns ``(sigma_min, condition, damped)`` of ``A Mbar^-1 A^T``."""
     eta, eta1, eta2, decay, epsilon, slope = (settings[0], settings[1], settings[2],
                                               settings[3], settings[4], settings[5])  # fmt: skip
     use_p2, use_p3 = settings[6] != 0.0, settings[7] != 0.0
@@ -452,12 +455,20 @@ def _uk_rows_step(
             s += A[i, j] * qdot[j]
         rho[i] = s - b[i]
         rho2 += rho[i] * rho[i]
-    hF = np.empty(n)
+    # scratch: hF, A^T w, the direction, Mbar a (n each); X (n, m); S (m, m); y, x, z (m each);
+    # the eigen-decomposition's m + 2 m^2
+    hF, Atw, direction, Ma = work[:n], work[n : 2 * n], work[2 * n : 3 * n], work[3 * n : 4 * n]
+    o = 4 * n
+    X = work[o : o + n * m].reshape((n, m))  # Mbar^-1 A^T by the Cholesky factor
+    o += n * m
+    S = work[o : o + m * m].reshape((m, m))
+    o += m * m
+    y, x, z = work[o : o + m], work[o + m : o + 2 * m], work[o + 2 * m : o + 3 * m]
+    eig = work[o + 3 * m :]
     for j in range(n):
         hF[j] = h[j] + F[j]
         speed2 += qdot[j] * qdot[j]
-    X = np.empty((n, m))  # Mbar^-1 A^T by the Cholesky factor: L z = A^T, L^T X = z
-    for i in range(m):
+    for i in range(m):  # L z = A^T, L^T X = z
         for r in range(n):
             s = A[i, r]
             for p in range(r):
@@ -468,8 +479,6 @@ def _uk_rows_step(
             for p in range(r + 1, n):
                 s -= chol[p, r] * X[p, i]
             X[r, i] = s / chol[r, r]
-    y = np.empty(m)
-    S = np.empty((m, m))
     for i in range(m):
         s = 0.0
         for j in range(n):
@@ -480,9 +489,8 @@ def _uk_rows_step(
             for j in range(n):
                 s += A[i, j] * X[j, k]
             S[i, k] = s
-    sigma_min, condition, damped = damped_factor(S, ratio, V, inv)
-    x = np.empty(m)
-    damped_solve(V, inv, y, x)
+    sigma_min, condition, damped = damped_factor(S, ratio, V, inv, eig)
+    damped_solve(V, inv, y, x, z)
     for j in range(n):
         s = 0.0
         for i in range(m):
@@ -500,15 +508,13 @@ def _uk_rows_step(
                     s += A[i, j] * A[k, j]
                 S[i, k] = s  # A A^T
             y[i] = Pinv[i] * rho[i]
-        damped_factor(S, ratio, V2, inv2)
-        damped_solve(V2, inv2, y, x)
-        Atw = np.empty(n)
+        damped_factor(S, ratio, V2, inv2, eig)
+        damped_solve(V2, inv2, y, x, z)
         for j in range(n):
             s = 0.0
             for i in range(m):
                 s += A[i, j] * x[i]
             Atw[j] = s
-        direction = np.empty(n)
         matvec(M, Atw, direction)
         scale_p2 = eta if use_p2 else 0.0
         scale_p3 = 0.0
@@ -537,8 +543,7 @@ def _uk_rows_step(
             for j in range(n):
                 s += A[i, j] * a[j]
             y[i] = s
-        damped_solve(V, inv, y, x)
-        Ma = np.empty(n)
+        damped_solve(V, inv, y, x, z)
         matvec(M, a, Ma)
         for j in range(n):
             s = 0.0
@@ -546,6 +551,11 @@ def _uk_rows_step(
                 s += A[i, j] * x[i]
             tau[j] += Ma[j] - s
     return sigma_min, condition, damped
+
+
+def rows_work_size(m: int, n: int) -> int:
+    """The scratch :func:`_uk_rows_step` needs for ``m`` rows on ``n`` joints."""
+    return 4 * n + n * m + m * m + 3 * m + (m + 2 * m * m)
 
 
 def literal_constraint_force(state: RobotState, A: np.ndarray, c: np.ndarray) -> np.ndarray:
