@@ -248,6 +248,16 @@ def test_degrees_are_accepted_when_the_task_says_so(tmp_path):
     np.testing.assert_allclose(deg.values, q, atol=1e-9)
 
 
+def test_a_csv_with_a_byte_order_mark_reads_as_without(tmp_path):
+    t, q, _ = logged()
+    plain = write_csv(tmp_path / "plain.csv", t, q)
+    bom = tmp_path / "bom.csv"  # Excel's "CSV UTF-8" and many Windows tools write one
+    bom.write_bytes(b"\xef\xbb\xbf" + plain.read_bytes())
+    a, b = read_table(plain), read_table(bom)
+    assert list(b.columns) == list(a.columns) == ["time", *JOINTS]
+    np.testing.assert_array_equal(b.columns["time"], a.columns["time"])
+
+
 # ---------------------------------------------------------------- bad input
 def _csv_text(rows, header=None):
     header = header or ["time", *JOINTS]
@@ -339,6 +349,12 @@ OTHER_BAD = [
     ("acceleration beyond the limit", lambda p: _fast_acc(p.with_suffix(".csv")), ".csv",
      ("'panda_joint2'", "row ", "acceleration of", "beyond the joint's limit 7.5",
       "--time-scale")),
+    ("time in milliseconds", lambda p: write_csv(p.with_suffix(".csv"), logged()[0] * 1e3,
+                                                  logged()[1], offset=0.0), ".csv",
+     ("'time'", "row 2 (line 3)", "looks like milliseconds")),
+    ("time in nanoseconds", lambda p: write_csv(p.with_suffix(".csv"), logged()[0] * 1e9,
+                                                logged()[1], offset=0.0), ".csv",
+     ("'time'", "row 2 (line 3)", "nanoseconds")),
     ("a Cartesian file as a joint task", lambda p: p.with_suffix(".csv").write_text(
         "time,x,y,z\n" + "".join(f"{k * 0.01},0.3,0,0.5\n" for k in range(10))), ".csv",
      ("'x'", "ee_file")),

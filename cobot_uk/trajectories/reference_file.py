@@ -27,6 +27,7 @@ from cobot_uk.errors import ScenarioError
 
 SUFFIXES = (".csv", ".npz", ".parquet")
 TIME = "time"
+MAX_MEDIAN_INTERVAL_S = 5.0  # samples further apart than this (median): time not in seconds
 ARRAYS = {"q": "", "qdot": "_vel", "qddot": "_acc"}  # .npz arrays -> column suffixes
 
 
@@ -102,7 +103,8 @@ def _read(path: str, suffix: str, mtime_ns: int, size: int) -> Table:
 
 def _csv(path: str) -> Table:
     try:
-        with open(path, newline="", encoding="utf-8") as fh:
+        # utf-8-sig: Excel's "CSV UTF-8" and many Windows tools start the file with a BOM
+        with open(path, newline="", encoding="utf-8-sig") as fh:
             records = [
                 (k, row)
                 for k, row in enumerate(csv.reader(fh), start=1)
@@ -252,6 +254,16 @@ def check_time(table: Table) -> None:
         raise table.error(
             f"time {t[k]:.9g} s does not increase on the previous row's {t[k - 1]:.9g} s "
             "(time must be strictly increasing)",
+            TIME,
+            k,
+        )
+    gaps = np.diff(t)
+    if gaps.size and np.median(gaps) > MAX_MEDIAN_INTERVAL_S:
+        k = int(np.argmax(gaps > MAX_MEDIAN_INTERVAL_S)) + 1
+        raise table.error(
+            f"the samples are a median {np.median(gaps):.6g} s apart (this one "
+            f"{gaps[k - 1]:.6g} s after the previous): the time looks like milliseconds, "
+            "microseconds or nanoseconds; time is in seconds",
             TIME,
             k,
         )
