@@ -84,7 +84,18 @@ TARGETS: dict[str, list[str]] = {
     "cobot_uk/controllers/sliding_mode.py": ["tests/test_controller_terms.py"],
     "cobot_uk/controllers/adaptive_sliding_mode.py": ["tests/test_controller_terms.py"],
     "cobot_uk/controllers/computed_torque.py": ["tests/test_controller_terms.py"],
+    # the closed loop's compiled path and the compiled forms it calls (each checked against
+    # the Python method it reproduces)
+    "cobot_uk/simulation/compiled.py": ["tests/test_compiled_loop.py"],
+    "cobot_uk/controllers/compiled.py": ["tests/test_compiled_loop.py"],
+    "cobot_uk/controllers/damping.py": ["tests/test_compiled_loop.py", "tests/test_uk_terms.py"],
 }
+# every module with a compiled form is also held to its Python twin by the compiled loop's tests
+for _module in ("actuators/friction.py", "actuators/joint_module.py", "simulation/plant.py",
+                "sensors/encoder.py", "controllers/udwadia_kalaba.py", "controllers/pid.py",
+                "controllers/sliding_mode.py", "controllers/adaptive_sliding_mode.py",
+                "controllers/computed_torque.py"):  # fmt: skip
+    TARGETS["cobot_uk/" + _module].append("tests/test_compiled_loop.py")
 # The other modules of the scope: __init__ files only re-export names.
 SKIPPED_FILES = ["__init__.py"]
 

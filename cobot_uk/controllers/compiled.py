@@ -49,7 +49,9 @@ class CompiledLaw(NamedTuple):
 def entry_point(dispatcher, args: tuple):
     """``dispatcher``'s compiled entry point for the types of ``args``: a call that skips the
     dispatcher's type resolution (a third of a small kernel's cost), for a hot loop whose
-    arguments keep their types."""
+    arguments keep their types (a plain function under ``NUMBA_DISABLE_JIT=1``: itself)."""
+    if not hasattr(dispatcher, "compile"):
+        return dispatcher
     return dispatcher.compile(tuple(numba.typeof(a) for a in args))
 
 
