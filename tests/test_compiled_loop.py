@@ -3,11 +3,13 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import pytest
 
 from cobot_uk.actuators.friction import StribeckFriction
 from cobot_uk.controllers import CONTROLLERS
+from cobot_uk.controllers.compiled import CompiledLaw
 from cobot_uk.controllers.pid import PIDController
 from cobot_uk.controllers.udwadia_kalaba import UdwadiaKalabaController
 from cobot_uk.errors import SimulationDivergedError
@@ -445,3 +447,48 @@ def test_the_compiled_damped_inverse_is_the_python_one():
     assert damped_factor(nan, 0.01, V, inv, work)[2] and np.all(
         inv == 0.0
     )  # no force from NaN rows
+
+
+@numba.njit
+def _scripted_law(k, script, tau):
+    tau[:] = script[k]
+
+
+class Scripted(PIDController):
+    """A torque script, on both paths (a user's compiled law: the contract is open)."""
+
+    name = "scripted"
+    script = np.zeros((0, 1))
+
+    def compute(self, state, t, task):
+        self._tau[:] = self.script[round(t / self.dt)]
+        return self._tau
+
+    def compiled_law(self, task, buffers, diagnostics):
+        return CompiledLaw(_scripted_law, (self.script, buffers.tau))
+
+
+@pytest.mark.parametrize("gap", [1, 0], ids=["with-breaks", "without"])
+def test_a_command_beyond_the_limit_is_a_runaway_only_without_a_break(gap):
+    """Bursts of 49 steps beyond the limit, each followed by ``gap`` steps within it: with a
+    break the count starts again (no fault); without one, 50 steps in a row are a fault."""
+    sim = _sim("joint_module", "pid")
+    sim.controller = Scripted(sim.controller.context)
+    sim.max_torque_ratio, sim.torque_fault_s = 0.02, 0.05  # 50 steps beyond: a fault
+    beyond = 2.0 * 0.02 * sim.actuator.torque_limit[0]
+    script = np.full((400, 1), beyond)
+    if gap:
+        script[49::50] = 0.0
+    Scripted.script = script
+    results = []
+    for compiled in (True, False):
+        sim.compiled = compiled
+        try:
+            results.append(sim.run(0.4))
+        except SimulationDivergedError as exc:
+            results.append(exc.result)
+        assert sim.last_path == ("compiled" if compiled else "python")
+    _assert_same(*results)
+    assert results[0].completed == bool(gap)
+    if not gap:
+        assert "stayed beyond 0.02x its limit" in results[0].message
