@@ -145,6 +145,74 @@ def test_the_cutoff_keeps_slow_motion_and_removes_fast_noise():
     assert gain(8.0) < 0.05
 
 
+def _sine(f: float, phase: float, t: np.ndarray, amp: float = 0.3):
+    w = 2 * np.pi * f
+    return amp * np.sin(w * t + phase), amp * w * np.cos(w * t + phase), -amp * w * w * np.sin(
+        w * t + phase)  # fmt: skip
+
+
+def _near_the_ends(t_last: float) -> np.ndarray:
+    return np.r_[np.linspace(0.0, 0.06, 25), t_last - np.linspace(0.0, 0.06, 25)]
+
+
+# The end correction (recorded.py, _padded) extrapolates a quartic fitted over the last 0.75
+# cutoff period (0.19 s at 4 Hz), so its error at the ends grows with the motion's frequency
+# as a Taylor remainder would. Measured (2.5 ms jittered samples, 12 phases, with and without
+# velocities, within 60 ms of either end), as a fraction of the amplitude of q, qdot, qddot:
+# 1 Hz: 0.13 %, 0.65 %, 2.1 %; 2 Hz: 1.7 %, 4.1 %, 17 %. The tolerances are about twice that.
+# Without the correction (the penalty pulls each end toward a quadratic) 1 Hz gave 1.5 %,
+# 12 %, 48 %, and the 1.6 Hz repro 3.82 rad/s for 3.02 and -22 rad/s^2 for 0.
+END_TOLERANCE = {1.0: (0.003, 0.015, 0.05), 2.0: (0.035, 0.08, 0.3)}
+
+
+@pytest.mark.parametrize("f", [0.5, 1.0, 1.6, 2.0])
+@pytest.mark.parametrize("given_velocities", [False, True])
+def test_the_smoothed_fit_keeps_a_motion_that_starts_and_ends_moving(f, given_velocities):
+    rng = np.random.default_rng(7)
+    t = np.arange(0.0, 2.13, 2.5e-3)  # not a whole number of periods: ends mid-motion
+    t[1:-1] += rng.uniform(-1e-3, 1e-3, len(t) - 2)
+    tol = END_TOLERANCE[1.0 if f <= 1.0 else 2.0]
+    x = _near_the_ends(t[-1])
+    w = 2 * np.pi * f
+    for phase in np.linspace(0.0, 2 * np.pi, 6, endpoint=False):
+        q, qd, _ = _sine(f, phase, t)
+        fit = fit_spline(t, q, qd if given_velocities else None)
+        for order, (got, want) in enumerate(
+            zip(evaluate_piecewise(fit, x), _sine(f, phase, x), strict=True)
+        ):
+            err = np.abs(got[:, 0] - want).max() / (0.3 * w**order)
+            assert err < tol[order], (f, phase, order, err)
+
+
+def test_the_repro_of_the_end_effect_is_fixed():
+    t = np.arange(0.0, 2.0 + 1e-9, 2.5e-3)
+    _, qd, qdd = evaluate_piecewise(fit_spline(t, 0.3 * np.sin(2 * np.pi * 1.6 * t)), [0.0])
+    assert qd[0, 0] == pytest.approx(0.3 * 2 * np.pi * 1.6, abs=0.1)  # 3.07 for 3.02 (was 3.82)
+    assert abs(qdd[0, 0]) < 3.0  # 1.45 for 0 (was -22), of an amplitude of 30 rad/s^2
+
+
+# With noise the ends are estimated from one side only: the correction's quartic, fitted to
+# 0.19 s of samples, passes more of the noise on than the interior's two-sided smoothing does.
+# Measured (8 seeds, 1 and 1.6 Hz, noise 2e-4 rad, 4 ms jittered samples), the largest error
+# within 60 ms of an end over the largest in the interior: q 4.2, qdot 29, qddot 52 (without the
+# correction 44, 247, 348 at 1 Hz: the bias dominated). The factors allowed are about 1.5 times.
+@pytest.mark.parametrize("f", [1.0, 1.6])
+def test_with_noise_the_ends_are_not_much_worse_than_the_interior(f):
+    for seed in range(4):
+        rng = np.random.default_rng(seed)
+        t = np.arange(0.0, 3.07, 4e-3)
+        t[1:-1] += rng.uniform(-1.6e-3, 1.6e-3, len(t) - 2)
+        phase = rng.uniform(0.0, 2 * np.pi)
+        fit = fit_spline(t, _sine(f, phase, t)[0] + rng.normal(0.0, 2e-4, len(t)))
+        ends, inner = _near_the_ends(t[-1]), np.linspace(0.5, t[-1] - 0.5, 600)
+        for order, factor in enumerate((6.0, 45.0, 80.0)):
+            end = np.abs(evaluate_piecewise(fit, ends)[order][:, 0] - _sine(f, phase, ends)[order])
+            mid = np.abs(
+                evaluate_piecewise(fit, inner)[order][:, 0] - _sine(f, phase, inner)[order]
+            )
+            assert end.max() < factor * mid.max(), (f, seed, order, end.max() / mid.max())
+
+
 def test_time_scale_stretches_time_and_scales_the_derivatives():
     t, q, qd = logged()
     fit = fit_spline(t, q, qd)

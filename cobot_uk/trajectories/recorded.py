@@ -20,6 +20,10 @@ Two fits (``cutoff_hz``):
 
 Either way ``q``, ``qdot`` and ``qddot`` are continuous (the P-spline's up to the fourth
 derivative), as ``c = db/dt`` of the UK constraint needs.
+
+The P-spline is corrected at its two ends (:func:`_padded`): alone, its penalty pulls each end
+toward a quadratic and so bends the speed and acceleration of a file that starts or stops
+moving; each end is padded with samples extrapolated from a local least-squares quartic.
 """
 
 from __future__ import annotations
@@ -41,6 +45,11 @@ DEGREE = 5  # quintic pieces: q, qdot, qddot continuous (and more, for the P-spl
 PENALTY_ORDER = 3
 MIN_SAMPLES = DEGREE + 1
 KNOTS_PER_CUTOFF = 10.0  # default resample_hz = 10 cutoff_hz
+# the P-spline's end correction (see _padded): a quartic fitted over the last 0.75 cutoff
+# period of samples at each end, extrapolated one cutoff period beyond it
+END_DEGREE = 4
+END_WINDOW_PERIODS = 0.75
+END_PAD_PERIODS = 1.0
 
 
 class Piecewise(NamedTuple):
@@ -69,14 +78,80 @@ def default_resample_hz(cutoff_hz: float) -> float:
     return KNOTS_PER_CUTOFF * cutoff_hz
 
 
+def _end_fit(times, values, derivs, t_end: float, window: float, tau: float) -> np.ndarray:
+    """Coefficients (END_DEGREE + 1, n) of the least-squares polynomial in ``s = t - t_end``
+    through the samples within ``window`` of ``t_end`` (at least END_DEGREE + 2 of them), fitted
+    to the positions and, where given, the derivatives (weighted as in the P-spline)."""
+    d = np.abs(times - t_end)
+    near = d <= window
+    if near.sum() < END_DEGREE + 2:
+        near = d <= np.sort(d)[min(END_DEGREE + 1, len(d) - 1)]
+    s = times[near] - t_end
+    scale = max(float(np.abs(s).max()), 1e-12)  # conditioning: powers of s / scale
+    u = s / scale
+    powers = np.arange(END_DEGREE + 1)
+    rows, rhs = [u[:, None] ** powers], [values[near]]
+    for order, given in enumerate(derivs, start=1):
+        if given is not None:
+            fact = np.array([math.perm(m, order) for m in powers], dtype=float)
+            design = fact * u[:, None] ** np.maximum(powers - order, 0) / scale**order
+            rows.append(tau**order * design)
+            rhs.append(tau**order * given[near])
+    coef = np.linalg.lstsq(np.vstack(rows), np.vstack(rhs), rcond=None)[0]
+    return coef / scale ** powers[:, None]
+
+
+def _extrapolate(coef: np.ndarray, s: np.ndarray, order: int) -> np.ndarray:
+    out = np.zeros((len(s), coef.shape[1]))
+    for m in range(order, len(coef)):
+        out += np.outer(math.perm(m, order) * s ** (m - order), coef[m])
+    return out
+
+
+def _padded(times, values, derivs, cutoff_hz: float, spacing: float):
+    """The samples with ``END_PAD_PERIODS / cutoff_hz`` more at each end, ``spacing`` apart,
+    extrapolated (positions, and derivatives where given) from :func:`_end_fit`."""
+    tau = 1.0 / (2.0 * math.pi * cutoff_hz)
+    pad, window = END_PAD_PERIODS / cutoff_hz, END_WINDOW_PERIODS / cutoff_hz
+    count = max(1, math.ceil(pad / spacing - 1e-9))
+    parts = []
+    for t_end, sign in ((float(times[0]), -1.0), (float(times[-1]), 1.0)):
+        coef = _end_fit(times, values, derivs, t_end, window, tau)
+        s = sign * spacing * np.arange(1, count + 1)
+        parts.append(
+            (
+                t_end + s,
+                _extrapolate(coef, s, 0),
+                [None if g is None else _extrapolate(coef, s, o) for o, g in enumerate(derivs, 1)],
+            )
+        )
+    (tl, vl, dl), (tr, vr, dr) = parts
+    order = slice(None, None, -1)  # the left padding, increasing in time
+    t = np.concatenate([tl[order], times, tr])
+    y = np.concatenate([vl[order], values, vr])
+    d = tuple(
+        None if g is None else np.concatenate([a[order], g, b])
+        for g, a, b in zip(derivs, dl, dr, strict=True)
+    )
+    return t, y, d, count
+
+
 def _pspline(times, values, derivs, cutoff_hz: float, resample_hz: float) -> Piecewise:
     t0, t1 = float(times[0]), float(times[-1])
     pieces = max(1, math.ceil((t1 - t0) * resample_hz - 1e-9))
     h = (t1 - t0) / pieces
+    density = len(times) / pieces  # samples per knot interval
+    # the end correction: samples extrapolated beyond each end, at the samples' mean spacing,
+    # so that the penalty's pull toward a quadratic falls outside the samples' span
+    times, values, derivs, count = _padded(
+        times, values, derivs, cutoff_hz, (t1 - t0) / (len(times) - 1)
+    )
+    extra = math.ceil((times[count] - times[0]) / h - 1e-9)  # knot intervals before t0
     k = DEGREE
-    knots = t0 + h * np.arange(-k, pieces + k + 1)
-    knots[k], knots[k + pieces] = t0, t1  # the samples' span exactly (h * pieces may round)
-    count = pieces + k  # coefficients
+    knots = t0 + h * np.arange(-extra - k, pieces + extra + k + 1)
+    first = k + extra
+    knots[first], knots[first + pieces] = t0, t1  # the samples' span exactly
+    count = pieces + 2 * extra + k  # coefficients
     basis = BSpline.design_matrix(times, knots, k).tocsr()
     rows, rhs = [basis], [values]
     tau = 1.0 / (2.0 * math.pi * cutoff_hz)
@@ -95,11 +170,10 @@ def _pspline(times, values, derivs, cutoff_hz: float, resample_hz: float) -> Pie
     D = sparse.identity(count, format="csr")
     for _ in range(PENALTY_ORDER):
         D = (D[1:] - D[:-1]).tocsr()
-    density = len(times) / pieces  # samples per knot interval
     lam = density / (2.0 * math.sin(math.pi * min(cutoff_hz * h, 0.5))) ** (2 * PENALTY_ORDER)
     system = (X.T @ X + lam * (D.T @ D)).tocsc()
     coef = splu(system).solve(np.asarray(X.T @ Y))
-    return _to_piecewise(BSpline(knots, coef, k), knots[k : k + pieces + 1])
+    return _to_piecewise(BSpline(knots, coef, k), knots[first : first + pieces + 1])
 
 
 def _interpolate(times, values, derivs) -> Piecewise:
