@@ -492,3 +492,39 @@ def test_a_command_beyond_the_limit_is_a_runaway_only_without_a_break(gap):
     assert results[0].completed == bool(gap)
     if not gap:
         assert "stayed beyond 0.02x its limit" in results[0].message
+
+
+LAW_GAINS = {  # gains that reach every branch: asmc's gain shrinks to its floor inside mu
+    "asmc": {"mu": 50.0, "K": 5.0, "K_min": 2.0, "gamma": 500.0},
+    "smc": {"boundary_layer": 0.05},
+    "pid": {"derivative_filter_hz": 30.0},
+}
+
+
+@pytest.mark.parametrize("name", [n for n, c in CONTROLLERS.items()])
+def test_each_compiled_law_is_its_compute_step_by_step(name):
+    """The law and ``compute`` of two twin controllers fed the same random states (near the
+    reference, on and off the surface) give the same torque, diagnostics and state."""
+    from cobot_uk.simulation.compiled import compiled_law
+    from cobot_uk.simulation.result import RunResult
+
+    sim = _sim("panda", name, **LAW_GAINS.get(name, {}))
+    steps = 300
+    log = RunResult.allocate(name, "panda", sim.joint_names, sim.dt, steps,
+                             sim.controller.diagnostic_sizes(sim.task))  # fmt: skip
+    law, args, ref = compiled_law(sim, log, steps)
+    log.q_ref[:], log.qdot_ref[:] = ref.q, ref.qdot
+    fast = sim.controller
+    slow = type(fast)(fast.context, fast.gains)
+    fast.reset()
+    rng = np.random.default_rng(3)
+    for k in range(steps):
+        q = ref.q[k] + rng.normal(0.0, 1e-3 if k < 150 else 0.05, 7)
+        state = sim.model.update(q, ref.qdot[k] + rng.normal(0.0, 0.05, 7), k * sim.dt)
+        want = slow.compute(state, k * sim.dt, sim.task).copy()
+        law(k, *args)
+        assert np.allclose(fast._tau, want, rtol=1e-9, atol=1e-9), k
+        for key, value in slow.diagnostics().items():
+            assert np.allclose(log.diagnostics[key][k], value, rtol=1e-9, atol=1e-12), (k, key)
+    if name == "asmc":
+        assert np.any(slow.K_hat == slow.K_min)  # the floor was reached
