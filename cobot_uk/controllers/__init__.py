@@ -7,6 +7,7 @@ from typing import Any
 
 from cobot_uk.controllers.adaptive_sliding_mode import AdaptiveSlidingModeController
 from cobot_uk.controllers.base import Controller, ControllerContext, Gains
+from cobot_uk.controllers.compiled import CompiledLaw, LoopBuffers
 from cobot_uk.controllers.computed_torque import ComputedTorqueController
 from cobot_uk.controllers.operational_space import OperationalSpaceController
 from cobot_uk.controllers.pid import PIDController
@@ -74,9 +75,11 @@ def make_controller(
 
 __all__ = [
     "CONTROLLERS",
+    "CompiledLaw",
     "Controller",
     "ControllerContext",
     "Gains",
+    "LoopBuffers",
     "controller_class",
     "make_controller",
 ]
