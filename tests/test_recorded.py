@@ -489,6 +489,36 @@ def test_bad_end_effector_files_exit_2_naming_the_column_and_row(text, expected,
         assert part in lines[0], (part, lines[0])
 
 
+def _ee_text(x, quaternion=None) -> str:
+    head = "time,x,y,z" + (",qw,qx,qy,qz" if quaternion else "")
+    rows = [f"{k * 0.01:.3f},{xk:.5f},0,0.4868" + (f",{quaternion}" if quaternion else "")
+            for k, xk in enumerate(x)]  # fmt: skip
+    return "\n".join([head, *rows]) + "\n"
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [  # out of reach from row 31 on; a quaternion (x, y, z, w) = (1, 0, 0, 0) labelled qw, ...
+        (_ee_text(0.3069 + np.clip((np.arange(100) - 30) / 50, 0, 1) * 0.9),
+         ("following the path needs", "metres", "base (world) frame")),
+        (_ee_text(np.full(100, 0.3069), "1,0,0,0"),
+         ("row 1 (line 2)", "following the path needs", "qw, qx, qy, qz")),
+    ],
+)  # fmt: skip
+def test_a_path_the_arm_cannot_follow_names_the_file_and_row(text, expected, tmp_path, capsys,
+                                                             monkeypatch):  # fmt: skip
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / "tcp.csv"
+    path.write_text(text)
+    code, lines, made = _run(["--task", "ee_file", "--reference", str(path), *FAST, "--out",
+                              "out"], tmp_path, capsys)  # fmt: skip
+    assert code == 2 and len(lines) == 1 and not made, lines
+    for part in (str(path), *expected):
+        assert part in lines[0], (part, lines[0])
+    assert "size, centre or plane" not in lines[0]
+    assert int(re.search(r"row (\d+)", lines[0]).group(1)) >= (31 if "qw" not in text else 1)
+
+
 @pytest.mark.parametrize(
     ("argv", "expected"),
     [

@@ -23,6 +23,8 @@ import pinocchio as pin
 from cobot_uk.actuators.friction import make_friction
 from cobot_uk.actuators.params import MODELS_DIR
 from cobot_uk.dynamics.model import build_pinocchio, velocity_indices
+from cobot_uk.kinematics import InverseKinematics
+from cobot_uk.kinematics.ik import TOLERANCE
 from cobot_uk.paths.orientation import OrientationTarget
 from cobot_uk.paths.recorded import recorded_pose
 from cobot_uk.robots import RobotDescription
@@ -225,6 +227,86 @@ def check_ee_motion(task: TaskSpec, robot: RobotDescription, trajectory, dt: flo
     t = np.arange(trajectory.samples[0].shape[0]) * dt
     q, qd, qdd = trajectory.samples
     check_joint_motion(table, samples, task, robot, motion_limits(robot), t, q, qd, qdd, "path")
+
+
+def file_advice(samples: Samples) -> str:
+    """What to check in an end-effector file that the arm cannot follow."""
+    advice = "check the file: positions in metres, in the arm's base (world) frame"
+    if len(samples.columns) > 3:
+        advice += (
+            "; the quaternion's columns in the order qw, qx, qy, qz (one written x, y, z, w "
+            "gives another orientation)"
+        )
+    return advice
+
+
+class FileIK(InverseKinematics):
+    """The inverse kinematics of an ``ee_file`` path, keeping what :func:`ee_ik_error` needs
+    to name the first offending sample: each step's error norms and the joint motion."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.errors: list[tuple[float, dict[str, float]]] = []
+        self.Q: np.ndarray | None = None
+        self.started = False
+
+    def _rows(self, q, t):
+        A, e, rate = super()._rows(q, t)
+        units = np.array(self.constraint.units, dtype=object)
+        self.errors.append(
+            (t, {u: float(np.linalg.norm(e[units == u])) for u in dict.fromkeys(units)})
+        )
+        return A, e, rate
+
+    def start(self, q_guess, t: float = 0.0, iterations: int = 200):
+        q = super().start(q_guess, t, iterations)
+        self.errors.clear()  # follow()'s steps only, from here
+        self.started = True
+        return q
+
+    def _check(self, Q, err_max, dt):
+        self.Q = Q
+        super()._check(Q, err_max, dt)
+
+
+def ee_ik_error(task: TaskSpec, robot: RobotDescription, ik: FileIK, dt: float, exc: Exception):
+    """``exc`` (the inverse kinematics failing on an ``ee_file`` path) as an error naming the
+    file and the first sample row where the path cannot be followed, with advice for a file."""
+    table = read_table(task.reference)
+    samples = pose_samples(table)
+    scale = task.time_scale
+    advice = file_advice(samples)
+    if not ik.started:  # start(): the first sample
+        return table.error(
+            f"the path's first sample cannot be reached from the arm's home posture ({exc}); "
+            f"{advice}",
+            None,
+            0,
+        )
+    if ik.Q is not None:
+        Q = ik.Q
+        bad = (robot.lower > Q) | (robot.upper < Q)
+        if bad.any():
+            k, j = (int(x) for x in np.argwhere(bad)[0])
+            lim = robot.lower[j] if ik.Q[k, j] < robot.lower[j] else robot.upper[j]
+            return table.error(
+                f"following the path needs {robot.joint_names[j]} = {ik.Q[k, j]:.4g} rad at "
+                f"t = {k * dt:.3f} s of the run, beyond its limit {lim:.4g} rad; {advice}",
+                None,
+                _row_at(samples, k * dt / scale),
+            )
+    for t, norms in ik.errors:
+        for unit, norm in norms.items():
+            if norm > TOLERANCE[unit]:
+                shown = f"{norm * 1e3:.3g} mm" if unit == "m" else f"{np.rad2deg(norm):.3g} deg"
+                return table.error(
+                    f"the path leaves the arm's reach at t = {t:.3f} s of the run: the inverse "
+                    f"kinematics cannot follow it closer than {shown} (out of the workspace or "
+                    f"through a singularity); {advice}",
+                    None,
+                    _row_at(samples, t / scale),
+                )
+    return table.error(f"{exc}; {advice}")
 
 
 class JointDemand(NamedTuple):

@@ -112,12 +112,22 @@ def task_ik(task: TaskSpec, robot: RobotDescription, frame: str, dt: float) -> I
     if key not in _IK_CACHE:
         constraint = make_task_constraint(task, robot, frame)
         kin = KinematicModel(robot.urdf, robot.joint_names, constraint.frames)
-        ik = InverseKinematics(kin, constraint, robot.lower, robot.upper, robot.joint_names,
-                               q_rest=robot.home)  # fmt: skip
-        q0 = ik.start(robot.home)
+        ik_class = InverseKinematics
+        if task.kind == "ee_file":
+            from cobot_uk.scenario.recorded import FileIK as ik_class  # noqa: N813
+        ik = ik_class(kin, constraint, robot.lower, robot.upper, robot.joint_names,
+                      q_rest=robot.home)  # fmt: skip
+        try:
+            q0 = ik.start(robot.home)
+            result = ik.follow(q0, task.duration_s, dt)
+        except InvalidParameterError as exc:
+            if task.kind != "ee_file":
+                raise
+            from cobot_uk.scenario.recorded import ee_ik_error
+
+            raise ee_ik_error(task, robot, ik, dt, exc) from exc
         if len(_IK_CACHE) > 32:
             _IK_CACHE.clear()
-        result = ik.follow(q0, task.duration_s, dt)
         if task.kind == "ee_file":
             from cobot_uk.scenario.recorded import check_ee_motion
 
