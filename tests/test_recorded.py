@@ -465,6 +465,17 @@ def test_a_speed_beyond_the_limit_after_the_time_scale_names_the_row(tmp_path, c
     assert "--time-scale" in lines[0]
 
 
+def test_with_exact_interpolation_the_limit_error_also_suggests_smoothing(tmp_path, capsys,
+                                                                          monkeypatch):  # fmt: skip
+    monkeypatch.chdir(tmp_path)
+    t, q, _ = logged(noise=1e-3)
+    path = write_csv(tmp_path / "log.csv", t, q)
+    code, lines, made = _run(["--task", "file", "--reference", str(path), "--cutoff", "0",
+                              *FAST, "--out", "out"], tmp_path, capsys)  # fmt: skip
+    assert code == 2 and not made, lines
+    assert "--time-scale" in lines[0] and "--cutoff" in lines[0], lines[0]
+
+
 @pytest.mark.parametrize(
     ("text", "expected"),
     [

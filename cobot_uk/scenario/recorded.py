@@ -95,7 +95,13 @@ def _check_samples_within_limits(table: Table, samples: Samples, robot: RobotDes
 
 def _slower(task: TaskSpec, ratio: float) -> str:
     need = math.ceil(task.time_scale * ratio * 100.0) / 100.0
-    return f"play it slower: --time-scale {need:g} or more (task.time_scale)"
+    advice = f"play it slower: --time-scale {need:g} or more (task.time_scale)"
+    if task.cutoff_hz == 0.0:  # exact interpolation passes the samples' noise on, amplified
+        advice += (
+            "; or, if the samples are noisy, smooth them: --cutoff 4 (task.cutoff_hz; 0 "
+            "interpolates every sample exactly, noise included)"
+        )
+    return advice
 
 
 def check_joint_motion(
