@@ -549,6 +549,45 @@ def test_bad_recorded_flags_exit_2(argv, expected, tmp_path, capsys, monkeypatch
     assert expected in lines[0], lines
 
 
+def test_a_file_in_degrees_runs_with_angle_unit_deg_and_is_refused_without(tmp_path, capsys,
+                                                                          monkeypatch):  # fmt: skip
+    monkeypatch.chdir(tmp_path)
+    t, q, qd = logged(duration=1.0)
+    path = write_csv(tmp_path / "deg.csv", t, np.rad2deg(q), np.rad2deg(qd))
+    argv = ["--task", "file", "--reference", str(path), *FAST]
+    code, lines, made = _run([*argv, "--out", "refused"], tmp_path, capsys)
+    assert code == 2 and not made, lines
+    for part in (str(path), "row 1 (line 2)", "looks like degrees", "--angle-unit deg",
+                 "task.angle_unit = 'deg'"):  # fmt: skip
+        assert part in lines[0], (part, lines[0])
+    assert main([*argv, "--angle-unit", "deg", "--out", "out"]) == 0
+    capsys.readouterr()
+    scenario = json.loads((tmp_path / "out" / "scenario.json").read_text())
+    assert scenario["task"]["angle_unit"] == "deg"
+    ref = json.loads((tmp_path / "out" / "reference.json").read_text())  # read as radians
+    assert ref["joints"]["panda_joint1"]["speed"] == pytest.approx(np.abs(qd[:, 0]).max(),
+                                                                    rel=0.05)  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["--task", "file", "--angle-unit", "grad"], "--angle-unit must be rad or deg"),
+        (["--task", "file", "--angle-unit", "DEG"], "--angle-unit must be rad or deg"),
+        (["--task", "ee_file", "--angle-unit", "deg"], "--angle-unit applies to a joint file"),
+        (["--task", "sine", "--angle-unit", "deg"], "--angle-unit applies to a joint file"),
+    ],
+)
+def test_a_bad_angle_unit_flag_exits_2(argv, expected, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    write_csv(tmp_path / "x.csv", *logged()[:2])
+    if "sine" not in argv:
+        argv = [*argv, "--reference", "x.csv"]
+    code, lines, made = _run([*argv, *FAST, "--out", "out"], tmp_path, capsys)
+    assert code == 2 and not made
+    assert expected in "\n".join(lines), lines
+
+
 def test_the_scenario_fields_are_checked():
     with pytest.raises(InvalidParameterError, match=r"task\.reference .* goes with task\.kind"):
         TaskSpec(kind="file")

@@ -40,6 +40,7 @@ from cobot_uk.scenario.defaults import default_scenario, urdf_scenario
 from cobot_uk.scenario.recorded import format_report
 from cobot_uk.scenario.schema import FILE_TASK_KINDS, TASK_KINDS, RobotSpec, TaskSpec
 from cobot_uk.simulation.runner import SimulationInterruptedError
+from cobot_uk.trajectories.samples import ANGLE_UNITS
 from cobot_uk.validation import read_toml
 
 DEFAULT_CONTROLLERS = "uk-arc,uk-arc-bl,pid,smc,asmc,ctc"
@@ -82,6 +83,14 @@ def _plane(text: str):
         raise argparse.ArgumentTypeError(
             f"--plane must be xy, yz, xz or a normal NX,NY,NZ, got {text!r}"
         ) from None
+
+
+def _angle_unit(text: str) -> str:
+    if text in ANGLE_UNITS:
+        return text
+    raise argparse.ArgumentTypeError(
+        f"--angle-unit must be {' or '.join(ANGLE_UNITS)} (the joint file's angles), got {text!r}"
+    )
 
 
 def is_urdf(text: str) -> bool:
@@ -164,6 +173,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="HZ",
         help="recorded task: the fit's smoothing, a sine of HZ kept at half its amplitude "
         "(default 4; 0: the spline passes through every sample)",
+    )
+    p.add_argument(
+        "--angle-unit",
+        type=_angle_unit,
+        metavar="rad|deg",
+        help="--task file only: the unit of the joint file's positions, velocities and "
+        "accelerations (default rad; deg: a file in degrees, task.angle_unit in a scenario)",
     )
     p.add_argument("--scenario", type=Path, help="scenario TOML file (see scenarios/)")
     p.add_argument(
@@ -333,12 +349,19 @@ def _recorded_default(args: argparse.Namespace) -> Scenario:
 
 
 def _recorded_flags(args: argparse.Namespace, scenario: Scenario) -> Scenario:
-    """--reference, --time-scale and --cutoff on a recorded task (else an error). A new file or
-    time scale also sets a new duration (the file's span), unless the scenario file gives one."""
+    """--reference, --time-scale and --cutoff on a recorded task, --angle-unit on a joint file
+    (else an error). A new file or time scale also sets a new duration (the file's span),
+    unless the scenario file gives one."""
     task = scenario.task
+    if args.angle_unit is not None and task.kind != "file":
+        raise ScenarioError(
+            f"--angle-unit applies to a joint file (--task file), not to {task.kind!r}"
+            + ("; an end-effector path's positions are in metres" if task.kind == "ee_file" else "")
+        )
     flags = (("--reference", "reference", args.reference),
              ("--time-scale", "time_scale", args.time_scale),
-             ("--cutoff", "cutoff_hz", args.cutoff))  # fmt: skip
+             ("--cutoff", "cutoff_hz", args.cutoff),
+             ("--angle-unit", "angle_unit", args.angle_unit))  # fmt: skip
     changes = {}
     for flag, field, value in flags:
         if value is None:

@@ -98,7 +98,8 @@ def joint_samples(
             j = int(np.argmax(np.abs(q[k]) > 2 * math.pi + 1.0))
             raise table.error(
                 f"{q[k, j]:.6g} rad is far outside +-2 pi: the file looks like degrees; "
-                "convert it to radians, or set task.angle_unit = 'deg'",
+                "convert it to radians, or give --angle-unit deg (in a scenario file: "
+                "task.angle_unit = 'deg')",
                 joints[j],
                 k,
             )
