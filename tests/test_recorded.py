@@ -133,16 +133,34 @@ def test_the_exact_fits_pass_through_the_samples_and_their_velocities():
     assert np.abs(ref.q - q).max() < 1e-12 and np.abs(ref.qdot - qd).max() < 1e-9
 
 
-def test_the_cutoff_keeps_slow_motion_and_removes_fast_noise():
+# The gains of the default 4 Hz smoothing, a unit sine through fit_spline on 4 ms samples, its
+# amplitude in the middle of the file (2-8 s of 10 s), as docs/recorded.md and README state:
+#                          1 Hz     2 Hz    4 Hz    8 Hz
+#   positions only         99.96 %  98.3 %  45.1 %  0.94 %
+#   with true velocities   99.97 %  98.6 %  62.1 %  4.53 %
+# The velocities' rows (weight tau) add data the penalty does not see, so less is smoothed away.
+# The fit is deterministic: the same to 1e-4 with samples 2.5 ms or 10 ms apart (with +-40 %
+# jitter, 45.5 / 62.3 % and 2.0 / 6.0 %). The bands allow +-0.02 at 4 Hz (3-4 % of the gain) and
+# +-25 % of the 8 Hz one, for a change of solver or rounding, yet do not overlap between the
+# two cases, so each figure the docs give is the one the test holds.
+GAINS = {False: {1.0: 0.9996, 4.0: 0.4506, 8.0: 0.0094},
+         True: {1.0: 0.9997, 4.0: 0.6212, 8.0: 0.0453}}  # fmt: skip
+
+
+@pytest.mark.parametrize("given_velocities", [False, True])
+def test_the_cutoff_keeps_slow_motion_and_removes_fast_noise(given_velocities):
     t = np.arange(0.0, 10.0, 0.004)
 
     def gain(f):
-        traj = RecordedTrajectory(fit_spline(t, np.sin(2 * np.pi * f * t), cutoff_hz=4.0))
+        w = 2 * np.pi * f
+        qd = w * np.cos(w * t) if given_velocities else None
+        traj = RecordedTrajectory(fit_spline(t, np.sin(w * t), qd, cutoff_hz=4.0))
         return np.abs(traj.sample(t[500:2000]).q).max()
 
-    assert gain(1.0) > 0.999
-    assert 0.35 < gain(4.0) < 0.65  # about half at the cutoff
-    assert gain(8.0) < 0.05
+    want = GAINS[given_velocities]
+    assert gain(1.0) == pytest.approx(want[1.0], abs=5e-4)
+    assert gain(4.0) == pytest.approx(want[4.0], abs=0.02)
+    assert gain(8.0) == pytest.approx(want[8.0], rel=0.25)
 
 
 def _sine(f: float, phase: float, t: np.ndarray, amp: float = 0.3):

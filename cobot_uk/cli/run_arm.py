@@ -171,8 +171,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--cutoff",
         type=_finite("--cutoff", nonnegative=True),
         metavar="HZ",
-        help="recorded task: the fit's smoothing, a sine of HZ kept at half its amplitude "
-        "(default 4; 0: the spline passes through every sample)",
+        help="recorded task: the fit's smoothing, a sine of HZ kept at about half its "
+        "amplitude (45 %%; 62 %% where the file gives velocities) (default 4; 0: the spline "
+        "passes through every sample)",
     )
     p.add_argument(
         "--angle-unit",

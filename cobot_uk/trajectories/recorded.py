@@ -9,9 +9,12 @@ Two fits (``cutoff_hz``):
   B-spline (a P-spline, Eilers and Marx 1996) on knots ``1 / resample_hz`` apart, fitted by
   least squares to the positions, and to the velocities and accelerations where given
   (weighted by ``tau = 1 / (2 pi cutoff_hz)`` and ``tau^2``, so that each is in radians), with a
-  third-difference penalty on the coefficients. The penalty is set so that a sine of frequency
-  ``cutoff_hz`` comes out at about half its amplitude: the smoother's gain is about
-  ``1 / (1 + (f / cutoff_hz)^6)``, flat below the cutoff and falling 36 dB per octave above it.
+  third-difference penalty on the coefficients. The penalty is set so that, fitted to
+  positions alone, a sine of frequency ``cutoff_hz`` comes out at about half its amplitude
+  (45 %): the smoother's gain is about ``1 / (1 + (f / cutoff_hz)^6)``, flat below the cutoff
+  and falling 36 dB per octave above it (8 Hz at a 4 Hz cutoff: 0.9 %). Given velocities add
+  rows the penalty does not see, so less is smoothed away: 62 % at the cutoff, 4.5 % at twice
+  it (docs/recorded.md).
 - ``cutoff_hz = 0`` (for clean exports from a planner): the spline passes through every sample.
   Positions alone: the quintic interpolating spline (``make_interp_spline``, k = 5). With
   velocities: the quintic Hermite spline through the positions, velocities and accelerations
