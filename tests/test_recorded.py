@@ -29,8 +29,8 @@ from cobot_uk.trajectories.recorded import (
     evaluate_piecewise,
     fit_spline,
 )
-from cobot_uk.trajectories.reference_file import ReferenceFileError, read_table
-from cobot_uk.trajectories.samples import Samples, joint_samples
+from cobot_uk.trajectories.reference_file import ReferenceFileError, Table, read_table
+from cobot_uk.trajectories.samples import joint_samples, pose_samples
 
 ROOT = Path(__file__).resolve().parents[1]
 PANDA = load_robot("panda")
@@ -202,6 +202,37 @@ def test_the_smoothed_fit_keeps_a_motion_that_starts_and_ends_moving(f, given_ve
             assert err < tol[order], (f, phase, order, err)
 
 
+# Given velocities are fitted too (weight tau): near the ends, where the positions are seen from
+# one side only, they pin the slope. Measured (the noisy cases below, within 60 ms of an end),
+# the largest velocity error without velocities over that with them: 2.0-5.0 with the true
+# velocities, 2.1-7.9 with velocities of 5e-3 rad/s noise (as logged). Required: 1.5.
+@pytest.mark.parametrize("f", [1.0, 1.6])
+@pytest.mark.parametrize("velocity_noise", [0.0, 5e-3])
+def test_given_velocities_bring_the_fit_nearer_the_true_velocity_at_the_ends(f, velocity_noise):
+    for seed in range(4):
+        rng = np.random.default_rng(seed)
+        t = np.arange(0.0, 3.07, 4e-3)
+        t[1:-1] += rng.uniform(-1.6e-3, 1.6e-3, len(t) - 2)
+        phase = rng.uniform(0.0, 2 * np.pi)
+        q, qd, _ = _sine(f, phase, t)
+        q = q + rng.normal(0.0, 2e-4, len(t))
+        qd = qd + rng.normal(0.0, velocity_noise, len(t))
+        ends = _near_the_ends(t[-1])
+        want = _sine(f, phase, ends)[1]
+        without = np.abs(evaluate_piecewise(fit_spline(t, q), ends)[1][:, 0] - want).max()
+        given = np.abs(evaluate_piecewise(fit_spline(t, q, qd), ends)[1][:, 0] - want).max()
+        assert given < without / 1.5, (f, seed, without, given)
+
+
+@pytest.mark.parametrize("span", [1.2, 0.7, 2.3, 6.0])
+def test_a_padding_that_ends_on_a_knot_fits(span):
+    # 100 Hz samples over 1.2 s: the padding (25 samples, 0.25 s) ended on the tenth knot
+    # interval before t = 0, and rounding put its first sample outside the knots (a ValueError)
+    t = np.linspace(0.0, span, round(span / 0.01) + 1)
+    fit = fit_spline(t, np.column_stack([np.sin(t), np.cos(t)]))
+    np.testing.assert_allclose(evaluate_piecewise(fit, t)[0][:, 0], np.sin(t), atol=1e-4)
+
+
 def test_the_repro_of_the_end_effect_is_fixed():
     t = np.arange(0.0, 2.0 + 1e-9, 2.5e-3)
     _, qd, qdd = evaluate_piecewise(fit_spline(t, 0.3 * np.sin(2 * np.pi * 1.6 * t)), [0.0])
@@ -271,11 +302,12 @@ def test_the_orientation_rates_are_the_derivatives_of_the_rotation():
     angle = 0.6 * np.sin(2 * np.pi * 0.3 * t)
     axis = np.array([0.2, -0.5, 0.8]) / np.linalg.norm([0.2, -0.5, 0.8])
     quat = np.column_stack([np.cos(angle / 2), np.outer(np.sin(angle / 2), axis)])
-    quat[::2] *= -1  # the file's signs flip: the same rotations
-    samples = Samples(t, np.column_stack([np.zeros((len(t), 3)), quat]), None, None, ())
-    flip = np.where(np.sum(quat[1:] * quat[:-1], axis=1) < 0, -1.0, 1.0)
-    quat[1:] *= np.cumprod(flip)[:, None]  # as pose_samples makes them continuous
-    samples = samples._replace(values=np.column_stack([np.zeros((len(t), 3)), quat]))
+    quat[::2] *= -1  # the file's signs flip from row to row: the same rotations
+    columns = {"time": t, "x": np.full(len(t), 0.3), "y": np.zeros(len(t)),
+               "z": np.full(len(t), 0.5)}  # fmt: skip
+    columns.update(zip(("qw", "qx", "qy", "qz"), quat.T, strict=True))
+    samples = pose_samples(Table("flips.csv", columns))  # the library makes them continuous
+    assert np.all(np.sum(samples.values[1:, 3:] * samples.values[:-1, 3:], axis=1) > 0.9)
     _, target = recorded_pose(samples, cutoff_hz=4.0)
     h = 1e-5
     for x in (0.4, 1.1, 2.5):
@@ -693,6 +725,39 @@ def test_a_run_from_a_file_on_the_command_line(tmp_path, capsys, monkeypatch):
         math.floor((t[-1] - t[0]) * 1.5 / 1e-3) * 1e-3)  # fmt: skip
     ref = json.loads((tmp_path / "out" / "reference.json").read_text())
     assert ref["time_scale"] == 1.5 and set(ref["joints"]) == set(JOINTS)
+
+
+def test_time_scale_and_initial_offset_on_an_end_effector_path(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    k = np.arange(121)  # 1.2 s: 3 cm along x and back down 2 cm in z, the flange pointing down
+    s = (1 - np.cos(np.pi * k / 120)) / 2
+    rows = [f"{0.01 * i:.3f},{0.3069 + 0.03 * si:.6f},0,{0.4868 - 0.02 * si:.6f},0,1,0,0"
+            for i, si in zip(k, s, strict=True)]  # fmt: skip
+    path = tmp_path / "tcp.csv"
+    path.write_text("\n".join(["time,x,y,z,qw,qx,qy,qz", *rows]) + "\n")
+    runs = {}
+    for scale, offset in ((1.0, None), (2.0, 1.0)):
+        argv = ["--task", "ee_file", "--reference", str(path), "--time-scale", f"{scale:g}",
+                *(["--initial-offset", f"{offset:g}"] if offset else []), *FAST,
+                "--out", f"out{scale:g}"]  # fmt: skip
+        assert main(argv) == 0
+        capsys.readouterr()
+        out = tmp_path / f"out{scale:g}"
+        metrics = json.loads((out / "metrics.json").read_text())
+        dt = metrics["dt"]
+        assert metrics["duration_s"] == pytest.approx(math.floor(1.2 * scale / dt + 1e-9) * dt)
+        log = np.genfromtxt(out / "logs" / "pid.csv", delimiter=",", names=True)
+        assert log["time"][-1] == pytest.approx(metrics["duration_s"], abs=1.5 * dt)
+        first = np.array([log[f"q{j}"][0] - log[f"q_ref{j}"][0] for j in JOINTS])
+        runs[scale] = (json.loads((out / "reference.json").read_text()), first)
+    (one, start_one), (two, start_two) = runs[1.0], runs[2.0]
+    assert two["time_scale"] == 2.0 and two["duration_s"] == pytest.approx(2 * one["duration_s"])
+    np.testing.assert_allclose(start_one, 0.0, atol=1e-9)  # the first sample's IK posture
+    np.testing.assert_allclose(np.rad2deg(start_two), 1.0, atol=1e-6)  # 1 deg off, each joint
+    for joint in JOINTS:  # the inverse kinematics' joint motion, played twice as slowly
+        a, b = one["joints"][joint], two["joints"][joint]
+        assert b["speed"] == pytest.approx(a["speed"] / 2, rel=0.02, abs=1e-4), joint
+        assert b["acceleration"] == pytest.approx(a["acceleration"] / 4, rel=0.05, abs=1e-3)
 
 
 # ---------------------------------------------------------------- shipped files

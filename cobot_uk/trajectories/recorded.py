@@ -150,6 +150,9 @@ def _pspline(times, values, derivs, cutoff_hz: float, resample_hz: float) -> Pie
         times, values, derivs, cutoff_hz, (t1 - t0) / (len(times) - 1)
     )
     extra = math.ceil((times[count] - times[0]) / h - 1e-9)  # knot intervals before t0
+    # where the padding ends on a knot, rounding may leave its last sample outside the knots
+    while t0 + h * -extra > times[0] or t0 + h * (pieces + extra) < times[-1]:
+        extra += 1
     k = DEGREE
     knots = t0 + h * np.arange(-extra - k, pieces + extra + k + 1)
     first = k + extra
