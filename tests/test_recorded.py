@@ -413,8 +413,10 @@ BAD = [
     ("NaN", _with(_good_rows(), 12, 3, "nan"), ("'panda_joint3'", "row 13 (line 14)", "finite")),
     ("inf", _with(_good_rows(), 5, 7, "inf"), ("'panda_joint7'", "row 6", "finite")),
     ("not a number", _with(_good_rows(), 4, 2, "abc"), ("'panda_joint2'", "row 5", "not a number")),
-    ("missing joint", [r[:-1] for r in _good_rows()], ("'panda_joint7'", "missing")),
-    ("unknown column", [[*r, "1"] for r in _good_rows()], ("'gripper'", "unknown column")),
+    ("missing joint", [r[:-1] for r in _good_rows()], ("'panda_joint7'",
+                                                        "missing: the joints of 'panda' are")),
+    ("unknown column", [[*r, "1"] for r in _good_rows()], ("'gripper'",
+                                                           "unknown column for the joints of")),
     ("beyond joint limits", _with(_good_rows(), 9, 4, "0.5"), ("'panda_joint4'", "row 10",
                                                                "beyond the joint's limits")),
     ("degrees", [[r[0], *(f"{float(x) * 57.3:.3f}" for x in r[1:])] for r in _good_rows()],
@@ -452,9 +454,10 @@ def test_each_bad_csv_exits_2_naming_the_file_column_and_row(case, rows, expecte
     code, lines, made = _run(["--task", "file", "--reference", str(path), *FAST, "--out",
                               "out"], tmp_path, capsys)  # fmt: skip
     assert code == 2 and len(lines) == 1, lines
-    assert str(path) in lines[0]
+    assert lines[0].startswith(f"error: {path}: "), lines[0]  # no "scenario 'panda_file':"
     for part in expected:
         assert part in lines[0], (part, lines[0])
+    assert "'s joints" not in lines[0]
     assert not made  # no output folder, no runs/, no lock
 
 
@@ -489,7 +492,7 @@ def test_other_bad_files_exit_2_naming_the_file_and_where(case, make, suffix, ex
     code, lines, made = _run(["--task", "file", "--reference", str(path), *FAST, "--out",
                               "out"], tmp_path, capsys)  # fmt: skip
     assert code == 2 and len(lines) == 1, lines
-    assert str(path) in lines[0]
+    assert lines[0].startswith(f"error: {path}: "), lines[0]
     for part in expected:
         assert part in lines[0], (part, lines[0])
     assert not made
@@ -535,6 +538,8 @@ def test_with_exact_interpolation_the_limit_error_also_suggests_smoothing(tmp_pa
                                               for k in range(10)),
          ("'qw'", "row 1", "unit quaternion")),
         ("time,x,y\n" + "".join(f"{k * 0.01},0.3,0\n" for k in range(10)), ("'z'", "missing")),
+        ("time,x,y,z,qw,qx\n" + "".join(f"{k * 0.01},0.3,0,0.5,1,0\n" for k in range(10)),
+         ("'qy'", "the quaternion's components are given for every component or for none")),
         ("time,panda_joint1\n0,0\n0.1,0\n", ("x, y, z", "task kind 'file'")),
     ],
 )  # fmt: skip
@@ -546,7 +551,8 @@ def test_bad_end_effector_files_exit_2_naming_the_column_and_row(text, expected,
     code, lines, made = _run(["--task", "ee_file", "--reference", str(path), *FAST, "--out",
                               "out"], tmp_path, capsys)  # fmt: skip
     assert code == 2 and len(lines) == 1 and not made, lines
-    for part in (str(path), *expected):
+    assert lines[0].startswith(f"error: {path}: "), lines[0]
+    for part in expected:
         assert part in lines[0], (part, lines[0])
 
 
@@ -574,7 +580,8 @@ def test_a_path_the_arm_cannot_follow_names_the_file_and_row(text, expected, tmp
     code, lines, made = _run(["--task", "ee_file", "--reference", str(path), *FAST, "--out",
                               "out"], tmp_path, capsys)  # fmt: skip
     assert code == 2 and len(lines) == 1 and not made, lines
-    for part in (str(path), *expected):
+    assert lines[0].startswith(f"error: {path}: "), lines[0]
+    for part in expected:
         assert part in lines[0], (part, lines[0])
     assert "size, centre or plane" not in lines[0]
     assert int(re.search(r"row (\d+)", lines[0]).group(1)) >= (31 if "qw" not in text else 1)
@@ -795,3 +802,17 @@ def test_a_bad_reference_in_a_scenario_file_names_both_files(tmp_path):
                                      'reference = "log.csv"\n')  # fmt: skip
     with pytest.raises(CobotUKError, match=r"s\.toml: .*log\.csv: column 'time', row 4"):
         load_scenario(tmp_path / "s.toml")
+
+
+@pytest.mark.parametrize(("row", "col", "value"), [(3, 0, "0.0"), (12, 3, "nan")])
+def test_a_bad_reference_named_by_a_scenario_starts_with_its_path(row, col, value, tmp_path,
+                                                                  capsys, monkeypatch):  # fmt: skip
+    # read while loading (the time column) or while building (the joints): the same prefix
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "log.csv").write_text(_csv_text(_with(_good_rows(), row, col, value)))
+    (tmp_path / "s.toml").write_text('[robot]\nname = "panda"\n[task]\nkind = "file"\n'
+                                     'reference = "log.csv"\n')  # fmt: skip
+    code, lines, made = _run(["--scenario", "s.toml", *FAST, "--out", "out"], tmp_path, capsys)
+    assert code == 2 and len(lines) == 1 and not made, lines
+    assert lines[0].startswith("error: s.toml: "), lines[0]
+    assert f"log.csv: column '{(['time', *JOINTS])[col]}', row {row + 1}" in lines[0], lines[0]

@@ -40,6 +40,7 @@ from cobot_uk.scenario.defaults import default_scenario, urdf_scenario
 from cobot_uk.scenario.recorded import format_report
 from cobot_uk.scenario.schema import FILE_TASK_KINDS, TASK_KINDS, RobotSpec, TaskSpec
 from cobot_uk.simulation.runner import SimulationInterruptedError
+from cobot_uk.trajectories.reference_file import ReferenceFileError
 from cobot_uk.trajectories.samples import ANGLE_UNITS
 from cobot_uk.validation import read_toml
 
@@ -526,7 +527,11 @@ def main(argv: list[str] | None = None) -> int:
             sims[name].check_memory(scenario.task.duration_s)
         report = recorded_report(scenario, robot) if scenario.task.recorded else None
     except CobotUKError as exc:
-        if str(exc).startswith(source):
+        # a reference file given with --reference names itself, as when it is read earlier
+        # (resolve_scenario); one named by a scenario file is prefixed by that file's path
+        if str(exc).startswith(source) or (
+            isinstance(exc, ReferenceFileError) and args.reference is not None
+        ):
             raise
         raise ScenarioError(f"{source}: {exc}") from exc
     if report is not None:

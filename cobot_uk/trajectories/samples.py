@@ -48,14 +48,15 @@ def _allowed(table: Table, allowed: list[str], what: str) -> None:
         )
 
 
-def _block(table: Table, names: list[str], what: str) -> np.ndarray | None:
-    """The columns ``names`` as (N, k), all of them or none (else the first one missing)."""
+def _block(table: Table, names: list[str], what: str, each: str = "joint") -> np.ndarray | None:
+    """The columns ``names`` as (N, k), all of them or none (else the first one missing);
+    ``each`` says what one column is (a joint, a component)."""
     present = [c in table.columns for c in names]
     if not any(present):
         return None
     if not all(present):
         missing = names[present.index(False)]
-        raise table.error(f"missing; {what} are given for every joint or for none", missing)
+        raise table.error(f"missing; {what} are given for every {each} or for none", missing)
     return np.column_stack([table.columns[c] for c in names])
 
 
@@ -82,10 +83,10 @@ def joint_samples(
             "x, y, z are an end-effector path; run it as task kind 'ee_file' (--task ee_file)", "x"
         )
     allowed = [TIME, *joints, *(j + VELOCITY for j in joints), *(j + ACCELERATION for j in joints)]
-    _allowed(table, allowed, f"{robot}'s joints")
+    _allowed(table, allowed, f"the joints of {robot}")
     missing = [j for j in joints if j not in table.columns]
     if missing:
-        raise table.error(f"missing: {robot}'s joints are {', '.join(joints)}", missing[0])
+        raise table.error(f"missing: the joints of {robot} are {', '.join(joints)}", missing[0])
     q = _block(table, list(joints), "positions")
     qdot = _block(table, [j + VELOCITY for j in joints], "velocities")
     qddot = _block(table, [j + ACCELERATION for j in joints], "accelerations")
@@ -130,7 +131,7 @@ def pose_samples(table: Table) -> Samples:
         if c not in table.columns:
             raise table.error("missing; the position needs x, y and z [m]", c)
     p = _block(table, list(POSITION), "positions")
-    quat = _block(table, list(QUATERNION), "the quaternion's components")
+    quat = _block(table, list(QUATERNION), "the quaternion's components", "component")
     check_finite(table, [c for c in allowed if c in table.columns])
     k = first_beyond(p, MAX_REACH_M)
     if k is not None:
