@@ -59,8 +59,21 @@ def run_case(robot: str, task: str, controller: str, compiled: bool = True, nudg
     return sim.run(DURATION)
 
 
+def cpu() -> str:
+    """The processor's model name (the BLAS kernels, and so the last bits, depend on it)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    import platform as pf
+
+    return pf.processor() or "unknown processor"
+
+
 def platform() -> str:
-    """What the numbers depend on besides the code: libraries and machine architecture."""
+    """What the numbers depend on besides the code: libraries, architecture and processor."""
     import platform as pf
 
     import mujoco
@@ -68,7 +81,8 @@ def platform() -> str:
     import pinocchio
 
     return (f"numpy {np.__version__}, mujoco {mujoco.__version__}, pinocchio "
-            f"{pinocchio.__version__}, numba {numba.__version__}, {pf.machine()}")  # fmt: skip
+            f"{pinocchio.__version__}, numba {numba.__version__}, {pf.machine()}, "
+            f"{cpu()}")  # fmt: skip
 
 
 def key(robot: str, task: str, controller: str, column: str) -> str:

@@ -16,6 +16,13 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.mark.slow
 @pytest.mark.parametrize("robot", ["panda", "ur5"])
 def test_the_stored_arm_scores_are_reproduced_on_the_training_plants(robot):
+    """To the loop's rounding spread. The scores were measured on the machine that tuned them
+    (2026-12-15); numbers reproduce bit for bit only on the same library versions and CPU (the
+    order of the BLAS kernels' sums), and elsewhere a 1e-16 difference grows through the
+    encoders' count boundaries: on another 2-core machine (2026-12-17) the same code at the
+    tuning's commit gave the stored scores to 2e-3 (asmc), 7e-4 or better for the others, on
+    either path of the loop. 1 % is five times that; a change of the loop beyond rounding is
+    caught to 1e-9 by tests/test_loop_regression.py."""
     sc = load_scenario(ROOT / "scenarios" / f"{robot}_sine.toml")
     tuning = sc.tuning
     m = re.search(r"on (\d+) training plants .* seed (\d+)", tuning["tuned_on"])
@@ -25,7 +32,7 @@ def test_the_stored_arm_scores_are_reproduced_on_the_training_plants(robot):
     assert tuning["objective"] == objective.describe()
     for c in sc.controllers:
         score = np.mean([objective.evaluate(build_simulation(p, c)) for p in train])
-        assert score == pytest.approx(tuning["score"][c], rel=1e-5), c
+        assert score == pytest.approx(tuning["score"][c], rel=1e-2), c
         assert score < tuning["default_score"][c]  # the rule improved on the defaults
 
 

@@ -528,3 +528,11 @@ def test_each_compiled_law_is_its_compute_step_by_step(name):
             assert np.allclose(log.diagnostics[key][k], value, rtol=1e-9, atol=1e-12), (k, key)
     if name == "asmc":
         assert np.any(slow.K_hat == slow.K_min)  # the floor was reached
+
+
+def test_the_environment_can_put_every_run_on_the_python_path(monkeypatch):
+    monkeypatch.setenv("COBOT_UK_COMPILED", "0")
+    sim = _sim("panda", "pid")
+    assert sim.path() == ("python", "compiled = False")
+    monkeypatch.setenv("COBOT_UK_COMPILED", "1")
+    assert _sim("panda", "pid").path()[0] == "compiled"

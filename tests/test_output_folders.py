@@ -47,7 +47,9 @@ JM = ["--robot", "joint_module", *QUIET]
 
 
 def env(*paths: Path) -> dict[str, str]:
-    e = dict(os.environ, MPLBACKEND="Agg", PYTHONUNBUFFERED="1")
+    # the Python path of the loop (COBOT_UK_COMPILED=0): a run lasts long enough for a second
+    # process to meet it however fast the compiled path gets
+    e = dict(os.environ, MPLBACKEND="Agg", PYTHONUNBUFFERED="1", COBOT_UK_COMPILED="0")
     e.pop("COBOT_UK_MESHCAT_URL", None)
     if paths:
         e["PYTHONPATH"] = os.pathsep.join([*map(str, paths), e.get("PYTHONPATH", "")])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable
 
 import numba
@@ -70,9 +71,10 @@ class Simulation:
 
     A run takes the compiled fast path (:mod:`cobot_uk.simulation.compiled`) where every part
     has a compiled form (a joint trajectory task, a registered controller, the shipped sensors,
-    actuator and friction models) and ``compiled`` is True, and the Python path otherwise (a
-    controller or constraint of one's own, task-space rows); both give the same log to
-    rounding. :meth:`path` says which a run takes and why; ``last_path`` which the last took.
+    actuator and friction models) and ``compiled`` is True (the default, unless the environment
+    sets ``COBOT_UK_COMPILED=0``), and the Python path otherwise (a controller or constraint of
+    one's own, task-space rows); both give the same log to rounding. :meth:`path` says which a
+    run takes and why; ``last_path`` which the last took.
     """
 
     def __init__(
@@ -97,7 +99,7 @@ class Simulation:
         max_error: float | None = None,
         max_task_error: float | None = None,
         max_log_bytes: float = MAX_LOG_BYTES,
-        compiled: bool = True,
+        compiled: bool | None = None,
     ):
         self.robot_name = robot_name
         self.joint_names = tuple(joint_names)
@@ -121,7 +123,10 @@ class Simulation:
         self.max_task_error = (None if max_task_error is None
                                else v.positive("max_task_error", max_task_error))  # fmt: skip
         self.max_log_bytes = v.positive("max_log_bytes", max_log_bytes)
-        # the fast path where every part has a compiled form (cobot_uk.simulation.compiled)
+        # the fast path where every part has a compiled form (cobot_uk.simulation.compiled);
+        # None: unless the environment sets COBOT_UK_COMPILED=0 (every run on the Python path)
+        if compiled is None:
+            compiled = os.environ.get("COBOT_UK_COMPILED", "1").strip() != "0"
         self.compiled = bool(compiled)
         self.last_path = ""  # the path the last run took: "compiled" or "python"
         if abs(plant.timestep * plant.substeps - self.dt) > 1e-12:
