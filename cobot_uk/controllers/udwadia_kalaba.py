@@ -323,6 +323,34 @@ class UdwadiaKalabaController(Controller):
         return sizes
 
 
+@numba.njit(cache=True, inline="always")
+def _robust_terms(settings, direction, rho_norm, iota, pitilde, p2, p3, Pi_out, tau):
+    """p2 and p3 along ``direction`` (``Mbar A^T (A A^T)^-1 P^-1 rho``) added to ``tau``, the
+    bound Pi (eq. 31), gamma (eq. 32) and eq. 36 over one period: the part of
+    :meth:`UdwadiaKalabaController.compute` both compiled steps share."""
+    eta, eta1, eta2, decay, epsilon, slope = (settings[0], settings[1], settings[2],
+                                              settings[3], settings[4], settings[5])  # fmt: skip
+    use_p2, use_p3 = settings[6] != 0.0, settings[7] != 0.0
+    scale_p2 = eta if use_p2 else 0.0
+    scale_p3 = 0.0
+    if use_p3:
+        Pi = 0.0
+        for i in range(iota.shape[0]):
+            Pi += iota[i] * pitilde[i]
+        Pi_out[0] = Pi
+        phi_norm = rho_norm * Pi  # ||Phi||, Phi = rho Pi (eq. 33)
+        eps = epsilon if slope == 0.0 else max(epsilon, Pi * Pi / slope)
+        gamma = 1.0 / phi_norm if phi_norm > eps else 1.0 / eps  # eq. 32
+        scale_p3 = gamma * Pi * Pi  # p3 = -direction gamma Pi^2 (eq. 35)
+        forcing = eta1 * rho_norm / eta2  # eq. 36, exact over dt with the forcing held
+        for i in range(iota.shape[0]):
+            iota[i] = iota[i] * decay + forcing * (1.0 - decay) * pitilde[i]
+    for j in range(direction.shape[0]):
+        p2[j] = direction[j] * -scale_p2
+        p3[j] = direction[j] * -scale_p3
+        tau[j] = tau[j] + p2[j] + p3[j]
+
+
 @numba.njit(cache=True)
 def _uk_joint_law(
     k,
@@ -355,8 +383,6 @@ def _uk_joint_law(
     ``b = qdot_d - kappa (q - q_d)``, ``c = db/dt``) at step ``k``, compiled: the same
     arithmetic as the Python path (``settings``: eta, eta1, eta2, the leakage's decay over one
     period, epsilon, the boundary layer's slope (0: the paper's boundary), use p2, use p3)."""
-    eta, eta1, eta2, decay, epsilon, slope = (settings[0], settings[1], settings[2],
-                                              settings[3], settings[4], settings[5])  # fmt: skip
     use_p2, use_p3 = settings[6] != 0.0, settings[7] != 0.0
     n = q.shape[0]
     b, c, rho, direction = scratch[0], scratch[1], scratch[2], scratch[3]
@@ -379,24 +405,7 @@ def _uk_joint_law(
         for j in range(n):
             c[j] = Pinv[j] * rho[j]  # c is free now: P^-1 rho
         matvec(M, c, direction)
-        scale_p2 = eta if use_p2 else 0.0
-        scale_p3 = 0.0
-        if use_p3:
-            Pi = 0.0
-            for i in range(iota.shape[0]):
-                Pi += iota[i] * pitilde[i]
-            Pi_out[0] = Pi
-            phi_norm = rho_norm * Pi
-            eps = epsilon if slope == 0.0 else max(epsilon, Pi * Pi / slope)
-            gamma = 1.0 / phi_norm if phi_norm > eps else 1.0 / eps
-            scale_p3 = gamma * Pi * Pi
-            forcing = eta1 * rho_norm / eta2
-            for i in range(iota.shape[0]):
-                iota[i] = iota[i] * decay + forcing * (1.0 - decay) * pitilde[i]
-        for j in range(n):
-            p2[j] = direction[j] * -scale_p2
-            p3[j] = direction[j] * -scale_p3
-            tau[j] = tau[j] + p2[j] + p3[j]
+        _robust_terms(settings, direction, rho_norm, iota, pitilde, p2, p3, Pi_out, tau)
     for i in range(iota.shape[0]):
         iota_log[k, i] = iota[i]
     for j in range(n):
@@ -444,8 +453,6 @@ def _uk_rows_step(
     (``posture`` 0: none; 1: ``a = kp (q_rest - q) - kd qdot``, ``posture_gains = (kp, kd)``;
     2: ``a`` as given); ``work`` scratch of :func:`rows_work_size` numbers (no allocation per
     step). Returns ``(sigma_min, condition, damped)`` of ``A Mbar^-1 A^T``."""
-    eta, eta1, eta2, decay, epsilon, slope = (settings[0], settings[1], settings[2],
-                                              settings[3], settings[4], settings[5])  # fmt: skip
     use_p2, use_p3 = settings[6] != 0.0, settings[7] != 0.0
     m, n = A.shape
     rho2, speed2 = 0.0, 0.0
@@ -516,24 +523,7 @@ def _uk_rows_step(
                 s += A[i, j] * x[i]
             Atw[j] = s
         matvec(M, Atw, direction)
-        scale_p2 = eta if use_p2 else 0.0
-        scale_p3 = 0.0
-        if use_p3:
-            Pi = 0.0
-            for i in range(iota.shape[0]):
-                Pi += iota[i] * pitilde[i]
-            Pi_out[0] = Pi
-            phi_norm = rho_norm * Pi
-            eps = epsilon if slope == 0.0 else max(epsilon, Pi * Pi / slope)
-            gamma = 1.0 / phi_norm if phi_norm > eps else 1.0 / eps
-            scale_p3 = gamma * Pi * Pi
-            forcing = eta1 * rho_norm / eta2
-            for i in range(iota.shape[0]):
-                iota[i] = iota[i] * decay + forcing * (1.0 - decay) * pitilde[i]
-        for j in range(n):
-            p2[j] = direction[j] * -scale_p2
-            p3[j] = direction[j] * -scale_p3
-            tau[j] = tau[j] + p2[j] + p3[j]
+        _robust_terms(settings, direction, rho_norm, iota, pitilde, p2, p3, Pi_out, tau)
     if posture:  # Mbar a - A^T S^-1 A a, S = A Mbar^-1 A^T as factored for p1
         if posture == 1:
             for j in range(n):
