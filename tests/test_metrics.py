@@ -197,3 +197,21 @@ def test_step_metrics_from_a_non_zero_start_with_exact_thresholds():
     assert s.rise_time_s == pytest.approx(0.003 - 0.001)
     assert s.settling_time_s == pytest.approx(0.005)  # last excursion (1.1) at sample 4
     assert s.overshoot_pct == pytest.approx(10.0)
+
+
+def test_an_end_effector_run_stopped_before_its_first_step_has_nan_metrics_not_an_error():
+    """A task-space run that diverges at step 0 (the start beyond max_task_error) keeps no row;
+    its metrics are NaN (null in metrics.json), per row as well."""
+    import math
+
+    from cobot_uk.analysis.metrics import tracking_metrics
+    from cobot_uk.scenario import build_simulation
+    from cobot_uk.scenario.defaults import default_scenario
+
+    sim = build_simulation(default_scenario("panda", "circle"), "uk-arc")
+    empty = sim.run(0.01).truncated(0, "stopped at step 0")
+    m = tracking_metrics(empty)
+    assert not m.completed and m.duration_s == 0.0
+    assert math.isnan(m.rms_error) and math.isnan(m.max_error)
+    assert len(m.per_joint_max_error) == len(empty.task.units)
+    assert all(math.isnan(x) for x in m.per_joint_rms_error + m.per_joint_max_error)

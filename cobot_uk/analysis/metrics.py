@@ -132,8 +132,12 @@ def task_metrics(result: RunResult) -> TrackingMetrics:
         steady_error=p[2],
         rms_current_A=_finite(np.sqrt(np.mean(cur**2))) if n_steps else float("nan"),
         current_tv_A_per_s=_finite(float(np.mean(tv))),
-        per_joint_rms_error=tuple(float(x) for x in np.sqrt(np.mean(rows**2, axis=0))),
-        per_joint_max_error=tuple(float(x) for x in np.abs(rows).max(axis=0)),
+        per_joint_rms_error=tuple(float(x) for x in np.sqrt(np.mean(rows**2, axis=0)))
+        if n_steps
+        else (float("nan"),) * len(units),
+        per_joint_max_error=tuple(float(x) for x in np.abs(rows).max(axis=0))
+        if n_steps
+        else (float("nan"),) * len(units),  # a run stopped before its first step finished
         completed=result.completed,
         duration_s=float(duration),
         extra=extra,
