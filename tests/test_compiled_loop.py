@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from cobot_uk.actuators.friction import StribeckFriction
-from cobot_uk.controllers import CONTROLLERS
+from cobot_uk.controllers import CONTROLLERS, Controller, Gains
 from cobot_uk.controllers.compiled import CompiledLaw
 from cobot_uk.controllers.pid import PIDController
 from cobot_uk.controllers.udwadia_kalaba import UdwadiaKalabaController
@@ -197,6 +197,17 @@ class SlowerBound(UdwadiaKalabaController):
         return self._pitilde
 
 
+class HoldStill(Controller):
+    """Gravity and friction compensation, no compiled law (a user's plain controller)."""
+
+    name = "hold-still"
+    Gains = Gains
+
+    def compute(self, state, t, task):
+        self._tau[:] = state.G + state.F
+        return self._tau
+
+
 class MyFriction(StribeckFriction):
     def evaluate(self, qdot, qddot, torque, slope):
         super().evaluate(qdot, qddot, torque, slope)
@@ -205,17 +216,27 @@ class MyFriction(StribeckFriction):
 def test_what_has_no_compiled_form_runs_on_the_python_path_and_says_why():
     sim = _sim("panda", "pid")
     sim.controller = MyPID(sim.controller.context, sim.controller.gains)
-    assert sim.path()[0] == "compiled"  # the class has a law, but it no longer reproduces compute
+    path, why = sim.path()  # the class inherits a law, but it no longer reproduces compute
+    assert path == "python" and "redefines a method its compiled law reproduces" in why
     sim.run(0.01)
     assert sim.last_path == "python"
 
     sim = _sim("panda", "uk-arc")
     sim.controller = SlowerBound(sim.controller.context, sim.controller.gains)
+    assert sim.path()[0] == "python"
     sim.run(0.01)
     assert sim.last_path == "python"
 
     sim = _sim("panda", "pid")
     sim.controller.compute = lambda state, t, task: np.zeros(7)  # replaced on the object
+    assert sim.path()[0] == "python"
+    sim.run(0.01)
+    assert sim.last_path == "python"
+
+    sim = _sim("panda", "pid")
+    sim.controller = HoldStill(sim.controller.context)  # a plain Python controller
+    path, why = sim.path()
+    assert path == "python" and "gives no compiled law" in why
     sim.run(0.01)
     assert sim.last_path == "python"
 

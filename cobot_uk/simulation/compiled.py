@@ -37,6 +37,7 @@ import pinocchio as pin
 from cobot_uk.actuators.joint_module import JointModuleActuator, step_compiled
 from cobot_uk.constraints.base import check_constraint
 from cobot_uk.constraints.joint_trajectory import JointTrajectoryConstraint
+from cobot_uk.controllers.base import Controller
 from cobot_uk.controllers.compiled import LoopBuffers
 from cobot_uk.controllers.compiled import entry_point as _entry
 from cobot_uk.dynamics import model as nominal
@@ -63,8 +64,12 @@ def why_not_compiled(sim) -> str | None:
         return "the plant takes several substeps or its friction model has no compiled form"
     if nominal.compiled_args(sim.model) is None:
         return "the nominal model computes frames, reorders joints or has its own friction"
-    if "compiled_law" not in {n for c in type(sim.controller).__mro__ for n in vars(c)}:
-        return f"controller {sim.controller.name!r} gives no compiled law"
+    ctrl = sim.controller
+    if type(ctrl).compiled_law is Controller.compiled_law:
+        return f"controller {ctrl.name!r} gives no compiled law (its compute runs)"
+    if not ctrl.reproduced_by_compiled_law():
+        return (f"controller {ctrl.name!r} redefines a method its compiled law reproduces "
+                f"({', '.join(ctrl.compiled_reproduces)})")  # fmt: skip
     return None
 
 
