@@ -557,3 +557,22 @@ def test_the_environment_can_put_every_run_on_the_python_path(monkeypatch):
     assert sim.path() == ("python", "compiled = False")
     monkeypatch.setenv("COBOT_UK_COMPILED", "1")
     assert _sim("panda", "pid").path()[0] == "compiled"
+
+
+def test_a_task_space_run_repeats_exactly_and_follows_new_gains():
+    """The compiled task step starts every run alike (eigenvectors from the identity) and
+    reads the gains as they are when the run starts."""
+    sim = _sim("panda", "uk-arc", task="circle")
+    a, b = sim.run(0.2), sim.run(0.2)
+    assert np.array_equal(a.tau_cmd, b.tau_cmd) and np.array_equal(a.q, b.q)
+    from dataclasses import replace
+
+    sim.controller.gains = replace(sim.controller.gains, eta=2.0 * sim.controller.gains.eta)
+    fast = sim.run(0.2)
+    slow_ctrl = type(sim.controller)(sim.controller.context, sim.controller.gains)
+    slow_ctrl._fast = False
+    sim.controller, kept = slow_ctrl, sim.controller
+    slow = sim.run(0.2)
+    _assert_same(fast, slow)
+    assert not np.allclose(fast.tau_cmd, a.tau_cmd)  # the new gain acted
+    sim.controller = kept

@@ -150,6 +150,9 @@ class UdwadiaKalabaController(Controller):
         self.iota[:] = self.iota0
         self._sigma[0] = math.nan
         self._warned = False
+        # the compiled task step's arrays afresh: its settings from the gains as they are now,
+        # its eigenvectors from the identity (every run starts alike)
+        self._compiled_rows = None
 
     def _row_weights(self, m: int) -> np.ndarray:
         """``P^-1`` as an array of the task's ``m`` rows."""
