@@ -576,3 +576,97 @@ def test_a_task_space_run_repeats_exactly_and_follows_new_gains():
     _assert_same(fast, slow)
     assert not np.allclose(fast.tau_cmd, a.tau_cmd)  # the new gain acted
     sim.controller = kept
+
+
+# What a review found the compiled path could take differently from the Python path: each now
+# gives the Python path's run (or falls back to it, saying why).
+
+
+def _both_alike(sim, duration=0.2):
+    fast, slow = _both(sim, duration) if sim.path()[0] == "compiled" else (None, None)
+    if fast is None:
+        sim.compiled = True
+        fast = sim.run(duration)
+        assert sim.last_path == "python"
+        sim.compiled = False
+        slow = sim.run(duration)
+    _assert_same(fast, slow)
+    return fast
+
+
+def test_a_friction_flag_changed_after_construction_reaches_both_paths():
+    sim = _sim("panda", "uk-arc")
+    with_reversal = sim.run(0.3)
+    sim.plant.friction.velocity_reversal = False
+    without = _both_alike(sim, 0.3)
+    assert np.abs(without.friction - with_reversal.friction).max() > 1e-3
+
+
+def test_friction_evaluate_set_on_the_object_falls_back():
+    sim = _sim("panda", "pid")
+    base = sim.plant.friction.evaluate
+    sim.plant.friction.evaluate = lambda v, a, t, s: (base(v, a, t, s), t.__imul__(3.0))
+    path, why = sim.path()
+    assert path == "python" and "friction" in why
+
+
+class ShiftedSine(SineTrajectory):
+    def _fill(self, t, q, qd, qdd):
+        super()._fill(t, q, qd, qdd)
+        q += 0.05
+
+
+def test_a_trajectory_that_redefines_fill_below_its_sample_falls_back():
+    sim = _sim("panda", "pid")
+    old = sim.task.trajectory
+    sim.task.trajectory = ShiftedSine(old.center, old.amplitude, old.period, old.phase)
+    path, why = sim.path()
+    assert path == "python" and "redefines _fill" in why
+    r = sim.run(0.05)
+    assert np.allclose(r.q_ref[10], old.evaluate(0.01).q + 0.05)
+
+
+def test_the_task_step_follows_the_state_it_is_given():
+    sim = _sim("panda", "uk-p1", task="circle")
+    ctrl, task = sim.controller, sim.task
+    other = build_simulation(default_scenario("panda", "circle"), "uk-p1").model
+    s1 = sim.model.update(sim.q0, np.zeros(7), 0.0)
+    ctrl.compute(s1, 0.0, task)
+    s2 = other.update(sim.q0 + 0.2, np.full(7, 0.1), 0.0)
+    got = ctrl.compute(s2, 0.0, task).copy()
+    ctrl.reset()
+    assert np.allclose(got, ctrl.compute(s2, 0.0, task), rtol=1e-12, atol=1e-12)
+
+
+def test_a_method_set_on_the_object_between_runs_acts_on_task_rows():
+    sim = _sim("panda", "uk-arc", task="circle")
+    r0 = sim.run(0.2)
+    sim.controller.boundary = lambda Pi: 100.0
+    r1 = sim.run(0.2)
+    assert not np.allclose(r0.tau_cmd, r1.tau_cmd)
+
+
+def test_a_gain_set_to_a_number_runs_on_the_python_path():
+    sim = _sim("joint_module", "pid")
+    sim.controller.kp = 300.0  # the Python path takes a number; the kernels an array
+    sim.compiled = True
+    fast = sim.run(0.1)
+    assert sim.last_path == "python"
+    sim.compiled = False
+    _assert_same(fast, sim.run(0.1))
+
+
+class DeclinesEverything(PIDController):
+    name = "declines"
+
+    def compiled_law(self, task, buffers, diagnostics):
+        return None
+
+
+def test_path_knows_a_law_that_declines_the_task():
+    sim = _sim("panda", "pid")
+    sim.controller = DeclinesEverything(sim.controller.context, sim.controller.gains)
+    path, why = sim.path()
+    assert path == "python" and "no compiled law for this task" in why
+    sim.run(0.01)
+    assert sim.last_path == "python"

@@ -49,3 +49,18 @@ def test_the_cache_is_emptied_when_the_source_changes(tmp_path):
     assert not kernel_cache.check(pkg, stamp) and kernel.exists()  # same source: kept
     (pkg / "a.py").write_text("x = 2\n")  # an edit of any file
     assert kernel_cache.check(pkg, stamp) and not kernel.exists()
+
+
+def test_a_custom_numba_cache_dir_is_emptied_too(tmp_path, monkeypatch):
+    from numba.core.caching import _CacheLocator
+
+    pkg, cache = tmp_path / "pkg", tmp_path / "numba-cache"
+    (pkg / "__pycache__").mkdir(parents=True)
+    (pkg / "a.py").write_text("x = 1\n")
+    folder = cache / _CacheLocator.get_suitable_cache_subpath(str(pkg / "a.py"))
+    folder.mkdir(parents=True)
+    kernel = folder / "a.f-1.py311.nbi"
+    kernel.write_text("cached")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(cache))
+    assert kernel_cache.check(pkg, pkg / "__pycache__" / "kernels.stamp")
+    assert not kernel.exists()

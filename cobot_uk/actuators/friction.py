@@ -111,15 +111,16 @@ class FrictionModel(ABC):
         """``(kind, parameters (8, n), velocity reversal)`` for :func:`evaluate_compiled`, or
         ``None`` where the model has no compiled form (a subclass that redefines
         :meth:`evaluate` without setting its own ``compiled_kind``)."""
-        if self.compiled_kind is None or "evaluate" in _own_methods(type(self), self._base):
+        if (self.compiled_kind is None or "evaluate" in vars(self)
+                or "evaluate" in _own_methods(type(self), self._base)):  # fmt: skip
             return None
         z = np.zeros(self.n)
         rows = [getattr(self, name, z) for name in ("f_c", "f_s", "f_v", "qdot_s", "smoothing",
                                                    "l", "k", "b")]  # fmt: skip
-        return self.compiled_kind, np.ascontiguousarray(np.vstack(rows)), self._reversal_on
+        reversal = bool(getattr(self, "velocity_reversal", False))  # read now, as evaluate does
+        return self.compiled_kind, np.ascontiguousarray(np.vstack(rows), dtype=float), reversal
 
     _base: type | None = None  # the class whose evaluate the compiled kind reproduces
-    _reversal_on = False
 
     @abstractmethod
     def evaluate(
@@ -200,7 +201,6 @@ class StribeckFriction(FrictionModel):
         self.k = np.array([x.k for x in self.params])
         self.b = np.array([x.b for x in self.params])
         self.velocity_reversal = bool(velocity_reversal)
-        self._reversal_on = self.velocity_reversal
 
     def evaluate(self, qdot, qddot, torque, slope) -> None:
         use = self.velocity_reversal and qddot is not None

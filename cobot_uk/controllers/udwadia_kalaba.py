@@ -151,8 +151,10 @@ class UdwadiaKalabaController(Controller):
         self._sigma[0] = math.nan
         self._warned = False
         # the compiled task step's arrays afresh: its settings from the gains as they are now,
-        # its eigenvectors from the identity (every run starts alike)
+        # its eigenvectors from the identity (every run starts alike); and whether it still
+        # reproduces this object's methods (one may have been set on the object since)
         self._compiled_rows = None
+        self._fast = self.reproduced_by_compiled_law()
 
     def _row_weights(self, m: int) -> np.ndarray:
         """``P^-1`` as an array of the task's ``m`` rows."""
@@ -252,7 +254,7 @@ class UdwadiaKalabaController(Controller):
         the same terms as :meth:`constraint_force`, :meth:`_correction_direction` and the
         posture, to rounding."""
         m, posture = len(b), task.posture
-        key = (m, posture)
+        key = (m, posture, state)  # the kernel's arguments are this state's own arrays
         if self._compiled_rows is None or self._compiled_rows[0] != key:
             self._compiled_rows = (key, self._rows_arrays(m, posture, state, A, b, c))
         call, args, a, mode = self._compiled_rows[1]

@@ -64,12 +64,42 @@ def why_not_compiled(sim) -> str | None:
         return "the plant takes several substeps or its friction model has no compiled form"
     if nominal.compiled_args(sim.model) is None:
         return "the nominal model computes frames, reorders joints or has its own friction"
+    why = _trajectory_sampled_alike(task.trajectory)
+    if why:
+        return why
     ctrl = sim.controller
     if type(ctrl).compiled_law is Controller.compiled_law:
         return f"controller {ctrl.name!r} gives no compiled law (its compute runs)"
     if not ctrl.reproduced_by_compiled_law():
         return (f"controller {ctrl.name!r} redefines a method its compiled law reproduces "
                 f"({', '.join(ctrl.compiled_reproduces)})")  # fmt: skip
+    n = sim.model.n  # the law may still decline the task: ask it, with arrays of the run's shapes
+    probe = LoopBuffers(*(np.zeros((1, n)),) * 3, *(np.zeros(n),) * 2, np.zeros((n, n)),
+                        *(np.zeros(n),) * 3)  # fmt: skip
+    sizes = ctrl.diagnostic_sizes(task)
+    if ctrl.compiled_law(task, probe, {k: np.zeros((1, m)) for k, m in sizes.items()}) is None:
+        return f"controller {ctrl.name!r} gives no compiled law for this task"
+    return None
+
+
+def _trajectory_sampled_alike(trajectory) -> str | None:
+    """Why ``trajectory.sample`` (which the compiled path uses for the whole run) might not be
+    what ``evaluate`` gives at each step (``None``: it is): a class that redefines ``_fill``
+    or ``evaluate`` below the one whose ``sample`` it inherits, or methods set on the object."""
+    from cobot_uk.trajectories.base import Trajectory
+
+    if any(name in vars(trajectory) for name in ("_fill", "evaluate", "sample")):
+        return "the trajectory has methods of its own set on the object"
+    mro = type(trajectory).__mro__
+    owner = next(c for c in mro if "sample" in vars(c))
+    for name in ("_fill", "evaluate"):
+        defined = next(c for c in mro if name in vars(c))
+        if owner is Trajectory:  # the base's sample calls _fill: evaluate must be the base's
+            if name == "evaluate" and defined is not Trajectory:
+                return f"the trajectory {type(trajectory).__name__} redefines evaluate"
+        elif defined is not owner and issubclass(defined, owner):
+            return (f"the trajectory {type(trajectory).__name__} redefines {name} below the "
+                    f"sample it inherits")  # fmt: skip
     return None
 
 
@@ -91,10 +121,15 @@ def compiled_law(sim, log, steps: int):
 def run_compiled(sim, log, steps: int, progress) -> bool:
     """Fill ``log`` with ``steps`` control steps of ``sim`` (reset already), as the Python
     path does, and return True; raise what it raises, with the log of the finished steps.
-    False, having run no step, where the controller gives no compiled law for the task."""
+    False, having run no step, where the controller gives no compiled law for the task or an
+    argument has a type the kernels do not take (a gain set to a number, say): the Python path
+    then runs it."""
     plant, model, sensors, actuator = sim.plant, sim.model, sim.sensors, sim.actuator
     dt, task, state = sim.dt, sim.task, model.state
-    compiled = compiled_law(sim, log, steps)
+    try:
+        compiled = compiled_law(sim, log, steps)
+    except numba.core.errors.TypingError:
+        return False
     if compiled is None:
         return False
     law, law_args, ref = compiled
@@ -121,8 +156,11 @@ def run_compiled(sim, log, steps: int, progress) -> bool:
                     *actuator.compiled_args())  # fmt: skip
     every = max(1, steps // 100)
     crba, nle, mj_step = pin.crba, pin.nonLinearEffects, mujoco.mj_step
-    sense, actuate = _entry(_sense, (0, *sense_args)), _entry(_actuate, (0, *actuate_args))
-    terms = _entry(nominal.terms_compiled, (M_pin, nle_pin, state.M, state.h, state.chol))
+    try:  # compiled (or loaded) before the first step, so a type the kernels refuse runs no step
+        sense, actuate = _entry(_sense, (0, *sense_args)), _entry(_actuate, (0, *actuate_args))
+        terms = _entry(nominal.terms_compiled, (M_pin, nle_pin, state.M, state.h, state.chol))
+    except numba.core.errors.TypingError:
+        return False
     q, qdot, M, h, chol = state.q, state.qdot, state.M, state.h, state.chol
     k = 0
     try:
