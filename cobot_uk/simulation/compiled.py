@@ -51,6 +51,35 @@ OK, NON_FINITE, TOO_FAST, TOO_FAR, RUNAWAY = 0, 1, 2, 3, 4  # what a step's chec
 PROGRESS = 0.9
 
 
+@numba.njit(cache=True)
+def state_fault_compiled(q, qdot, q_ref, max_speed, bound):  # pragma: no cover - compiled
+    """The state's checks of a step, on both paths: ``(OK | NON_FINITE | TOO_FAST (a speed
+    beyond max_speed) | TOO_FAR (an error beyond bound), the joint)``."""
+    for j in range(q.shape[0]):
+        if not (math.isfinite(q[j]) and math.isfinite(qdot[j])):
+            return NON_FINITE, j
+    for j in range(q.shape[0]):
+        if abs(qdot[j]) > max_speed:
+            return TOO_FAST, j
+    for j in range(q.shape[0]):
+        if abs(q_ref[j] - q[j]) > bound:
+            return TOO_FAR, j
+    return OK, -1
+
+
+@numba.njit(cache=True)
+def command_fault_compiled(tau, over_limit):  # pragma: no cover - compiled
+    """The command's check of a step, on both paths: -1 a non-finite command, 1 a joint's
+    command beyond ``over_limit``, else 0."""
+    beyond = 0
+    for j in range(tau.shape[0]):
+        if not math.isfinite(tau[j]):
+            return -1
+        if abs(tau[j]) > over_limit[j]:
+            beyond = 1
+    return beyond
+
+
 def why_not_compiled(sim) -> str | None:
     """Why ``sim`` runs on the Python path (``None``: it runs compiled)."""
     task = sim.task
@@ -167,7 +196,7 @@ def run_compiled(sim, log, steps: int, progress) -> bool:
         for k in range(steps):
             found, j = sense(k, *sense_args)
             if found:
-                raise _state_fault(sim, log, k, found, j, bound)
+                raise state_error(sim, log, k, found, j, bound)
             crba(pm, pd, q)
             nle(pm, pd, q, qdot)
             if not terms(M_pin, nle_pin, M, h, chol):
@@ -176,7 +205,7 @@ def run_compiled(sim, log, steps: int, progress) -> bool:
             law(k, *law_args)
             found, j = actuate(k, *actuate_args)
             if found:
-                raise _command_fault(sim, log, k, found, j, tau, over_limit, fault)
+                raise _command_error(sim, log, k, found, j, tau, over_limit, fault)
             mj_step(m, d)
             if progress is not None and k % every == 0:
                 progress(k / steps)
@@ -191,7 +220,9 @@ def run_compiled(sim, log, steps: int, progress) -> bool:
     return True
 
 
-def _state_fault(sim, log, k, found, j, bound):
+def state_error(sim, log, k, found, j, bound):
+    """The divergence error of a state check that found something at step ``k`` (both paths;
+    the log's row ``k`` holds the state)."""
     q, qdot, t = log.q[k], log.qdot[k], k * sim.dt
     if found == NON_FINITE:
         return sim._diverged(log, k, t, f"the joint state became non-finite: q={q}, qdot={qdot}")
@@ -204,7 +235,7 @@ def _state_fault(sim, log, k, found, j, bound):
     return sim._diverged(log, k, t, what)
 
 
-def _command_fault(sim, log, k, found, j, tau, over_limit, fault):
+def _command_error(sim, log, k, found, j, tau, over_limit, fault):
     t = k * sim.dt
     if found == NON_FINITE:
         return sim._diverged(log, k, t, f"the torque command became non-finite: {tau}")
@@ -267,15 +298,9 @@ def _sense(
     for j in range(n):
         q[j] = qpos[qadr[j]]
         qdot[j] = qvel[dadr[j]]
-    for j in range(n):
-        if not (math.isfinite(q[j]) and math.isfinite(qdot[j])):
-            return NON_FINITE, j
-    for j in range(n):
-        if abs(qdot[j]) > max_speed:
-            return TOO_FAST, j
-    for j in range(n):
-        if abs(q_ref[k, j] - q[j]) > bound:
-            return TOO_FAR, j
+    found, j = state_fault_compiled(q, qdot, q_ref[k], max_speed, bound)
+    if found:
+        return found, j
     measure_compiled(q, qdot, ideal, quantise, quantum, offset, alpha, dt, q_prev, q_meas,
                      qdot_est)  # fmt: skip
     state_q[:] = q_meas
@@ -329,12 +354,9 @@ def _actuate(
 ):  # pragma: no cover - compiled
     """Step ``k`` from the command on: (what the checks found, the joint)."""
     n = tau.shape[0]
-    beyond = False
-    for j in range(n):
-        if not math.isfinite(tau[j]):
-            return NON_FINITE, j
-        if abs(tau[j]) > over_limit[j]:
-            beyond = True
+    beyond = command_fault_compiled(tau, over_limit)
+    if beyond < 0:
+        return NON_FINITE, -1
     if beyond:  # a runaway: beyond the limit for fault_steps without the error falling
         fault[0] += 1.0
         if fault[0] == 1.0:

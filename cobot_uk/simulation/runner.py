@@ -6,7 +6,6 @@ import math
 import os
 from collections.abc import Callable
 
-import numba
 import numpy as np
 
 from cobot_uk import validation as v
@@ -16,39 +15,19 @@ from cobot_uk.controllers.base import Controller
 from cobot_uk.dynamics.model import NominalModel
 from cobot_uk.errors import SimulationDivergedError
 from cobot_uk.sensors.encoder import Encoders
-from cobot_uk.simulation.compiled import PROGRESS, run_compiled, why_not_compiled
+from cobot_uk.simulation.compiled import (
+    PROGRESS,
+    command_fault_compiled,
+    run_compiled,
+    state_error,
+    state_fault_compiled,
+    why_not_compiled,
+)
 from cobot_uk.simulation.measurement import TaskMeasurement
 from cobot_uk.simulation.plant import MujocoPlant
 from cobot_uk.simulation.result import RunResult
 
 MAX_LOG_BYTES = 4e9  # the largest log a run may allocate [bytes]
-
-
-@numba.njit(cache=True)
-def _state_fault(q, qdot, q_ref, max_speed, bound):  # pragma: no cover - compiled
-    """(0 fine | 1 non-finite | 2 a speed beyond max_speed | 3 an error beyond bound, joint)."""
-    for j in range(q.shape[0]):
-        if not (math.isfinite(q[j]) and math.isfinite(qdot[j])):
-            return 1, j
-    for j in range(q.shape[0]):
-        if abs(qdot[j]) > max_speed:
-            return 2, j
-    for j in range(q.shape[0]):
-        if abs(q_ref[j] - q[j]) > bound:
-            return 3, j
-    return 0, -1
-
-
-@numba.njit(cache=True)
-def _command_fault(tau, over_limit):  # pragma: no cover - compiled
-    """-1 a non-finite command, 1 a joint's command beyond ``over_limit``, else 0."""
-    beyond = 0
-    for j in range(tau.shape[0]):
-        if not math.isfinite(tau[j]):
-            return -1
-        if abs(tau[j]) > over_limit[j]:
-            beyond = 1
-    return beyond
 
 
 class Simulation:
@@ -232,25 +211,11 @@ class Simulation:
                     ref = task.joint_reference(t)
                     log.q_ref[k] = ref.q
                     log.qdot_ref[k] = ref.qdot
-                # one compiled pass over the state: 0 fine, 1 non-finite, 2 speed, 3 error
-                fault, j = _state_fault(q, qdot, log.q_ref[k] if ref_check else q, max_speed,
-                                        bound if ref_check else math.inf)  # fmt: skip
-                if fault == 1:
-                    what = f"the joint state became non-finite: q={q}, qdot={qdot}"
-                    raise self._diverged(log, k, t, what)
-                if fault == 2:
-                    what = (
-                        f"joint {self.joint_names[j]!r} reached {qdot[j]:.4g} rad/s "
-                        f"(max_speed {max_speed:g})"
-                    )
-                    raise self._diverged(log, k, t, what)
-                if fault == 3:
-                    err = abs(log.q_ref[k, j] - q[j])
-                    what = (
-                        f"joint {self.joint_names[j]!r}'s tracking error {err:.4g} rad "
-                        f"exceeds max_error {bound:g} rad"
-                    )
-                    raise self._diverged(log, k, t, what)
+                # the compiled path's own checks and messages of the state
+                q_ref, limit = (log.q_ref[k], bound) if ref_check else (q, math.inf)
+                fault, j = state_fault_compiled(q, qdot, q_ref, max_speed, limit)
+                if fault:
+                    raise state_error(self, log, k, fault, j, bound)
                 if measure is not None:
                     measure.record(log.task, k, q, qdot, t)
                     if pos_rows is not None and task_bound is not None:
@@ -265,7 +230,7 @@ class Simulation:
                 if k == 0 or self.check_every_step:
                     check_constraint(task, state, t)
                 tau_cmd = ctrl.compute(state, t, task)
-                beyond = _command_fault(tau_cmd, over_limit)  # -1 non-finite, 1 beyond, 0
+                beyond = command_fault_compiled(tau_cmd, over_limit)  # -1 non-finite, 1 beyond, 0
                 if beyond < 0:
                     what = f"the torque command became non-finite: {tau_cmd}"
                     raise self._diverged(log, k, t, what)
