@@ -68,13 +68,22 @@ def model_torque(M, acc, h, F, tau):  # pragma: no cover - compiled
 
 @numba.njit(cache=True, inline="always")
 def matvec(M, x, out):  # pragma: no cover - compiled
-    """``out = M x``."""
-    n = x.shape[0]
-    for i in range(n):
+    """``out = M x`` (M of shape (len(out), len(x)))."""
+    for i in range(out.shape[0]):
         s = 0.0
-        for j in range(n):
+        for j in range(x.shape[0]):
             s += M[i, j] * x[j]
         out[i] = s
+
+
+@numba.njit(cache=True, inline="always")
+def matvec_transposed(A, x, out):  # pragma: no cover - compiled
+    """``out = A^T x`` (A of shape (len(x), len(out)))."""
+    for j in range(out.shape[0]):
+        s = 0.0
+        for i in range(x.shape[0]):
+            s += A[i, j] * x[i]
+        out[j] = s
 
 
 @numba.njit(cache=True, inline="always")

@@ -37,7 +37,13 @@ from cobot_uk import validation as v
 from cobot_uk.constraints.base import Constraint
 from cobot_uk.constraints.posture import Posture
 from cobot_uk.controllers.base import Controller, ControllerContext, Gains, check_gain
-from cobot_uk.controllers.compiled import CompiledLaw, LoopBuffers, entry_point, matvec
+from cobot_uk.controllers.compiled import (
+    CompiledLaw,
+    LoopBuffers,
+    entry_point,
+    matvec,
+    matvec_transposed,
+)
 from cobot_uk.controllers.damping import (
     DampedInverse,
     damped_factor,
@@ -461,11 +467,9 @@ def _uk_rows_step(
     use_p2, use_p3 = settings[6] != 0.0, settings[7] != 0.0
     m, n = A.shape
     rho2, speed2 = 0.0, 0.0
+    matvec(A, qdot, rho)  # A qdot, then rho = A qdot - b
     for i in range(m):
-        s = 0.0
-        for j in range(n):
-            s += A[i, j] * qdot[j]
-        rho[i] = s - b[i]
+        rho[i] = rho[i] - b[i]
         rho2 += rho[i] * rho[i]
     # scratch: hF, A^T w, the direction, Mbar a (n each); X (n, m); S (m, m); y, x, z (m each);
     # the eigen-decomposition's m + 2 m^2
@@ -503,11 +507,7 @@ def _uk_rows_step(
             S[i, k] = s
     sigma_min, condition, damped = damped_factor(S, ratio, V, inv, eig)
     damped_solve(V, inv, y, x, z)
-    for j in range(n):
-        s = 0.0
-        for i in range(m):
-            s += A[i, j] * x[i]
-        tau[j] = s  # p1 = A^T S^-1 y
+    matvec_transposed(A, x, tau)  # p1 = A^T S^-1 y
     speed = np.sqrt(speed2)
     for i in range(pitilde.shape[0]):
         pitilde[i] = speed ** orders[i]
@@ -522,29 +522,19 @@ def _uk_rows_step(
             y[i] = Pinv[i] * rho[i]
         damped_factor(S, ratio, V2, inv2, eig)
         damped_solve(V2, inv2, y, x, z)
-        for j in range(n):
-            s = 0.0
-            for i in range(m):
-                s += A[i, j] * x[i]
-            Atw[j] = s
+        matvec_transposed(A, x, Atw)
         matvec(M, Atw, direction)
         _robust_terms(settings, direction, rho_norm, iota, pitilde, p2, p3, Pi_out, tau)
     if posture:  # Mbar a - A^T S^-1 A a, S = A Mbar^-1 A^T as factored for p1
         if posture == 1:
             for j in range(n):
                 a[j] = posture_gains[0] * (q_rest[j] - q[j]) - posture_gains[1] * qdot[j]
-        for i in range(m):
-            s = 0.0
-            for j in range(n):
-                s += A[i, j] * a[j]
-            y[i] = s
+        matvec(A, a, y)
         damped_solve(V, inv, y, x, z)
         matvec(M, a, Ma)
+        matvec_transposed(A, x, Atw)  # Atw is free again: A^T S^-1 A a
         for j in range(n):
-            s = 0.0
-            for i in range(m):
-                s += A[i, j] * x[i]
-            tau[j] += Ma[j] - s
+            tau[j] += Ma[j] - Atw[j]
     return sigma_min, condition, damped
 
 
