@@ -1,20 +1,237 @@
 """Objects named by import path, ``"package.module:Name"``: a user's controller, constraint
 or factory, from a scenario file or the command line, without editing the library. Modules
 are looked up on the Python path (``PYTHONPATH``, installed packages) and in the current
-folder."""
+folder.
+
+:func:`user_sources` names the files a user's module is made of (its own file and the modules
+of the user's own package or folder it imports), so that a result can be keyed by their
+content (:func:`sources_digest`); a module whose files changed since this process imported it
+is imported afresh by :func:`load_object`, so that a long-lived process (a notebook) never
+runs the old code under the new content's key.
+"""
 
 from __future__ import annotations
 
+import ast
+import hashlib
 import importlib
+import importlib.util
 import os
+import re
 import sys
+import sysconfig
+from pathlib import Path
 from typing import Any
 
 from cobot_uk.errors import ScenarioError
 
+# a string that names an object by import path: dotted identifiers, a colon, dotted identifiers
+_IMPORT_PATH = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*(\.[A-Za-z_]\w*)*$")
+# the library's own modules: a result is keyed by them already (the code's version)
+_LIBRARY = "cobot_uk"
+# the digest of a user module's sources when this process imported it, by module name
+_IMPORTED: dict[str, str] = {}
+_PARSED: dict[tuple[Path, int, int], list[str]] = {}  # a file's imports, by its stat
+
 
 def is_import_path(name: str) -> bool:
     return isinstance(name, str) and ":" in name
+
+
+def import_paths_in(obj: Any) -> list[str]:
+    """Every string in ``obj`` (a scenario's mapping: dicts, lists, strings) that is an import
+    path ``package.module:Name``, sorted, each once."""
+    found: set[str] = set()
+    stack = [obj]
+    while stack:
+        x = stack.pop()
+        if isinstance(x, dict):
+            stack.extend(x.values())
+        elif isinstance(x, (list, tuple)):
+            stack.extend(x)
+        elif isinstance(x, str) and _IMPORT_PATH.match(x):
+            found.add(x)
+    return sorted(found)
+
+
+def _cwd_on_path() -> None:
+    if os.getcwd() not in sys.path and "" not in sys.path:  # as `python -m` would: the
+        sys.path.append(os.getcwd())  # current folder's modules can be named too
+
+
+def _shared_root(root: Path) -> bool:
+    """A folder of installed packages or of the standard library: there only the named
+    module's own package is the user's, not its neighbours."""
+    paths = sysconfig.get_paths()
+    shared = {Path(paths[k]).resolve() for k in ("stdlib", "platstdlib", "purelib", "platlib")
+              if k in paths}  # fmt: skip
+    return root in shared or root.name in ("site-packages", "dist-packages")
+
+
+def _root_of(top: str) -> tuple[Path, Path | None] | None:
+    """The folder that holds the top-level module or package ``top``, and its file (None for a
+    namespace package); None where it is not found or is not made of files."""
+    try:
+        spec = importlib.util.find_spec(top)  # a top-level name: found, not run
+    except (ImportError, ValueError):
+        return None
+    if spec is None:
+        return None
+    if spec.submodule_search_locations:  # a package: its folder's parent holds it
+        folder = Path(next(iter(spec.submodule_search_locations))).resolve()
+        init = folder / "__init__.py"
+        return folder.parent, init if init.is_file() else None
+    if spec.origin and Path(spec.origin).is_file():
+        origin = Path(spec.origin).resolve()
+        return origin.parent, origin
+    return None
+
+
+def _module_file(root: Path, dotted: str) -> Path | None:
+    base = root.joinpath(*dotted.split("."))
+    for candidate in (base / "__init__.py", base.with_name(base.name + ".py")):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def _imported_names(tree: ast.AST, module: str, is_package: bool) -> list[str]:
+    """The dotted names a module's import statements may refer to (relative ones resolved)."""
+    package = module if is_package else module.rpartition(".")[0]
+    names = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names += [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                parts = package.split(".") if package else []
+                keep = len(parts) - (node.level - 1)
+                if keep < 1:
+                    continue  # beyond the top-level package
+                base = ".".join(parts[:keep] + ([node.module] if node.module else []))
+            else:
+                base = node.module or ""
+            if base:
+                names.append(base)
+            names += [f"{base}.{a.name}" if base else a.name for a in node.names if a.name != "*"]
+    return names
+
+
+def _sources(module_name: str) -> tuple[Path | None, list[Path]]:
+    """The folder on the Python path that holds the module, and :func:`user_sources`."""
+    top = module_name.split(".")[0]
+    if top == _LIBRARY:
+        return None, []
+    _cwd_on_path()
+    found = _root_of(top)
+    if found is None:
+        return None, []
+    root, _ = found
+    neighbours = not _shared_root(root)
+
+    def own(dotted: str) -> Path | None:
+        first = dotted.split(".")[0]
+        if first == _LIBRARY or (first != top and not neighbours):
+            return None
+        return _module_file(root, dotted)
+
+    order: list[Path] = []
+    seen: set[Path] = set()
+
+    def visit(dotted: str, path: Path) -> None:
+        if path in seen:
+            return
+        seen.add(path)
+        for name in _imports_of(path, dotted):
+            parts = name.split(".")
+            for k in range(1, len(parts) + 1):  # importing a.b.c runs a and a.b first
+                file = own(".".join(parts[:k]))
+                if file is not None:
+                    visit(".".join(parts[:k]), file)
+        order.append(path)
+
+    parts = module_name.split(".")
+    for k in range(1, len(parts) + 1):  # a submodule's packages run when it is imported
+        file = _module_file(root, ".".join(parts[:k]))
+        if file is None and len(parts) == 1 and found[1] is not None:
+            file = found[1]  # a top-level module that is not a plain .py (an extension)
+        if file is not None:
+            visit(".".join(parts[:k]), file)
+    return root, order
+
+
+def user_sources(module_name: str) -> list[Path]:
+    """The files the user's module ``module_name`` is made of: its own file and, found by
+    reading their import statements (nothing is run), every module of the user's own it
+    imports, directly or not. The user's own are the modules of its top-level package and,
+    unless that lives among installed packages, the other modules beside it (in its folder on
+    the Python path). The library (``cobot_uk``) and modules found elsewhere (installed
+    packages, the standard library) are not included, nor modules imported by
+    ``importlib.import_module`` at run time. Dependencies come before the modules that import
+    them; empty for a module not made of source files."""
+    return _sources(module_name)[1]
+
+
+def _imports_of(path: Path, dotted: str) -> list[str]:
+    """The names ``path``'s import statements refer to (cached while the file is unchanged)."""
+    if path.suffix != ".py":
+        return []
+    stat = path.stat()
+    key = (path, stat.st_mtime_ns, stat.st_size)
+    if key not in _PARSED:
+        try:
+            tree = ast.parse(path.read_bytes(), filename=str(path))
+        except (SyntaxError, ValueError):  # its import fails anyway; its bytes are hashed
+            _PARSED[key] = []
+        else:
+            _PARSED[key] = _imported_names(tree, dotted, path.name == "__init__.py")
+    return _PARSED[key]
+
+
+def _digest_files(root: Path, files: list[Path]) -> str:
+    h = hashlib.sha256()
+    for path in sorted(files):
+        h.update(path.relative_to(root).as_posix().encode())  # not where the folder lies
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def sources_digest(path: str) -> str:
+    """A hash of the source files of the module an import path (or a module name) names and of
+    the user's own modules it imports (:func:`user_sources`); ``""`` for the library's own
+    modules (the code's version covers them) and for a module not found as files."""
+    root, files = _sources(path.partition(":")[0])
+    return _digest_files(root, files) if files else ""
+
+
+def _module_names(files: list[Path]) -> list[str]:
+    by_file = {}
+    for name, module in list(sys.modules.items()):
+        file = getattr(module, "__file__", None)
+        if file:
+            by_file[Path(file).resolve()] = name
+    return [by_file[f] for f in files if f in by_file]
+
+
+def _import_fresh(module_name: str) -> Any:
+    """``module_name`` imported, afresh where its sources changed since this process imported
+    it (the user's own modules it imports first, their stale bytecode removed)."""
+    module = importlib.import_module(module_name)
+    root, files = _sources(module_name)
+    if not files:
+        return module
+    digest = _digest_files(root, files)
+    if _IMPORTED.setdefault(module_name, digest) != digest:
+        importlib.invalidate_caches()
+        for file in files:
+            cached = Path(importlib.util.cache_from_source(str(file)))
+            if cached.exists():  # an edit within the second of its bytecode could reuse it
+                cached.unlink(missing_ok=True)
+        for name in _module_names(files):
+            importlib.reload(sys.modules[name])
+        _IMPORTED[module_name] = digest
+        module = sys.modules[module_name]
+    return module
 
 
 def load_object(path: str, what: str) -> Any:
@@ -24,14 +241,17 @@ def load_object(path: str, what: str) -> Any:
     module_name, _, attr = path.partition(":")
     if not module_name or not attr:
         raise ScenarioError(f"{what} {path!r}: expected an import path 'package.module:Name'")
-    if os.getcwd() not in sys.path and "" not in sys.path:  # as `python -m` would: the
-        sys.path.append(os.getcwd())  # current folder's modules can be named too
+    _cwd_on_path()
     try:
-        module = importlib.import_module(module_name)
+        module = _import_fresh(module_name)
     except ImportError as exc:
         raise ScenarioError(
             f"{what} {path!r}: cannot import module {module_name!r} ({exc}); is it on the "
             "Python path (PYTHONPATH, or installed)?"
+        ) from exc
+    except SyntaxError as exc:  # the user's file: its line, not a traceback
+        raise ScenarioError(
+            f"{what} {path!r}: {exc.filename}, line {exc.lineno}: {exc.msg}"
         ) from exc
     obj = module
     for part in attr.split("."):

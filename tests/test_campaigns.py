@@ -2,6 +2,7 @@
 the same numbers on every backend."""
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -308,3 +309,163 @@ def test_the_resume_key_changes_with_the_module_data(tmp_path):
     text = (b / "joint_modules.toml").read_text().replace("ratio = 100.0", "ratio = 101.0", 1)
     (b / "joint_modules.toml").write_text(text)  # (the version is cached per folder: b is new)
     assert code_version(a) != code_version(b)  # a gear ratio edited: the old runs are not reused
+
+
+USER_LAW = '''"""A controller of the user's own (written by the test): PD plus gravity."""
+from dataclasses import dataclass
+
+import numpy as np
+
+from cobot_uk.controllers import Controller, Gains
+from cobot_uk.controllers.base import joint_reference
+from {pkg}.law import STIFFNESS
+
+
+@dataclass(frozen=True)
+class MyGains(Gains):
+    bandwidth: float = 20.0
+
+
+class MyPD(Controller):
+    name = "my-pd"
+    Gains = MyGains
+
+    def compute(self, state, t, task):
+        ref = joint_reference(self, task, t)
+        j, w = self.context.inertia, self.gains.bandwidth
+        damping = 2.0 * j * w * (ref.qdot - state.qdot)
+        self._tau[:] = STIFFNESS * j * w**2 * (ref.q - state.q) + damping + state.G + state.F
+        return self._tau
+'''
+
+
+def _user_package(root: Path, name: str, stiffness: float = 1.0) -> Path:
+    """A package ``name`` of the user's in ``root``: a controller module that imports a
+    helper of its own package; returns the controller's file."""
+    pkg = root / name
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "law.py").write_text(f"STIFFNESS = {stiffness!r}\n")
+    (pkg / "ctrl.py").write_text(USER_LAW.format(pkg=name))
+    return pkg / "ctrl.py"
+
+
+def _edit(path: Path, old: str, new: str) -> None:
+    """Edit a source file as a user would, its time stamp moved on (Python's bytecode cache
+    goes by the file's mtime in whole seconds and its size)."""
+    text = path.read_text()
+    assert old in text
+    path.write_text(text.replace(old, new))
+    t = path.stat().st_mtime + 2.0
+    os.utime(path, (t, t))
+
+
+def test_a_user_controller_edited_between_two_calls_has_its_runs_redone(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(tmp_path))
+    ctrl = _user_package(tmp_path, "userlab_edit")
+    spec = _spec(controllers=("userlab_edit.ctrl:MyPD", "pid"), samples=2, duration_s=0.2)
+    first = run_robustness(spec, tmp_path / "c", engine="serial")
+    assert first.ran_now == 4
+    ours = {r["plant"]: r["metrics"]["rms_error"] for r in first.records
+            if r["controller"] == spec.controllers[0]}  # fmt: skip
+    _edit(ctrl, "damping = 2.0", "damping = 3.0")  # the law's damping: its file edited
+    second = run_robustness(spec, tmp_path / "c", engine="serial")
+    assert second.ran_now == 2  # the user's controller's runs, not pid's
+    again = {r["plant"]: r["metrics"]["rms_error"] for r in second.records
+             if r["controller"] == spec.controllers[0]}  # fmt: skip
+    assert all(again[p] != ours[p] for p in ours)  # the edited law ran, not the imported one
+    _edit(tmp_path / "userlab_edit" / "law.py", "1.0", "1.5")  # a module of its own it imports
+    third = run_robustness(spec, tmp_path / "c", engine="serial")
+    assert third.ran_now == 2 and len(RunStore(tmp_path / "c").records()) == 8
+    keys = {r["key"] for r in third.records}
+    assert len(keys) == 4 and {r["controller"] for r in third.records} == set(spec.controllers)
+
+
+def test_an_unchanged_user_controller_resumes_even_when_its_file_is_touched(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(tmp_path))
+    ctrl = _user_package(tmp_path, "userlab_same")
+    spec = _spec(controllers=("userlab_same.ctrl:MyPD",), samples=2, duration_s=0.2)
+    assert run_robustness(spec, tmp_path / "c", engine="serial").ran_now == 2
+    t = ctrl.stat().st_mtime + 5.0
+    os.utime(ctrl, (t, t))  # saved again, the same text: the same code
+    again = run_robustness(spec, tmp_path / "c", engine="serial")
+    assert again.ran_now == 0 and again.complete
+    record = again.records[0]
+    assert record["gains"] == {"bandwidth": 20.0}  # the default it ran with, recorded
+    assert set(record["user_code"]) == {"userlab_same.ctrl:MyPD"}
+
+
+def test_a_run_is_keyed_by_its_controllers_effective_gains(tmp_path):
+    base = (ROOT / "scenarios" / "joint_module_sine.toml").read_text()
+    files = {}
+    for name, table in (("plain", ""), ("explicit", "bandwidth = 20.0\n"),
+                        ("changed", "bandwidth = 25.0\n")):  # fmt: skip
+        text = base.replace("[controllers.pid]\n", f"[controllers.pid]\n{table}")
+        files[name] = tmp_path / f"{name}.toml"
+        files[name].write_text(text)
+    keys = {}
+    for name, path in files.items():
+        _, _, runs = plan(_spec(scenario=str(path), controllers=("uk-arc", "pid"), samples=1))
+        keys[name] = {r.controller: r.key for r in runs}
+        pid = next(r for r in runs if r.controller == "pid")
+        assert pid.effective_gains["bandwidth"] == (25.0 if name == "changed" else 20.0)
+        assert pid.effective_gains.keys() >= {"kp", "ki", "kd", "derivative_filter_hz"}
+    assert keys["plain"] == keys["explicit"]  # the default given or not: the same run
+    assert keys["changed"]["pid"] != keys["plain"]["pid"]  # another gain: run again
+    assert keys["changed"]["uk-arc"] == keys["plain"]["uk-arc"]  # another's gain: kept
+
+
+def test_a_campaign_is_keyed_by_the_source_of_its_scenarios_constraint(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(tmp_path))
+    module = tmp_path / "userlab_height.py"
+    module.write_text((ROOT / "examples" / "custom_constraint.py").read_text())
+    text = (ROOT / "examples" / "height.toml").read_text()
+    scenario = tmp_path / "height.toml"
+    scenario.write_text(text.replace("custom_constraint:height", "userlab_height:height"))
+    spec = CampaignSpec(scenario=str(scenario), controllers=("uk-arc",), samples=1)
+    _, _, before = plan(spec)
+    assert set(before[0].user_code) == {"userlab_height:height"}
+    _, _, same = plan(spec)
+    assert same[0].key == before[0].key
+    _edit(module, "kappa=20.0", "kappa=25.0")
+    _, _, after = plan(spec)
+    assert after[0].key != before[0].key  # the constraint's file edited: not the same run
+
+
+def test_a_user_modules_sources_are_its_own_not_the_library_nor_installed(tmp_path, monkeypatch):
+    from cobot_uk.imports import import_paths_in, sources_digest, user_sources
+
+    monkeypatch.syspath_prepend(str(tmp_path))
+    pkg = tmp_path / "userlab_tree"
+    (pkg / "sub").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "sub" / "__init__.py").write_text("")
+    (pkg / "sub" / "helpers.py").write_text("K = 1\n")
+    (pkg / "unused.py").write_text("U = 1\n")
+    (tmp_path / "userlab_beside.py").write_text("B = 1\n")
+    (pkg / "ctrl.py").write_text("import numpy as np\nimport json\nimport userlab_beside\n"
+                                 "from cobot_uk.controllers import Controller\n"
+                                 "from .sub.helpers import K\n")  # fmt: skip
+    files = [p.relative_to(tmp_path).as_posix() for p in user_sources("userlab_tree.ctrl")]
+    # dependencies first, in the order imported; not numpy, json nor cobot_uk
+    assert files == ["userlab_tree/__init__.py", "userlab_beside.py",
+                     "userlab_tree/sub/__init__.py", "userlab_tree/sub/helpers.py",
+                     "userlab_tree/ctrl.py"]  # fmt: skip
+    before = sources_digest("userlab_tree.ctrl:C")
+    (pkg / "unused.py").write_text("U = 2\n")  # not imported: not part of it
+    assert sources_digest("userlab_tree.ctrl:C") == before
+    (pkg / "sub" / "helpers.py").write_text("K = 2\n")
+    assert sources_digest("userlab_tree.ctrl:C") != before
+    assert sources_digest("cobot_uk.controllers:PIDController") == ""  # the code's version
+    assert user_sources("numpy") and not any("site-packages" not in str(p)
+                                            for p in user_sources("numpy"))  # fmt: skip
+    found = import_paths_in({"task": {"constraint": "a.b:c"}, "x": ["C:/data", "pkg://u"],
+                             "name": "panda_sine#plant0"})  # fmt: skip
+    assert found == ["a.b:c"]
+
+
+def test_a_user_module_that_does_not_parse_is_named_with_its_line(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(tmp_path))
+    (tmp_path / "userlab_broken.py").write_text("x = 1\ndef f(:\n")
+    with pytest.raises(ScenarioError, match=r"userlab_broken\.py, line 2"):
+        plan(_spec(controllers=("userlab_broken:Ctrl",)))

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -21,8 +21,9 @@ from cobot_uk.campaigns.store import RunStore, code_version, run_key
 from cobot_uk.controllers import controller_class
 from cobot_uk.errors import ScenarioError
 from cobot_uk.experiments.campaign import Job, JobResult, run_campaign
+from cobot_uk.imports import import_paths_in, is_import_path, sources_digest
 from cobot_uk.scenario import Scenario, load_scenario
-from cobot_uk.scenario.build import check_payload, resolve_robot
+from cobot_uk.scenario.build import build_simulation, check_payload, resolve_robot
 from cobot_uk.scenario.defaults import default_scenario
 
 METRICS = ("rms_error", "max_error", "steady_error", "rms_current_A", "current_tv_A_per_s")
@@ -51,8 +52,10 @@ class PlannedRun:
     key: str
     plant: PlantSample
     controller: str
-    gains: dict
+    gains: dict  # as the scenario gives them (what the run is asked for)
     duration_s: float
+    effective_gains: dict = field(default_factory=dict)  # what it runs with, defaults included
+    user_code: dict = field(default_factory=dict)  # import path -> hash of its sources
 
 
 def base_scenario(spec: CampaignSpec) -> Scenario:
@@ -80,7 +83,10 @@ def resolved(spec: CampaignSpec, base: Scenario) -> CampaignSpec:
 
 def plan(spec: CampaignSpec) -> tuple[CampaignSpec, list[PlantSample], list[PlannedRun]]:
     """The campaign (robot and task from its scenario file, where it names one), its plants
-    and its runs; every name is checked and every plant's payload against the rating."""
+    and its runs; every name is checked and every plant's payload against the rating. Each
+    run's key (:func:`~cobot_uk.campaigns.store.run_key`) covers its plant, its controller's
+    effective gains, the duration, the code's version and the sources of the user's modules
+    it imports."""
     for c in spec.controllers:
         controller_class(c)
     base = base_scenario(spec)
@@ -90,12 +96,23 @@ def plan(spec: CampaignSpec) -> tuple[CampaignSpec, list[PlantSample], list[Plan
     for p in plants:
         check_payload(p.scenario, robot)
     duration = spec.duration_s or base.task.duration_s
+    # the gains each controller runs with: the same on every plant (the plants differ in the
+    # plant's tables, not in [controllers]), read off one built simulation of each
+    given = {c: dict(base.controllers.get(c, {})) for c in spec.controllers}
+    effective = {c: build_simulation(plants[0].scenario, c, given[c]).effective_gains()
+                 for c in spec.controllers}  # fmt: skip
+    # the user's modules a run imports: its controller (by import path) and the scenario's
+    scenario_code = {path: sources_digest(path) for path in import_paths_in(base.to_dict())}
+    code = {c: {**scenario_code, **({c: sources_digest(c)} if is_import_path(c) else {})}
+            for c in spec.controllers}  # fmt: skip
     runs = []
     for p in plants:
-        sc = p.scenario.to_dict()
+        # the [controllers] tables stand for the gains of every controller: a run is keyed by
+        # its own controller's effective gains instead (another's edit does not redo it)
+        sc = {k: x for k, x in p.scenario.to_dict().items() if k != "controllers"}
         for c in spec.controllers:
-            gains = dict(base.controllers.get(c, {}))
-            runs.append(PlannedRun(run_key(sc, c, gains, duration), p, c, gains, duration))
+            key = run_key(sc, c, effective[c], duration, code[c])
+            runs.append(PlannedRun(key, p, c, given[c], duration, effective[c], code[c]))
     return spec, plants, runs
 
 
@@ -144,8 +161,10 @@ def run_robustness(
     def finished(n_done: int, total: int, summary: dict) -> None:
         p = lookup[(summary["scenario"], summary["controller"])]
         record = {"key": p.key, "plant": p.plant.index, "plant_seed": p.plant.seed,
-                  "controller": p.controller, "gains": p.gains, "duration_s": p.duration_s,
-                  "code": code_version()}  # fmt: skip
+                  "controller": p.controller, "gains": p.effective_gains,
+                  "duration_s": p.duration_s, "code": code_version()}  # fmt: skip
+        if p.user_code:
+            record["user_code"] = p.user_code
         record.update({k: summary[k] for k in ("completed", "steps", "message", "metrics")})
         store.append(record)
         count[0] += 1

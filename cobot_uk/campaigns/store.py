@@ -1,8 +1,11 @@
 """The finished runs of a campaign, one JSON line each, appended as they finish.
 
-A run is keyed by a hash of what it ran: the plant's scenario, the controller, its gains, the
-duration and the code's version (a hash of the package's source), so that a resumed campaign
-redoes nothing that finished and never mixes in a run made by other code or another plant.
+A run is keyed by a hash of what it ran: the plant's scenario, the controller, the gains it ran
+with (the library's defaults included), the duration, the code's version (a hash of the
+package's source) and the source of every module of the user's that the run imports (a
+controller, a constraint factory named by import path: :func:`cobot_uk.imports.sources_digest`),
+so that a resumed campaign redoes nothing that finished and never mixes in a run made by other
+code (the library's or the user's), other gains or another plant.
 A line cut short by a kill is ignored (and said so) when the store is read back.
 """
 
@@ -15,6 +18,8 @@ import json
 import os
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 import cobot_uk
 
@@ -52,6 +57,10 @@ def code_version(models: Path | None = None) -> str:
 
 
 def _canonical(obj: Any) -> Any:
+    if isinstance(obj, np.ndarray):
+        obj = obj.tolist()
+    elif isinstance(obj, np.generic):
+        obj = obj.item()
     if isinstance(obj, dict):
         return {str(k): _canonical(v) for k, v in sorted(obj.items())}
     if isinstance(obj, (list, tuple)):
@@ -61,9 +70,14 @@ def _canonical(obj: Any) -> Any:
     return obj
 
 
-def run_key(scenario_dict: dict, controller: str, gains: dict, duration_s: float) -> str:
+def run_key(scenario_dict: dict, controller: str, gains: dict, duration_s: float,
+            user_code: dict[str, str] | None = None) -> str:  # fmt: skip
+    """The key of a run: ``gains`` are those it runs with (defaults included), ``user_code``
+    maps each import path of the user's the run imports to the hash of its sources."""
     doc = {"scenario": scenario_dict, "controller": controller, "gains": gains,
            "duration_s": duration_s, "code": code_version()}  # fmt: skip
+    if user_code:  # (absent, the key is that of a run of the library's own code alone)
+        doc["user_code"] = dict(user_code)
     text = json.dumps(_canonical(doc), sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
