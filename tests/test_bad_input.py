@@ -125,7 +125,7 @@ CASES = [
     Case(
         "payload-1e6-joint-module",
         [*JM, "--payload", "1e6"],
-        ("payload_kg", "joint1", "torque limit"),
+        ("payload_kg", "rated payload", "joint_module"),
     ),
     Case(
         "payload-1e6-panda",
@@ -353,8 +353,9 @@ CASES = [
     Case(
         "scenario-payload-1e6",
         _file(),
-        ("{scenario}", "plant.payload_kg", "joint1"),
-        GOOD_FILE + "[plant]\npayload_kg = 1e6\n",
+        ("{scenario}", "plant.payload_kg", "joint1", "torque limit"),
+        GOOD_FILE.replace("\n\n", "\nrated_payload_kg = 1e7\n\n", 1)
+        + "[plant]\npayload_kg = 1e6\n",
     ),
     Case(
         "scenario-payload-1e6-panda",
@@ -835,7 +836,7 @@ BUILD_CASES = [
         id="home-length",
     ),
     pytest.param(
-        {"plant": {"payload_kg": 1e6}},
+        {"robot": {"name": "joint_module", "rated_payload_kg": 1e7}, "plant": {"payload_kg": 1e6}},
         "pid",
         None,
         ("plant.payload_kg", "joint1"),

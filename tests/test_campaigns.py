@@ -19,6 +19,7 @@ from cobot_uk.campaigns.run import plan, run_robustness
 from cobot_uk.campaigns.spec import DEFAULTS, campaign_from_mapping
 from cobot_uk.campaigns.store import RunStore
 from cobot_uk.errors import CobotUKError, ScenarioError
+from cobot_uk.robots import ROBOTS
 from cobot_uk.scenario.build import build_simulation, resolve_robot
 from cobot_uk.scenario.defaults import default_scenario
 
@@ -26,10 +27,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _spec(**kw):
-    dist = {k: Distribution(*b) for k, b in DEFAULTS.items()}
-    dist["payload_kg"] = Distribution(0.0, 1.0)  # the bench has no maker's rating
     base = dict(robot="joint_module", task="sine", controllers=("uk-arc", "pid"), samples=4,
-                duration_s=0.5, distributions=dist)  # fmt: skip
+                duration_s=0.5)  # fmt: skip
     base.update(kw)
     return CampaignSpec(**base)
 
@@ -171,7 +170,8 @@ def test_the_cli_runs_resumes_and_refuses_another_campaign_in_the_folder(tmp_pat
     second = _cli(*common)
     assert second.returncode == 0 and "nothing to run" in second.stdout
     other = _cli(*[x if x != "panda" else "ur5" for x in common])
-    assert other.returncode == 2 and "holds another campaign (it differs in robot)" in other.stderr
+    assert other.returncode == 2
+    assert "another campaign (it differs in robot ('panda' there, 'ur5' asked))" in other.stderr
     assert len((out / "runs.jsonl").read_text().splitlines()) == 4
 
 
@@ -286,9 +286,7 @@ def test_the_scenarios_own_truth_scales_are_applied_once():
     sc = default_scenario("joint_module", "sine")
     scaled = replace(sc, plant=replace(sc.plant, friction_scale=2.0, k_t_scale=0.5))
     robot = resolve_robot(sc)
-    dist = {k: Distribution(*b) for k, b in DEFAULTS.items()}
-    dist["payload_kg"] = Distribution(0.0, 1.0)
-    plant = sample_plants(CampaignSpec(samples=1, distributions=dist), scaled, robot)[0]
+    plant = sample_plants(CampaignSpec(samples=1), scaled, robot)[0]
     sim = build_simulation(plant.scenario, "pid")
     f = plant.parameters["friction_scale.joint1"]  # recorded against the nominal module
     assert 1.0 <= f <= 3.0  # 2 x U(0.5, 1.5)
@@ -469,3 +467,51 @@ def test_a_user_module_that_does_not_parse_is_named_with_its_line(tmp_path, monk
     (tmp_path / "userlab_broken.py").write_text("x = 1\ndef f(:\n")
     with pytest.raises(ScenarioError, match=r"userlab_broken\.py, line 2"):
         plan(_spec(controllers=("userlab_broken:Ctrl",)))
+
+
+@pytest.mark.parametrize("robot", sorted(ROBOTS))
+def test_the_default_campaign_runs_on_every_shipped_robot(robot):
+    spec, plants, runs = plan(CampaignSpec(robot=robot, samples=3))
+    rated = resolve_robot(default_scenario(robot, "sine")).rated_payload_kg
+    payloads = [p.parameters["payload_kg"] for p in plants]
+    assert rated is not None and all(0.0 <= x <= rated for x in payloads)
+    assert len(runs) == 3 * len(spec.controllers)
+    if robot == "joint_module":  # the bench's loads reach 1 kg (the paper's experiments)
+        assert rated == 1.0
+
+
+def test_a_campaign_folder_grows_with_a_controller_and_reports_all_it_holds(tmp_path, capsys):
+    from cobot_uk.cli.campaign import main
+
+    def cli(*args):  # the command in this process (what a second process would do, faster)
+        code = main([*args, "--robot", "joint_module", "--out", str(out), "--no-plots",
+                     "--backend", "serial"])  # fmt: skip
+        return code, *capsys.readouterr()
+
+    out = tmp_path / "c"
+    code, _, err = cli("--duration", "0.2", "--samples", "2", "--controller", "pid")
+    assert code == 0, err
+    code, std, err = cli("--duration", "0.2", "--samples", "2", "--controllers", "pid,ctc")
+    assert code == 0, err
+    assert "extending the campaign with ctc: the finished runs of pid are kept" in err
+    assert "resuming: 2 already done" in std and err.count("] plant") == 2
+    code, std, err = cli("--duration", "0.2", "--samples", "1", "--controller", "ctc")
+    assert code == 0, err
+    assert "holds 2 plants, more than the 1 asked: all 2 are reported" in err
+    assert "also holds pid" in err and "nothing to run" in std
+    doc = json.loads((out / "summary.json").read_text())
+    assert {c: s["runs"] for c, s in doc["controllers"].items()} == {"pid": 2, "ctc": 2}
+    assert "2 plants" in (out / "summary.md").read_text().splitlines()[0]
+    assert json.loads((out / "campaign.json").read_text())["samples"] == 2
+    assert len((out / "runs.jsonl").read_text().splitlines()) == 4
+    code, _, err = cli("--duration", "0.4", "--samples", "1", "--controller", "pid")
+    assert code == 2 and "differs in duration_s (0.2 there, 0.4 asked));" in err  # that alone
+
+
+def test_the_controller_flag_is_the_run_commands_name_and_accepts_the_plural():
+    from cobot_uk.cli.campaign import build_parser
+
+    parser = build_parser()
+    for flag in ("--controller", "--controllers"):
+        assert parser.parse_args([flag, "pid,ctc", "--out", "x"]).controllers == "pid,ctc"
+    assert "--controller NAMES, --controllers NAMES" in parser.format_help()

@@ -186,3 +186,62 @@ def load_campaign(path: str | Path) -> CampaignSpec:
 
         spec = replace(spec, scenario=str(path.resolve().parent / spec.scenario))
     return spec
+
+
+def spec_doc(spec: CampaignSpec) -> dict[str, Any]:
+    """``spec`` as a campaign folder's ``campaign.json`` holds it (JSON types)."""
+    import json
+    from dataclasses import asdict
+
+    doc = asdict(spec)
+    doc["distributions"] = {k: asdict(d) for k, d in spec.distributions.items()}
+    return json.loads(json.dumps(doc))  # as it reads back from campaign.json
+
+
+# what a campaign folder may grow in: more plants, more controllers (its runs are kept)
+GROWS = ("samples", "controllers")
+
+
+def differences(stored: dict[str, Any], spec: CampaignSpec) -> list[str]:
+    """What makes ``spec`` another campaign than the folder's (``stored``, its campaign.json):
+    each field that differs, but for those it may grow in (:data:`GROWS`), with both values."""
+    doc = spec_doc(spec)
+    out = []
+    for key in doc:
+        if key in GROWS or stored.get(key) == doc[key]:
+            continue
+        if key == "distributions" and isinstance(stored.get(key), dict):
+            names = sorted(n for n in {*doc[key], *stored[key]}
+                           if doc[key].get(n) != stored[key].get(n))  # fmt: skip
+            out += [f"distributions.{n} ({stored[key].get(n)} there, {doc[key].get(n)} asked)"
+                    for n in names]  # fmt: skip
+        else:
+            out.append(f"{key} ({stored.get(key)!r} there, {doc[key]!r} asked)")
+    return out
+
+
+def grown(stored: dict[str, Any], spec: CampaignSpec) -> tuple[CampaignSpec, list[str]]:
+    """``spec`` grown to all that the folder's campaign (``stored``, the same campaign by
+    :func:`differences`) holds: its plants where it holds more than asked, its controllers
+    and then the new ones. The tables and the summary cover the whole folder, never a subset
+    of it; the notes say where that is more than was asked."""
+    from dataclasses import replace
+
+    notes = []
+    samples = stored.get("samples")
+    if isinstance(samples, int) and samples > spec.samples:
+        notes.append(f"the folder holds {samples} plants, more than the {spec.samples} asked: "
+                     f"all {samples} are reported (choose another folder for a campaign of "
+                     f"{spec.samples})")  # fmt: skip
+        spec = replace(spec, samples=samples)
+    there = [c for c in stored.get("controllers") or [] if isinstance(c, str)]
+    added = [c for c in spec.controllers if c not in there]
+    missing = [c for c in there if c not in spec.controllers]
+    if there and added:
+        notes.append(f"extending the campaign with {', '.join(added)}: the finished runs of "
+                     f"{', '.join(there)} are kept")  # fmt: skip
+    if missing:
+        notes.append(f"the folder also holds {', '.join(missing)}: reported with the others")
+    if there:
+        spec = replace(spec, controllers=(*there, *added))
+    return spec, notes

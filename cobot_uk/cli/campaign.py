@@ -7,7 +7,11 @@ The plants' distributions are data (a campaign file, or the defaults: payload 0 
 rating, links +-20 %, friction +-50 %, motor R, L, k_t +-10 %, a sine disturbance of drawn
 amplitude and frequency, the encoders' offsets from each plant's seed). Runs are appended to
 ``DIR/runs.jsonl`` as they finish: running the same command again resumes, redoing nothing
-that finished (a run is keyed by its plant, controller, gains and the code's version).
+that finished (a run is keyed by its plant, its controller's effective gains, the duration, the
+code's version and the sources of the user's modules it imports). A folder only grows: more
+``--samples`` or another ``--controller`` extend it, keeping every finished run; fewer than it
+holds are reported in full (and said so); another robot, task, seed, duration, bound or
+distribution is another campaign (refused, naming what differs, unless ``--overwrite``).
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ import json
 import shutil
 import sys
 import time
-from dataclasses import asdict, replace
+from dataclasses import replace
 from pathlib import Path
 
 from cobot_uk.cli.common import guarded, positive_int
@@ -41,8 +45,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "[distributions]); the flags below override it")  # fmt: skip
     p.add_argument("--robot")
     p.add_argument("--task")
-    p.add_argument("--controllers", help="comma-separated (default: uk-arc,uk-arc-bl,pid,smc,"
-                   "asmc,ctc)")  # fmt: skip
+    p.add_argument("--controller", "--controllers", dest="controllers", metavar="NAMES",
+                   help="comma-separated names or import paths package.module:Class (default: "
+                   "uk-arc,uk-arc-bl,pid,smc,asmc,ctc); --controllers is the same flag; "
+                   "naming more than a campaign folder holds extends it")  # fmt: skip
     p.add_argument("--samples", type=positive_int("--samples"), help="plants (default 20)")
     p.add_argument("--seed", type=positive_int("--seed", minimum=0), help="campaign seed")
     p.add_argument("--duration", type=float, help="seconds per run (default: the scenario's)")
@@ -91,36 +97,37 @@ def resolve_spec(a: argparse.Namespace):
     return spec
 
 
-def _spec_doc(spec) -> dict:
-    doc = asdict(spec)
-    doc["distributions"] = {k: asdict(d) for k, d in spec.distributions.items()}
-    return json.loads(json.dumps(doc))  # as it reads back from campaign.json
+def prepare_folder(out: Path, spec, overwrite: bool):
+    """``out`` ready for ``spec``: ``("new", spec, [])``, or ``("resume", grown, notes)`` where
+    it holds the same campaign (``grown``: ``spec`` grown to the plants and controllers the
+    folder holds, :func:`~cobot_uk.campaigns.spec.grown`); another campaign there is refused,
+    naming what differs, unless ``overwrite``."""
+    from cobot_uk.campaigns.spec import differences, grown
 
-
-def prepare_folder(out: Path, spec, overwrite: bool) -> str:
-    """``out`` ready for ``spec``: new, or resumed (the same campaign, perhaps more plants);
-    another campaign there is refused unless ``overwrite``."""
-    doc = _spec_doc(spec)
     meta = out / "campaign.json"
     check_target(out, overwrite=True)  # not a file, not the current folder, writable
     if out.is_dir() and any(out.iterdir()):
         if not meta.is_file():  # never removed, --overwrite or not: it is not a campaign's
             raise ScenarioError(f"--out {out}: the folder is not empty and holds no campaign; "
                                 "choose another folder")  # fmt: skip
-        else:
+        try:
             old = json.loads(meta.read_text())
-            same = {k: v for k, v in old.items() if k != "samples"} == {
-                k: v for k, v in doc.items() if k != "samples"}  # fmt: skip
-            if same:
-                return "resume"
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            old = None
             if not overwrite:
-                diff = sorted(k for k in doc if old.get(k) != doc[k])
-                raise ScenarioError(f"--out {out} holds another campaign (it differs in "
-                                    f"{', '.join(diff)}); choose another folder or add "
-                                    "--overwrite to start afresh")  # fmt: skip
+                raise ScenarioError(f"--out {out}: its campaign.json cannot be read ({exc}); "
+                                    "add --overwrite to start afresh") from exc  # fmt: skip
+        diff = differences(old, spec) if isinstance(old, dict) else ["campaign.json"]
+        if not diff:
+            spec, notes = grown(old, spec)
+            return "resume", spec, notes
+        if not overwrite:
+            raise ScenarioError(f"--out {out} holds another campaign (it differs in "
+                                f"{'; '.join(diff)}); choose another folder or add "
+                                "--overwrite to start afresh")  # fmt: skip
         shutil.rmtree(out)
     out.mkdir(parents=True, exist_ok=True)
-    return "new"
+    return "new", spec, []
 
 
 @guarded
@@ -128,14 +135,19 @@ def main(argv: list[str] | None = None) -> int:
     a = build_parser().parse_args(argv)
     from cobot_uk.campaigns.report import write_report
     from cobot_uk.campaigns.run import plan, run_robustness
+    from cobot_uk.campaigns.spec import spec_doc
     from cobot_uk.campaigns.store import RunStore
 
     spec = resolve_spec(a)
     spec, plants, planned = plan(spec)  # every name, distribution and plant checked first
     unit = "mm" if planned and planned[0].plant.scenario.task.task_space else "deg"
     with FolderLock(a.out):
-        mode = prepare_folder(a.out, spec, a.overwrite)
-        write_text_atomic(a.out / "campaign.json", json.dumps(_spec_doc(spec), indent=2))
+        mode, grown_spec, notes = prepare_folder(a.out, spec, a.overwrite)
+        if grown_spec != spec:  # more plants or controllers than asked are in the folder
+            spec, plants, planned = plan(grown_spec)
+        for note in notes:
+            print(f"note: {note}", file=sys.stderr, flush=True)
+        write_text_atomic(a.out / "campaign.json", json.dumps(spec_doc(spec), indent=2))
         done = len(RunStore(a.out).done() & {p.key for p in planned})
         total = len(planned)
         print(

@@ -3,7 +3,10 @@
 The link is a slender rod of ``link_length`` [m] and ``link_mass`` [kg] along its x axis; the
 joint axis is horizontal (``-y``), so gravity acts and ``q = 0`` holds the link horizontal, with
 positive ``q`` lifting it. A tip load is a payload at ``(link_length, 0, 0)`` in the link frame
-(values from docs/joint_module_sources.md, "The single-joint bench").
+(values from docs/joint_module_sources.md, "The single-joint bench"). Its rated payload is the
+largest of the bench's loads, 1 kg (:data:`RATED_PAYLOAD_KG`): a campaign's payload range
+reaches it by default, and a scenario beyond it is refused unless it sets its own
+``robot.rated_payload_kg``.
 """
 
 from __future__ import annotations
@@ -16,6 +19,9 @@ from cobot_uk.errors import InvalidParameterError
 from cobot_uk.robots.description import RobotDescription
 
 DEFAULT_MODULE = "tbm6025_csf17"
+# the bench's tip loads are 0, 0.5 and 1 kg (docs/joint_module_sources.md, after the paper's
+# experiments, docs/paper_reading.md section 4): its rating is the largest of them
+RATED_PAYLOAD_KG = 1.0
 
 
 def single_joint_urdf(
@@ -72,4 +78,5 @@ def joint_module_robot(
         home=[0.0],
         flange_link="link",
         payload_offset=(float(link_length), 0.0, 0.0),
+        rated_payload_kg=RATED_PAYLOAD_KG,
     )
