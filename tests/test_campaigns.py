@@ -1,6 +1,7 @@
 """Robustness campaigns: the same plants for every controller, failures counted, resumable,
 the same numbers on every backend."""
 
+import itertools
 import json
 import os
 import signal
@@ -102,9 +103,11 @@ def test_failures_are_counted_and_listed_not_dropped(tmp_path):
     run = run_robustness(spec, tmp_path, engine="serial")
     stats = summary(run)
     assert stats["pid"]["failed"] == 4 and stats["pid"]["failure_rate"] == 1.0
-    assert (
-        stats["pid"]["failed_plants"] == [0, 1, 2, 3] and stats["pid"]["stats"]["rms_error"] is None
-    )
+    assert stats["pid"]["failed_plants"] == [0, 1, 2, 3]
+    rms = stats["pid"]["stats"]["rms_error"]
+    assert rms["median"] is None and rms["p95"] is None  # no run survived to make them
+    worst = max(r["metrics"]["rms_error"] for r in run.records if r["controller"] == "pid")
+    assert rms["worst"] == worst and rms["worst_failed"]  # the failed runs are the worst case
     loose = summary(replace(run, spec=replace(spec, error_bound=1e3)))
     assert loose["pid"]["failed"] == 0 and loose["pid"]["stats"]["rms_error"]["worst"] > 0
     written = {p.name for p in write_report(run, tmp_path, plots=False)}
@@ -231,28 +234,31 @@ def test_the_paired_verdict_separates_only_what_the_plants_agree_on(tmp_path):
         for m in ("rms_error", "current_tv_A_per_s"):
             x = entry[m]
             assert x["p5"] <= x["median_ratio"] <= x["p95"]
+            assert x["ci95"][0] <= x["median_ratio"] <= x["ci95"][1]
             if x["verdict"] == "lower":
                 assert x["median_ratio"] < 0.9 and x["share_lower"] >= 0.9
             elif x["verdict"] == "higher":
                 assert x["median_ratio"] > 1.1 and x["share_lower"] <= 0.1
+            elif x["verdict"] == "equivalent":
+                assert abs(x["median_ratio"] - 1.0) <= 0.1
             else:
-                assert x["verdict"] == "not distinguishable"
+                assert x["verdict"] == "mixed" and abs(x["median_ratio"] - 1.0) > 0.1
 
     # records made up to pin the rule: half the error on every plant is "lower"; half on
-    # some and double on others is "not distinguishable"; 1.05x everywhere is within the margin
-    def rec(c, p, rms):
-        return {"controller": c, "plant": p, "completed": True,
-                "metrics": {"rms_error": rms, "max_error": 1.0, "steady_error": 1.0,
-                            "current_tv_A_per_s": 1.0}}  # fmt: skip
-
-    records = [rec("a", p, 1.0) for p in range(10)]
-    records += [rec("half", p, 0.5) for p in range(10)]
-    records += [rec("mixed", p, 0.5 if p % 2 else 2.0) for p in range(10)]
-    records += [rec("near", p, 1.05) for p in range(10)]
+    # some and double on others is "mixed"; 1.05x everywhere is equivalent within the margin
+    records = [_record("a", p) for p in range(10)]
+    records += [_record("half", p, rms_error=0.5) for p in range(10)]
+    records += [_record("mixed", p, rms_error=0.5 if p % 2 else 2.0) for p in range(10)]
+    records += [_record("near", p, rms_error=1.05) for p in range(10)]
     fake = replace(run, spec=replace(run.spec, controllers=("a", "half", "mixed", "near")),
                    records=records)  # fmt: skip
     v = {c: e["rms_error"]["verdict"] for c, e in paired(fake)["controllers"].items()}
-    assert v == {"half": "lower", "mixed": "not distinguishable", "near": "not distinguishable"}
+    assert v == {"half": "lower", "mixed": "mixed", "near": "equivalent"}
+    write_report(fake, tmp_path / "fake", plots=False)
+    text = (tmp_path / "fake" / "summary.md").read_text()
+    assert "not a statistical test" in text and "practically equivalent within that margin" in text
+    assert "percentile bootstrap over the plants, 10000 resamples, seed 0" in text
+    assert "| near | rms_error | 1.050 | 1.050-1.050 | 1.05-1.05 | 0% of 10 | equivalent |" in text
 
 
 def test_overwrite_never_removes_a_folder_that_holds_no_campaign(tmp_path):
@@ -478,6 +484,12 @@ def test_the_default_campaign_runs_on_every_shipped_robot(robot):
     assert len(runs) == 3 * len(spec.controllers)
     if robot == "joint_module":  # the bench's loads reach 1 kg (the paper's experiments)
         assert rated == 1.0
+    # its sine starts 20 deg away: the max error is that offset, the steady error is judged
+    offset = default_scenario(robot, "sine").task.initial_offset_deg
+    assert spec.judged_on == ("steady_error" if offset else "max_error")
+    assert offset or robot != "joint_module"
+    pinned = plan(CampaignSpec(robot=robot, samples=1, failure_metric="max_error"))[0]
+    assert pinned.judged_on == "max_error"  # named in the campaign: kept
 
 
 def test_a_campaign_folder_grows_with_a_controller_and_reports_all_it_holds(tmp_path, capsys):
@@ -515,3 +527,74 @@ def test_the_controller_flag_is_the_run_commands_name_and_accepts_the_plural():
     for flag in ("--controller", "--controllers"):
         assert parser.parse_args([flag, "pid,ctc", "--out", "x"]).controllers == "pid,ctc"
     assert "--controller NAMES, --controllers NAMES" in parser.format_help()
+
+
+def _record(c, p, completed=True, **metrics):
+    base = {"rms_error": 1.0, "max_error": 1.0, "steady_error": 1.0, "rms_current_A": 1.0,
+            "current_tv_A_per_s": 1.0}  # fmt: skip
+    return {"key": f"{c}/{p}", "plant": p, "plant_seed": p, "controller": c, "steps": 1,
+            "completed": completed, "message": "", "metrics": {**base, **metrics}}  # fmt: skip
+
+
+def test_the_worst_case_counts_the_failed_runs(tmp_path):
+    run = run_robustness(_spec(controllers=("pid",), samples=1, duration_s=0.1), tmp_path,
+                         engine="serial")  # fmt: skip
+    spec = replace(
+        run.spec,
+        controllers=("ok", "beyond", "diverged"),
+        error_bound=5.0,
+        failure_metric="max_error",
+    )
+    records = [_record("ok", p, max_error=1.0 + p) for p in range(4)]
+    records += [_record("beyond", p, max_error=1.0 + p) for p in range(3)]
+    records += [_record("beyond", 3, max_error=7.0, rms_error=0.5)]  # left the 5 deg bound
+    records += [_record("diverged", p) for p in range(3)]
+    records += [_record("diverged", 3, completed=False, max_error=0.2)]  # its numbers: partial
+    fake = replace(run, spec=spec, records=records)
+    stats = summary(fake)
+    ok, beyond, div = (stats[c]["stats"]["max_error"] for c in spec.controllers)
+    assert ok["worst"] == 4.0 and not ok["worst_failed"]
+    assert beyond["worst"] == 7.0 and beyond["worst_failed"] and beyond["worst_plant"] == 3
+    assert beyond["median"] == 2.0  # the median and 95th percentile: of the survivors
+    assert beyond["p95"] == pytest.approx(2.9)
+    assert stats["beyond"]["stats"]["rms_error"]["worst"] == 1.0  # the failed run is not worst
+    assert div["worst"] is None and div["worst_diverged"] and div["worst_plant"] == 3
+    write_report(fake, tmp_path / "r", plots=False)
+    text = (tmp_path / "r" / "summary.md").read_text()
+    assert "/ 7 (failed, plant 3) |" in text and "/ diverged (plant 3) |" in text
+    json.loads((tmp_path / "r" / "summary.json").read_text())  # no NaN, no infinity
+
+
+def test_the_bootstrap_interval_holds_the_median_and_narrows_with_more_plants():
+    from cobot_uk.campaigns.report import bootstrap_interval
+
+    rng = np.random.default_rng(3)
+    ratios = np.exp(rng.normal(np.log(0.9), 0.2, 640))  # per-plant ratios about 0.9
+    widths = []
+    for n in (10, 40, 160, 640):
+        x = ratios[:n]
+        lo, hi = bootstrap_interval(x)
+        assert lo <= np.median(x) <= hi and lo < hi
+        assert bootstrap_interval(x) == (lo, hi)  # seeded: the same store, the same summary
+        widths.append(hi - lo)
+    assert all(b < a for a, b in itertools.pairwise(widths))
+    assert widths[-1] < 0.35 * widths[0]  # about 1/sqrt(n): 1/8 from 10 to 640 plants
+    # enough resamples that the seed hardly moves the ends (a small part of the width)
+    other = bootstrap_interval(ratios[:40], seed=1)
+    lo, hi = bootstrap_interval(ratios[:40])
+    assert abs(other[0] - lo) < 0.1 * (hi - lo) and abs(other[1] - hi) < 0.1 * (hi - lo)
+    assert bootstrap_interval([2.0]) == (2.0, 2.0)
+    with pytest.raises(ValueError, match="finite"):
+        bootstrap_interval([1.0, float("nan")])
+
+
+def test_an_arm_without_a_rating_is_told_how_to_give_one(tmp_path):
+    text = (ROOT / "scenarios" / "xarm7_sine.toml").read_text()
+    unrated = "\n".join(x for x in text.splitlines() if not x.startswith("rated_payload_kg"))
+    path = tmp_path / "arm.toml"
+    path.write_text(unrated)
+    with pytest.raises(CobotUKError, match=r"no rated payload; give a number, or robot\.rated"):
+        plan(CampaignSpec(scenario=str(path), samples=1))
+    _, plants, _ = plan(CampaignSpec(scenario=str(ROOT / "scenarios" / "xarm7_sine.toml"),
+                                     controllers=("pid",), samples=2))  # fmt: skip
+    assert all(0.0 <= p.parameters["payload_kg"] <= 3.5 for p in plants)  # its own rating

@@ -2,10 +2,14 @@
 
 Per run: ``runs.csv`` (and ``runs.parquet`` where pyarrow is installed): the plant, its seed,
 the controller, completed / failed and the metrics. Per plant: ``plants.csv``, every drawn
-parameter. Per controller: ``summary.json`` / ``summary.md``, the median, 95th percentile and
-worst case of each metric over all its runs, and its failure rate. A run fails when it diverged
-or its max error left the campaign's bound; failed runs are counted and listed, never dropped
-(their metrics, over what ran, are kept in the tables but not mixed into the statistics).
+parameter. Per controller: ``summary.json`` / ``summary.md``, the median and 95th percentile
+of each metric over the runs that did not fail, the worst case over all its runs (failed ones
+included: a diverged run is worse than any value), and its failure rate. A run fails when it
+diverged or its max error left the campaign's bound; failed runs are counted and listed, never
+dropped (their metrics, over what ran, are kept in the tables). Each controller is compared
+with the first on the same plants (:func:`paired`): the median per-plant ratio of each metric
+with a percentile-bootstrap 95 % interval, and a verdict that is a practical rule within a
+stated margin, not a statistical test.
 Figures: ``box_<metric>.png`` (one box per controller) and ``error_vs_parameters.png`` (the rms
 error against each drawn parameter).
 """
@@ -49,7 +53,26 @@ def run_rows(run: CampaignRun) -> list[dict]:
     return rows
 
 
+def _worst(recs: list[dict], metric: str) -> dict | None:
+    """The worst run of ``recs`` in ``metric``, failed runs included: a diverged run, or one
+    without a finite value, is worse than any value (``worst`` None, ``diverged`` True)."""
+    if not recs:
+        return None
+
+    def value(r: dict) -> float:
+        x = r["metrics"].get(metric)
+        return x if r["completed"] and x is not None and math.isfinite(x) else math.inf
+
+    worst = max(recs, key=lambda r: (value(r), -r["plant"]))  # the first plant of a tie
+    x = value(worst)
+    return {"worst": None if math.isinf(x) else float(x), "worst_plant": worst["plant"],
+            "worst_diverged": math.isinf(x)}  # fmt: skip
+
+
 def summary(run: CampaignRun) -> dict:
+    """Per controller: its runs, failures (and their plants), and per metric the median and
+    95th percentile over the runs that did not fail and the worst over all of them, failed
+    ones included (``worst_failed``: the worst run is a failed one)."""
     bound, metric = run.spec.error_bound, run.spec.judged_on
     out = {}
     for c in run.spec.controllers:
@@ -58,8 +81,14 @@ def summary(run: CampaignRun) -> dict:
         stats = {}
         for m in METRICS:
             vals = np.array([r["metrics"][m] for r in ok if r["metrics"].get(m) is not None])
-            stats[m] = ({"median": float(np.median(vals)), "p95": float(np.percentile(vals, 95)),
-                         "worst": float(vals.max())} if vals.size else None)  # fmt: skip
+            worst = _worst(recs, m)
+            if worst is None:
+                stats[m] = None
+                continue
+            bad = next(r for r in recs if r["plant"] == worst["worst_plant"])
+            stats[m] = {"median": float(np.median(vals)) if vals.size else None,
+                        "p95": float(np.percentile(vals, 95)) if vals.size else None,
+                        **worst, "worst_failed": failed(bad, bound, metric)}  # fmt: skip
         out[c] = {"runs": len(recs), "failed": len(recs) - len(ok),
                   "failure_rate": (len(recs) - len(ok)) / len(recs) if recs else None,
                   "failed_plants": sorted(r["plant"] for r in recs if failed(r, bound, metric)),
@@ -67,16 +96,59 @@ def summary(run: CampaignRun) -> dict:
     return out
 
 
+# the bootstrap of the paired ratios: percentile intervals from this many resamples of the
+# plants, from a fixed seed (the same store gives the same summary)
+BOOTSTRAP_RESAMPLES = 10_000
+BOOTSTRAP_SEED = 0
+BOOTSTRAP_LEVEL = 0.95
+
+
+def bootstrap_interval(values, statistic=np.median, resamples: int = BOOTSTRAP_RESAMPLES,
+                       level: float = BOOTSTRAP_LEVEL, seed: int = BOOTSTRAP_SEED
+                       ) -> tuple[float, float]:  # fmt: skip
+    """The percentile-bootstrap ``level`` interval of ``statistic`` (along axis 1) of
+    ``values``: the statistic of ``resamples`` resamples of the values with replacement (from
+    ``seed``), and the ``(1 - level) / 2`` and ``(1 + level) / 2`` quantiles of those."""
+    x = np.asarray(values, dtype=float)
+    if x.ndim != 1 or not x.size or not np.all(np.isfinite(x)):
+        raise ValueError(f"bootstrap_interval needs finite values, one axis, got {x!r}")
+    rng = np.random.default_rng(seed)
+    stats = np.empty(resamples)
+    chunk = max(1, 2_000_000 // x.size)  # resamples at a time: bounded memory
+    for start in range(0, resamples, chunk):
+        k = min(chunk, resamples - start)
+        stats[start : start + k] = statistic(x[rng.integers(0, x.size, (k, x.size))], axis=1)
+    tail = (1.0 - level) / 2.0
+    lo, hi = np.quantile(stats, [tail, 1.0 - tail])
+    return float(lo), float(hi)
+
+
 PAIRED = ("rms_error", "max_error", "steady_error", "current_tv_A_per_s")
-MARGIN = 0.10  # a paired ratio within 10 % of 1 on the median is "not distinguishable"
+MARGIN = 0.10  # a median paired ratio within 10 % of 1 is practically equivalent
+AGREE = 0.9  # "lower" / "higher" need this share of the plants to agree
+VERDICTS = ("lower", "higher", "equivalent", "mixed")
+
+
+def verdict(median_ratio: float, share_lower: float, margin: float = MARGIN) -> str:
+    """A practical rule on the plants at hand, not a statistical test: "lower" / "higher" when
+    the median ratio is beyond ``margin`` and at least :data:`AGREE` of the plants agree,
+    "equivalent" when it is within ``margin`` of 1 (practically equivalent within the
+    margin), else "mixed" (beyond the margin on the median, the plants disagreeing)."""
+    if median_ratio < 1 - margin and share_lower >= AGREE:
+        return "lower"
+    if median_ratio > 1 + margin and share_lower <= 1 - AGREE:
+        return "higher"
+    if abs(median_ratio - 1) <= margin:
+        return "equivalent"
+    return "mixed"
 
 
 def paired(run: CampaignRun, reference: str | None = None) -> dict:
     """Each controller against ``reference`` (default: the first) on the same plants: the
-    median, 5th and 95th percentiles of the per-plant ratio of each metric, the share of
-    plants where it is lower, and a verdict: "lower" / "higher" when the median ratio is
-    beyond 10 % and at least 90 % of the plants agree, else "not distinguishable". Plants where
-    either run failed are left out (and counted)."""
+    median per-plant ratio of each metric with its bootstrap interval
+    (:func:`bootstrap_interval`), the 5th and 95th percentiles of the ratio over the plants,
+    the share of plants where it is lower, and the :func:`verdict`. Plants where either run
+    failed are left out (and counted)."""
     bound, metric = run.spec.error_bound, run.spec.judged_on
     ref = reference or run.spec.controllers[0]
     by: dict[str, dict[int, dict]] = {}
@@ -97,42 +169,81 @@ def paired(run: CampaignRun, reference: str | None = None) -> dict:
                 entry[m] = None
                 continue
             med, lower = float(np.median(ratio)), float(np.mean(ratio < 1.0))
-            if med < 1 - MARGIN and lower >= 0.9:
-                verdict = "lower"
-            elif med > 1 + MARGIN and lower <= 0.1:
-                verdict = "higher"
-            else:
-                verdict = "not distinguishable"
-            entry[m] = {"median_ratio": med, "p5": float(np.percentile(ratio, 5)),
+            lo, hi = bootstrap_interval(ratio)
+            entry[m] = {"median_ratio": med, "ci95": [lo, hi],
+                        "p5": float(np.percentile(ratio, 5)),
                         "p95": float(np.percentile(ratio, 95)), "share_lower": lower,
-                        "verdict": verdict}  # fmt: skip
+                        "verdict": verdict(med, lower)}  # fmt: skip
         out[c] = entry
-    return {"reference": ref, "margin": MARGIN, "controllers": out}
+    return {"reference": ref, "margin": MARGIN, "agree": AGREE,
+            "bootstrap": {"method": "percentile", "resamples": BOOTSTRAP_RESAMPLES,
+                          "seed": BOOTSTRAP_SEED, "level": BOOTSTRAP_LEVEL},
+            "controllers": out}  # fmt: skip
+
+
+def _ratio(x: float) -> str:
+    return f"{x:.3f}" if x < 10 else f"{x:.4g}"
 
 
 def paired_markdown(pairs: dict) -> str:
-    ref = pairs["reference"]
+    ref, margin, agree = pairs["reference"], pairs["margin"], pairs.get("agree", AGREE)
+    boot = pairs.get("bootstrap", {"resamples": BOOTSTRAP_RESAMPLES, "seed": BOOTSTRAP_SEED,
+                                   "level": BOOTSTRAP_LEVEL})  # fmt: skip
+    level = f"{boot['level']:.0%}".replace("%", " %")
     lines = [
-        f"Each controller against {ref} on the same plants: the median per-plant ratio "
-        f"(5th-95th percentile), the share of plants where it is lower, and the verdict "
-        f"(beyond {pairs['margin']:.0%} on the median with 90 % of the plants agreeing, else "
-        "not distinguishable).",
+        f"## Each controller against {ref}, plant by plant",
         "",
-        "| controller | " + " | ".join(f"{m} / {ref}" for m in PAIRED) + " |",
-        "|---" * (len(PAIRED) + 1) + "|",
+        f"On the plants where neither run failed: the median of the per-plant ratio (controller "
+        f"/ {ref}), its {level} interval (percentile bootstrap over the plants, "
+        f"{boot['resamples']} resamples, seed {boot['seed']}: how firmly these plants place "
+        "the median), the ratio's spread over the plants (5th-95th percentile) and the share "
+        "of plants where it is lower.",
+        "",
+        f"The verdict is a practical rule on these plants, not a statistical test: *lower* or "
+        f"*higher* when the median ratio is beyond {margin:.0%} of 1 and at least "
+        f"{agree:.0%} of the plants agree; *equivalent* when the median ratio is within "
+        f"{margin:.0%} of 1 (practically equivalent within that margin, whatever the spread); "
+        "*mixed* otherwise (beyond the margin on the median, the plants disagreeing).",
+        "",
+        f"| controller | metric | median ratio | {level} interval | plants 5th-95th | lower on "
+        "| verdict |",
+        "|---|---|---|---|---|---|---|",
     ]
     for c, e in pairs["controllers"].items():
-        cells = []
         for m in PAIRED:
             x = e[m]
             if x is None:
-                cells.append("-")
+                lines.append(f"| {c} | {m} | - | - | - | - | - |")
                 continue
-            spread = f"({x['p5']:.2f}-{x['p95']:.2f})"
-            cells.append(f"{x['median_ratio']:.2f} {spread}, {x['share_lower']:.0%} lower: "
-                         f"{x['verdict']}")  # fmt: skip
-        lines.append(f"| {c} | " + " | ".join(cells) + " |")
+            lo, hi = x["ci95"]
+            lines.append(f"| {c} | {m} | {_ratio(x['median_ratio'])} | {_ratio(lo)}-{_ratio(hi)} | "
+                         f"{x['p5']:.2f}-{x['p95']:.2f} | {x['share_lower']:.0%} of "
+                         f"{e['plants']} | {x['verdict']} |")  # fmt: skip
+    left = {c: e["left_out"] for c, e in pairs["controllers"].items() if e["left_out"]}
+    if left:
+        lines += ["", "Plants left out (a failed run on either side): " + ", ".join(
+            f"{c} {n}" for c, n in left.items()) + "."]  # fmt: skip
     return "\n".join(lines) + "\n"
+
+
+TABLE = ("rms_error", "max_error", "steady_error", "current_tv_A_per_s")  # summary.md's columns
+
+
+def _stat_cell(x: dict | None) -> str:
+    """``median / p95 / worst``: the worst case over every run, a failed one marked."""
+    if x is None:
+        return "-"
+
+    def num(v):
+        return "-" if v is None else f"{v:.3g}"
+
+    if x["worst_diverged"]:
+        worst = f"diverged (plant {x['worst_plant']})"
+    elif x["worst_failed"]:
+        worst = f"{x['worst']:.3g} (failed, plant {x['worst_plant']})"
+    else:
+        worst = num(x["worst"])
+    return f"{num(x['median'])} / {num(x['p95'])} / {worst}"
 
 
 def summary_markdown(run: CampaignRun, stats: dict, unit: str) -> str:
@@ -141,23 +252,18 @@ def summary_markdown(run: CampaignRun, stats: dict, unit: str) -> str:
         f"# Campaign: {spec.robot} / {spec.task}, {spec.samples} plants, seed {spec.seed}",
         "",
         f"A run fails when it diverges or its {spec.judged_on.replace('_', ' ')} exceeds "
-        f"{spec.error_bound:g} {unit}; "
-        "failed runs are counted here and listed in summary.json, and left out of the "
-        "statistics. Median / 95th percentile / worst over the plants that did not fail.",
+        f"{spec.error_bound:g} {unit}; failed runs are counted here and listed in "
+        "summary.json. Each cell is the median / 95th percentile over the runs that did not "
+        "fail / the worst case over all runs, failed ones included (marked; a diverged run "
+        "is worse than any value).",
         "",
         f"| controller | rms error [{unit}] | max error [{unit}] | steady error [{unit}] | "
         "TV i_q [A/s] | failed |",
         "|---|---|---|---|---|---|",
     ]
     for c, s in stats.items():
-
-        def cell(m, s=s):
-            x = s["stats"][m]
-            return "-" if x is None else f"{x['median']:.3g} / {x['p95']:.3g} / {x['worst']:.3g}"
-
-        lines.append(f"| {c} | {cell('rms_error')} | {cell('max_error')} | "
-                     f"{cell('steady_error')} | {cell('current_tv_A_per_s')} | "
-                     f"{s['failed']} of {s['runs']} |")  # fmt: skip
+        cells = " | ".join(_stat_cell(s["stats"][m]) for m in TABLE)
+        lines.append(f"| {c} | {cells} | {s['failed']} of {s['runs']} |")
     return "\n".join(lines) + "\n"
 
 

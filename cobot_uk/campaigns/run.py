@@ -14,6 +14,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, NamedTuple
 
+import numpy as np
+
 from cobot_uk.analysis.metrics import tracking_metrics
 from cobot_uk.campaigns.sampling import PlantSample, sample_plants
 from cobot_uk.campaigns.spec import CampaignSpec
@@ -66,7 +68,11 @@ def base_scenario(spec: CampaignSpec) -> Scenario:
 
 def resolved(spec: CampaignSpec, base: Scenario) -> CampaignSpec:
     """``spec`` with the robot and task of its scenario file, where it names one (a flag or
-    key that says otherwise is refused)."""
+    key that says otherwise is refused), judged on the steady error where its task starts
+    away from the reference (an initial offset: the max error is the offset itself, as it is
+    the step of a step task) unless it names its ``failure_metric``."""
+    if spec.failure_metric is None and np.any(np.asarray(base.task.initial_offset_deg) != 0):
+        spec = replace(spec, failure_metric="steady_error")
     if spec.scenario is None:
         return spec
     robot, task = base.robot.name, base.task.kind

@@ -2,10 +2,12 @@
 parameter of the plant is distributed.
 
 Every distribution is ``uniform`` between ``low`` and ``high``. ``payload_kg`` may give
-``high = "rated"`` (the arm's rated payload). The ``*_scale`` parameters multiply the nominal
-value, drawn for every joint (``friction_scale``, ``R_scale``, ``L_scale``, ``k_t_scale``) or
-for every link (``link_mass_scale``: each link's mass and inertia), independently. The
-disturbance is a sine on every joint with a drawn amplitude [N m], frequency [Hz] and phase.
+``high = "rated"`` (the arm's rated payload: the maker's for the arms, 1 kg for the single
+joint module; a URDF arm's scenario gives it as ``robot.rated_payload_kg``). The ``*_scale``
+parameters multiply the nominal value, drawn for every joint (``friction_scale``,
+``R_scale``, ``L_scale``, ``k_t_scale``) or for every link (``link_mass_scale``: each link's
+mass and inertia), independently. The disturbance is a sine on every joint with a drawn
+amplitude [N m], frequency [Hz] and phase.
 """
 
 from __future__ import annotations
@@ -59,7 +61,7 @@ class Distribution:
             if rated is None:
                 raise InvalidParameterError(
                     f"distributions.{name}: high = 'rated', but the arm has no rated payload; "
-                    "give a number"
+                    "give a number, or robot.rated_payload_kg in the campaign's scenario"
                 )
             high = rated
         return float(self.low), float(high)
@@ -109,7 +111,8 @@ class CampaignSpec:
     # counts as failed, as does a diverged one
     error_bound: float = 5.0
     # the metric the bound applies to: default max_error, steady_error for step / p2p tasks
-    # (whose max error is the step itself)
+    # (whose max error is the step itself) and for a task that starts away from its reference
+    # (an initial offset: the max error is the offset)
     failure_metric: str | None = None
     distributions: dict[str, Distribution] = field(
         default_factory=lambda: {k: Distribution(*b) for k, b in DEFAULTS.items()}

@@ -133,7 +133,7 @@ def prepare_folder(out: Path, spec, overwrite: bool):
 @guarded
 def main(argv: list[str] | None = None) -> int:
     a = build_parser().parse_args(argv)
-    from cobot_uk.campaigns.report import write_report
+    from cobot_uk.campaigns.report import failed, write_report
     from cobot_uk.campaigns.run import plan, run_robustness
     from cobot_uk.campaigns.spec import spec_doc
     from cobot_uk.campaigns.store import RunStore
@@ -159,13 +159,19 @@ def main(argv: list[str] | None = None) -> int:
         todo = total - done
         t0 = time.perf_counter()
 
+        judged = spec.judged_on  # the metric a run's failure is judged on, shown as it runs
+
         def progress(k, n, record, elapsed):
             left = elapsed / k * (n - k)
-            m = record["metrics"]
-            flag = "" if record["completed"] else "  (diverged)"
+            value = record["metrics"].get(judged)
+            value = float("nan") if value is None else value
+            if not record["completed"]:
+                flag = "  (diverged)"
+            else:
+                flag = "  (failed)" if failed(record, spec.error_bound, judged) else ""
             print(
                 f"[{done + k}/{total}] plant {record['plant']:4d} {record['controller']:10s} "
-                f"max {m.get('max_error') or float('nan'):8.3g} {unit}{flag}   "
+                f"{judged.removesuffix('_error')} {value:8.3g} {unit}{flag}   "
                 f"{elapsed:6.0f} s, ~{left:.0f} s left",
                 file=sys.stderr,
                 flush=True,
