@@ -598,3 +598,26 @@ def test_an_arm_without_a_rating_is_told_how_to_give_one(tmp_path):
     _, plants, _ = plan(CampaignSpec(scenario=str(ROOT / "scenarios" / "xarm7_sine.toml"),
                                      controllers=("pid",), samples=2))  # fmt: skip
     assert all(0.0 <= p.parameters["payload_kg"] <= 3.5 for p in plants)  # its own rating
+
+
+def test_another_campaign_is_named_by_what_differs_alone():
+    from cobot_uk.campaigns.spec import differences, grown, spec_doc
+
+    stored = spec_doc(_spec(samples=4, controllers=("uk-arc", "pid")))
+    assert differences(stored, _spec(samples=2, controllers=("ctc",))) == []  # it may grow
+    assert differences(stored, _spec(duration_s=None, samples=9)) == [
+        "duration_s (0.5 there, the scenario's asked)"]  # fmt: skip
+    wider = dict(DEFAULTS, friction_scale=(0.4, 1.5))
+    other = _spec(distributions={k: Distribution(*b) for k, b in wider.items()}, seed=3)
+    assert differences(stored, other) == [
+        "seed (0 there, 3 asked)",
+        "distributions.friction_scale ({'low': 0.5, 'high': 1.5} there, {'low': 0.4, "
+        "'high': 1.5} asked)"]  # fmt: skip
+    spec, notes = grown(stored, _spec(samples=2, controllers=("ctc", "pid")))
+    assert spec.samples == 4 and spec.controllers == ("uk-arc", "pid", "ctc")
+    assert len(notes) == 3 and "4 plants, more than the 2 asked" in notes[0]
+    assert "with ctc" in notes[1] and "also holds uk-arc" in notes[2]
+    assert grown(stored, _spec(samples=6, controllers=("uk-arc", "pid"))) == (
+        _spec(samples=6, controllers=("uk-arc", "pid")),
+        [],
+    )  # more plants: no note

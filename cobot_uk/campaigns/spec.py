@@ -219,8 +219,13 @@ def differences(stored: dict[str, Any], spec: CampaignSpec) -> list[str]:
             out += [f"distributions.{n} ({stored[key].get(n)} there, {doc[key].get(n)} asked)"
                     for n in names]  # fmt: skip
         else:
-            out.append(f"{key} ({stored.get(key)!r} there, {doc[key]!r} asked)")
+            there, asked = (_shown(x) for x in (stored.get(key), doc[key]))
+            out.append(f"{key} ({there} there, {asked} asked)")
     return out
+
+
+def _shown(value: Any) -> str:
+    return "the scenario's" if value is None else repr(value)  # None: the scenario's own
 
 
 def grown(stored: dict[str, Any], spec: CampaignSpec) -> tuple[CampaignSpec, list[str]]:
