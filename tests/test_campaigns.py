@@ -417,6 +417,11 @@ def test_a_run_is_keyed_by_its_controllers_effective_gains(tmp_path):
     assert keys["plain"] == keys["explicit"]  # the default given or not: the same run
     assert keys["changed"]["pid"] != keys["plain"]["pid"]  # another gain: run again
     assert keys["changed"]["uk-arc"] == keys["plain"]["uk-arc"]  # another's gain: kept
+    from cobot_uk.campaigns.store import plain
+
+    # gains as a record stores them: what JSON holds, whatever types the controller used
+    got = plain({"a": np.array([1.0, 2.0]), "b": (np.float32(1.5),), "c": np.int64(3)})
+    assert got == {"a": [1.0, 2.0], "b": [1.5], "c": 3} and json.dumps(got)
 
 
 def test_a_campaign_is_keyed_by_the_source_of_its_scenarios_constraint(tmp_path, monkeypatch):

@@ -19,7 +19,7 @@ import numpy as np
 from cobot_uk.analysis.metrics import tracking_metrics
 from cobot_uk.campaigns.sampling import PlantSample, sample_plants
 from cobot_uk.campaigns.spec import CampaignSpec
-from cobot_uk.campaigns.store import RunStore, code_version, run_key
+from cobot_uk.campaigns.store import RunStore, code_version, plain, run_key
 from cobot_uk.controllers import controller_class
 from cobot_uk.errors import ScenarioError
 from cobot_uk.experiments.campaign import Job, JobResult, run_campaign
@@ -105,7 +105,7 @@ def plan(spec: CampaignSpec) -> tuple[CampaignSpec, list[PlantSample], list[Plan
     # the gains each controller runs with: the same on every plant (the plants differ in the
     # plant's tables, not in [controllers]), read off one built simulation of each
     given = {c: dict(base.controllers.get(c, {})) for c in spec.controllers}
-    effective = {c: build_simulation(plants[0].scenario, c, given[c]).effective_gains()
+    effective = {c: plain(build_simulation(plants[0].scenario, c, given[c]).effective_gains())
                  for c in spec.controllers}  # fmt: skip
     # the user's modules a run imports: its controller (by import path) and the scenario's
     scenario_code = {path: sources_digest(path) for path in import_paths_in(base.to_dict())}

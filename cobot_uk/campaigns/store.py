@@ -56,13 +56,24 @@ def code_version(models: Path | None = None) -> str:
     return f"{getattr(cobot_uk, '__version__', '0')}+{h.hexdigest()[:12]}"
 
 
-def _canonical(obj: Any) -> Any:
+def plain(obj: Any) -> Any:
+    """``obj`` in the types JSON holds: NumPy arrays and scalars as lists and numbers, tuples
+    as lists (a controller's gains as a record stores them)."""
     if isinstance(obj, np.ndarray):
-        obj = obj.tolist()
-    elif isinstance(obj, np.generic):
-        obj = obj.item()
+        return plain(obj.tolist())
+    if isinstance(obj, np.generic):
+        return obj.item()
     if isinstance(obj, dict):
-        return {str(k): _canonical(v) for k, v in sorted(obj.items())}
+        return {str(k): plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [plain(v) for v in obj]
+    return obj
+
+
+def _canonical(obj: Any) -> Any:
+    obj = plain(obj)
+    if isinstance(obj, dict):
+        return {k: _canonical(v) for k, v in sorted(obj.items())}
     if isinstance(obj, (list, tuple)):
         return [_canonical(v) for v in obj]
     if isinstance(obj, float):
