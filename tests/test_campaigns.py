@@ -626,3 +626,21 @@ def test_another_campaign_is_named_by_what_differs_alone():
         _spec(samples=6, controllers=("uk-arc", "pid")),
         [],
     )  # more plants: no note
+
+
+@pytest.mark.slow
+def test_the_command_redoes_a_user_controllers_runs_after_its_file_is_edited(tmp_path):
+    ctrl = _user_package(tmp_path, "userlab_cli")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(ROOT)])}
+    args = ["--robot", "joint_module", "--samples", "2", "--duration", "0.2", "--controller",
+            "userlab_cli.ctrl:MyPD,pid", "--out", str(tmp_path / "c"), "--no-plots",
+            "--workers", "2"]  # fmt: skip
+    first = _cli(*args, env=env)
+    assert first.returncode == 0, first.stderr
+    same = _cli(*args, env=env)
+    assert same.returncode == 0 and "nothing to run" in same.stdout
+    _edit(ctrl, "damping = 2.0", "damping = 3.0")  # between two calls, as a user would
+    edited = _cli(*args, env=env)
+    assert edited.returncode == 0, edited.stderr
+    assert "resuming: 2 already done" in edited.stdout  # pid's two runs
+    assert edited.stderr.count("] plant") == 2 and "userlab_cli.ctrl:MyPD" in edited.stderr
