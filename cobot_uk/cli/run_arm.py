@@ -190,6 +190,8 @@ def build_parser() -> argparse.ArgumentParser:
         f"the scenario, else {DEFAULT_CONTROLLERS}); available: {', '.join(CONTROLLERS)}, or "
         "a class of your own by import path package.module:Class",
     )
+    # the spelling of campaign.py's flag, accepted so that one name works in every command
+    p.add_argument("--controllers", dest="controllers_alias", help=argparse.SUPPRESS)
     p.add_argument(
         "--payload",
         type=_finite("--payload", nonnegative=True),
@@ -462,15 +464,22 @@ def _json(doc) -> str:
 
 
 def controller_names(args: argparse.Namespace, scenario: Scenario) -> list[str]:
-    chosen = args.controller
+    chosen, flag = args.controller, "--controller"
+    alias = getattr(args, "controllers_alias", None)
+    if alias is not None:
+        if chosen is not None:
+            raise ScenarioError(
+                "--controller and --controllers are one flag (two spellings); give it once"
+            )
+        chosen, flag = alias, "--controllers"
     if chosen is None:
         chosen = ",".join(scenario.controllers) or DEFAULT_CONTROLLERS
     names = [c.strip() for c in chosen.split(",") if c.strip()]
     if not names:
-        raise ScenarioError("--controller needs at least one controller name")
+        raise ScenarioError(f"{flag} needs at least one controller name")
     repeated = sorted({n for n in names if names.count(n) > 1})
     if repeated:
-        raise ScenarioError(f"--controller names {', '.join(repeated)} more than once")
+        raise ScenarioError(f"{flag} names {', '.join(repeated)} more than once")
     for name in names:
         controller_class(name)
     return names
