@@ -14,6 +14,7 @@ import time
 from contextlib import ExitStack
 from dataclasses import replace
 from pathlib import Path
+from typing import NamedTuple
 
 from cobot_uk.analysis.metrics import (
     joint_limit_margin,
@@ -34,15 +35,15 @@ from cobot_uk.controllers import CONTROLLERS, controller_class
 from cobot_uk.errors import CobotUKError, ScenarioError, SimulationDivergedError
 from cobot_uk.outputs import INCOMPLETE_FILE, OutputFolder
 from cobot_uk.robots import ROBOTS
-from cobot_uk.scenario import Scenario, build_simulation, load_scenario
+from cobot_uk.scenario import Scenario, build_simulation, scenario_from_mapping
 from cobot_uk.scenario.build import module_data, resolve_robot
-from cobot_uk.scenario.defaults import default_scenario, urdf_scenario
+from cobot_uk.scenario.defaults import default_path, urdf_data, urdf_path
+from cobot_uk.scenario.overrides import apply_overrides, blamed, check_overrides, parse_override
 from cobot_uk.scenario.recorded import format_report
-from cobot_uk.scenario.schema import FILE_TASK_KINDS, TASK_KINDS, RobotSpec, TaskSpec
+from cobot_uk.scenario.schema import FILE_TASK_KINDS, QUAT_ORDERS, TASK_KINDS, scenario_data
 from cobot_uk.simulation.runner import SimulationInterruptedError
 from cobot_uk.trajectories.reference_file import ReferenceFileError
 from cobot_uk.trajectories.samples import ANGLE_UNITS
-from cobot_uk.validation import read_toml
 
 DEFAULT_CONTROLLERS = "uk-arc,uk-arc-bl,pid,smc,asmc,ctc"
 DEFAULT_ROBOT = "panda"
@@ -91,6 +92,30 @@ def _angle_unit(text: str) -> str:
         return text
     raise argparse.ArgumentTypeError(
         f"--angle-unit must be {' or '.join(ANGLE_UNITS)} (the joint file's angles), got {text!r}"
+    )
+
+
+def _quat_order(text: str) -> str:
+    if text in QUAT_ORDERS:
+        return text
+    raise argparse.ArgumentTypeError(
+        f"--quat-order must be {' or '.join(QUAT_ORDERS)} (the order of an end-effector file's "
+        f"quaternion components: w first, or last as scipy and ROS write them), got {text!r}"
+    )
+
+
+def _override(text: str):
+    try:
+        return parse_override(text)
+    except ScenarioError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _constraint(text: str) -> str:
+    if ":" in text and all(text.partition(":")[::2]):
+        return text
+    raise argparse.ArgumentTypeError(
+        f"--constraint must be an import path package.module:factory, got {text!r}"
     )
 
 
@@ -183,7 +208,39 @@ def build_parser() -> argparse.ArgumentParser:
         help="--task file only: the unit of the joint file's positions, velocities and "
         "accelerations (default rad; deg: a file in degrees, task.angle_unit in a scenario)",
     )
+    p.add_argument(
+        "--hold-last",
+        action="store_true",
+        help="recorded task: a --duration beyond the file's end holds its last sample at rest "
+        "(task.hold_last; without it a run longer than the file is refused)",
+    )
+    p.add_argument(
+        "--quat-order",
+        type=_quat_order,
+        metavar="wxyz|xyzw",
+        help="--task ee_file: the order of a quaternion whose columns do not name their "
+        "components (q0..q3, or an .npz array quat (N, 4)): wxyz (the default) or xyzw (scipy's "
+        "as_quat(), ROS); columns qw, qx, qy, qz are read by name (task.quat_order)",
+    )
+    p.add_argument(
+        "--constraint",
+        type=_constraint,
+        metavar="PKG.MOD:FACTORY",
+        help="--task custom: a constraint of your own, factory(robot, **options) by import path "
+        "(options: --set task.constraint_options.NAME=VALUE); run with the arm's circle "
+        "scenario's plant, model and task-space controllers",
+    )
     p.add_argument("--scenario", type=Path, help="scenario TOML file (see scenarios/)")
+    p.add_argument(
+        "--set",
+        type=_override,
+        action="append",
+        metavar="KEY=VALUE",
+        help="set a scenario key, as in the TOML file (repeatable): --set plant.payload_kg=1.5 "
+        '--set controllers.pid.kp=300; VALUE is a TOML value (1.5, [1, 2], true, "text"; a '
+        "bare word is a string), checked as the file's would be; a path is relative to the "
+        "current folder",
+    )
     p.add_argument(
         "--controller",
         help="comma-separated controllers (default: those with a [controllers.NAME] table in "
@@ -262,10 +319,104 @@ def build_parser() -> argparse.ArgumentParser:
     return p  # fmt: skip
 
 
+# the scenario key each flag sets: a --set of the same key (or a table holding it) is refused
+FLAG_KEYS = (
+    ("robot", "--robot", ("robot", "name")),
+    ("robot", "--robot", ("robot", "urdf")),
+    ("modules", "--modules", ("robot", "modules")),
+    ("task", "--task", ("task", "kind")),
+    ("constraint", "--constraint", ("task", "constraint")),
+    ("reference", "--reference", ("task", "reference")),
+    ("time_scale", "--time-scale", ("task", "time_scale")),
+    ("cutoff", "--cutoff", ("task", "cutoff_hz")),
+    ("angle_unit", "--angle-unit", ("task", "angle_unit")),
+    ("quat_order", "--quat-order", ("task", "quat_order")),
+    ("hold_last", "--hold-last", ("task", "hold_last")),
+    ("amplitude", "--amplitude", ("task", "amplitude_deg")),
+    ("period", "--period", ("task", "period_s")),
+    ("initial_offset", "--initial-offset", ("task", "initial_offset_deg")),
+    ("duration", "--duration", ("task", "duration_s")),
+    ("size", "--size", ("task", "size_m")),
+    ("centre", "--centre", ("task", "centre_m")),
+    ("plane", "--plane", ("task", "plane")),
+    ("speed", "--speed", ("task", "speed_m_s")),
+    ("payload", "--payload", ("plant", "payload_kg")),
+    ("seed", "--seed", ("plant", "seed")),
+)
+# the shipped scenario whose plant, model and gains a task without a file of its own runs
+BASE_TASK = {"file": "sine", "ee_file": "circle", "custom": "circle"}
+
+
+class Resolved(NamedTuple):
+    """The scenario the flags ask for, and the controllers it runs without --controller."""
+
+    scenario: Scenario
+    controllers: tuple[str, ...]
+
+
 def resolve_scenario(args: argparse.Namespace) -> Scenario:
+    return resolve(args).scenario
+
+
+def resolve(args: argparse.Namespace) -> Resolved:
+    """The scenario: its file (--scenario, or the shipped one of --robot and --task), the
+    --set keys set into it before the schema reads it, then the other flags."""
+    overrides = list(getattr(args, "set", None) or [])
+    check_overrides(overrides)
+    for attr, flag, key in FLAG_KEYS:
+        if getattr(args, attr, None) in (None, False):
+            continue
+        for o in overrides:
+            if o.within(key):
+                raise ScenarioError(
+                    f"{flag} and --set {o.key} both set {'.'.join(key)}; give one of them"
+                )
+    data, where = _raw_scenario(args)
+    tables = data.get("controllers")
+    file_has_controllers = isinstance(tables, dict) and bool(tables)
+    data = apply_overrides(data, overrides)
+    data = _raw_recorded_flags(args, data)
+    scenario = _parse(data, where, overrides, args)
+    if args.scenario is not None:
+        if args.robot is not None and args.robot != scenario.robot.name:
+            raise ScenarioError(
+                f"--robot {args.robot} contradicts the scenario's robot "
+                f"{scenario.robot.name!r}; drop one of them"
+            )
+        if args.task is not None and args.task != scenario.task.kind:
+            raise ScenarioError(
+                f"--task {args.task} contradicts the scenario's task {scenario.task.kind!r}; "
+                "drop one of them"
+            )
+        if args.constraint is not None:
+            if scenario.task.kind != "custom":
+                raise ScenarioError(
+                    f"--constraint applies to a custom task (task.kind = 'custom'), not to "
+                    f"{scenario.task.kind!r}"
+                )
+            scenario = replace(scenario, task=replace(scenario.task, constraint=args.constraint))
+    task_table = data.get("task")
+    sets_duration = isinstance(task_table, dict) and "duration_s" in task_table
+    scenario = _flags(args, _recorded_flags(args, scenario, sets_duration))
+    if file_has_controllers:
+        default = tuple(scenario.controllers)
+    else:  # the six defaults, and any controller a --set gives gains to
+        default = tuple(dict.fromkeys([*DEFAULT_CONTROLLERS.split(","), *scenario.controllers]))
+    return Resolved(scenario, default)
+
+
+def _raw_scenario(args: argparse.Namespace) -> tuple[dict, str]:
+    """The scenario's raw mapping before --set (paths in it absolute, or relative to the
+    current folder where given on the command line) and the file it comes from."""
     urdf = args.robot is not None and is_urdf(args.robot)
     if args.modules is not None and not urdf:
         raise ScenarioError("--modules goes with --robot PATH.urdf (a user's arm)")
+    if args.constraint is not None and args.scenario is None and args.task != "custom":
+        raise ScenarioError(
+            "--constraint goes with --task custom (a constraint of one's own), or with a "
+            "--scenario file of task kind 'custom'"
+        )
+    kind = args.task or "sine"
     if urdf:
         if args.scenario is not None:
             raise ScenarioError(
@@ -277,29 +428,103 @@ def resolve_scenario(args: argparse.Namespace) -> Scenario:
             if not Path(path).is_file():
                 raise ScenarioError(f"--robot {path}: no such URDF file")
             path = str(Path(path).resolve())
-        robot = RobotSpec(urdf=path, modules=args.modules or "auto")
-        kind = args.task or "sine"
-        base = {"file": "sine", "ee_file": "circle"}.get(kind, kind)
-        scenario = replace(urdf_scenario(base), robot=robot)
-        if kind in FILE_TASK_KINDS:
-            scenario = _as_recorded(scenario, kind, args)
+        base = BASE_TASK.get(kind, kind)
+        data, where = urdf_data(base), str(urdf_path(base))
+        data["robot"] = {"urdf": path, "modules": args.modules or "auto"}
     elif args.scenario is not None:
-        scenario = load_scenario(args.scenario)
-        if args.robot is not None and args.robot != scenario.robot.name:
-            raise ScenarioError(
-                f"--robot {args.robot} contradicts the scenario's robot "
-                f"{scenario.robot.name!r}; drop one of them"
-            )
-        if args.task is not None and args.task != scenario.task.kind:
-            raise ScenarioError(
-                f"--task {args.task} contradicts the scenario's task {scenario.task.kind!r}; "
-                "drop one of them"
-            )
-    elif args.task in FILE_TASK_KINDS:
-        scenario = _recorded_default(args)
+        return scenario_data(args.scenario), str(args.scenario)
     else:
-        scenario = default_scenario(args.robot or DEFAULT_ROBOT, args.task or "sine")
-    scenario = _recorded_flags(args, scenario)
+        file = default_path(args.robot or DEFAULT_ROBOT, BASE_TASK.get(kind, kind))
+        data, where = scenario_data(file), str(file)
+    if kind in FILE_TASK_KINDS:
+        data = _as_recorded(data, where, kind, args)
+    elif kind == "custom":
+        data = _as_custom(data, where, args)
+    return data, where
+
+
+def _as_recorded(data: dict, where: str, kind: str, args: argparse.Namespace) -> dict:
+    """``data`` (the arm's sine or circle scenario: its plant, model and gains) with the
+    recorded task of ``--reference`` in place of its own."""
+    if args.reference is None:
+        raise ScenarioError(
+            f"--task {kind} needs --reference PATH (a CSV, .npz or Parquet file of recorded "
+            "samples)"
+        )
+    base = scenario_from_mapping(data, where)
+    task = {"kind": kind, "reference": args.reference, "kappa": base.task.kappa,
+            "posture_kp": base.task.posture_kp, "posture_kd": base.task.posture_kd}  # fmt: skip
+    robot = base.robot.name
+    return {**data, "name": f"{robot}_{kind}", "task": task,
+            "description": f"{robot} following {args.reference} (the plant, model and gains "
+            f"of {base.name})"}  # fmt: skip
+
+
+def _as_custom(data: dict, where: str, args: argparse.Namespace) -> dict:
+    """``data`` (the arm's circle scenario: its plant, model and gains) with the constraint of
+    ``--constraint`` as its task, run by the controllers that follow task rows."""
+    if args.constraint is None:
+        raise ScenarioError(
+            "--task custom needs --constraint package.module:factory (a constraint of one's "
+            "own, called as factory(robot, **task.constraint_options)), or a --scenario file "
+            "whose task names one"
+        )
+    base = scenario_from_mapping(data, where)
+    task = {"kind": "custom", "constraint": args.constraint, "duration_s": base.task.duration_s}
+    controllers = {k: g for k, g in data.get("controllers", {}).items()
+                   if controller_class(k).task_space}  # fmt: skip
+    robot = base.robot.name
+    return {**data, "name": f"{robot}_custom", "task": task, "controllers": controllers,
+            "description": f"{robot} following the constraint {args.constraint} (the plant, "
+            f"model and gains of {base.name})"}  # fmt: skip
+
+
+def _raw_recorded_flags(args: argparse.Namespace, data: dict) -> dict:
+    """--hold-last and --quat-order, set before the schema reads the scenario (a file's
+    duration beyond its reference is checked there)."""
+    task = data.get("task")
+    kind = task.get("kind", "sine") if isinstance(task, dict) else None
+    changes = {}
+    if args.hold_last:
+        if kind not in FILE_TASK_KINDS:
+            raise ScenarioError(
+                f"--hold-last applies to recorded tasks (--task file or ee_file), not to {kind!r}"
+            )
+        changes["hold_last"] = True
+    if args.quat_order is not None:
+        if kind != "ee_file":
+            raise ScenarioError(
+                "--quat-order applies to an end-effector file (--task ee_file), not to "
+                f"{kind!r}" + ("; a joint file has no quaternion" if kind == "file" else "")
+            )
+        changes["quat_order"] = args.quat_order
+    return {**data, "task": {**task, **changes}} if changes else data
+
+
+def _parse(data: dict, where: str, overrides: list, args: argparse.Namespace) -> Scenario:
+    """The schema's reading of ``data``; an error a --set caused names the --set."""
+    try:
+        return scenario_from_mapping(data, where)
+    except ScenarioError as exc:
+        cause = exc.__cause__
+        given = {args.reference, *(o.value for o in overrides if o.path == ("task", "reference"))}
+        if isinstance(cause, ReferenceFileError) and cause.path in given:
+            raise cause from None  # a file named on the command line names itself
+        message = str(exc).removeprefix(f"{where}: ")
+        raise set_error(message, overrides) or exc from exc
+
+
+def set_error(message: str, overrides: list) -> ScenarioError | None:
+    """``message`` naming the --set keys it is about (all of them where it names none of
+    them), or None without --set."""
+    if not overrides:
+        return None
+    who = blamed(message, overrides) or overrides
+    return ScenarioError(f"{', '.join(f'--set {o.key}' for o in who)}: {message}")
+
+
+def _flags(args: argparse.Namespace, scenario: Scenario) -> Scenario:
+    """The task's and the plant's own flags on ``scenario``."""
     task, plant = scenario.task, scenario.plant
     if args.amplitude is not None and task.kind != "sine":
         raise ScenarioError(f"--amplitude applies to the sine task, not to {task.kind!r}")
@@ -331,31 +556,11 @@ def resolve_scenario(args: argparse.Namespace) -> Scenario:
     return replace(scenario, task=task, plant=plant)
 
 
-def _as_recorded(base: Scenario, kind: str, args: argparse.Namespace) -> Scenario:
-    """``base`` (the arm's sine or circle scenario: its plant, model and gains) with the
-    recorded task of ``--reference`` in place of its own."""
-    if args.reference is None:
-        raise ScenarioError(
-            f"--task {kind} needs --reference PATH (a CSV, .npz or Parquet file of recorded "
-            "samples)"
-        )
-    task = TaskSpec(kind=kind, reference=args.reference, kappa=base.task.kappa,
-                    posture_kp=base.task.posture_kp, posture_kd=base.task.posture_kd)  # fmt: skip
-    robot = base.robot.name
-    return replace(base, name=f"{robot}_{kind}", task=task,
-                   description=f"{robot} following {args.reference} (the plant, model and gains "
-                   f"of {base.name})")  # fmt: skip
-
-
-def _recorded_default(args: argparse.Namespace) -> Scenario:
-    base = "sine" if args.task == "file" else "circle"
-    return _as_recorded(default_scenario(args.robot or DEFAULT_ROBOT, base), args.task, args)
-
-
-def _recorded_flags(args: argparse.Namespace, scenario: Scenario) -> Scenario:
+def _recorded_flags(args: argparse.Namespace, scenario: Scenario, sets_duration: bool
+                    ) -> Scenario:  # fmt: skip
     """--reference, --time-scale and --cutoff on a recorded task, --angle-unit on a joint file
     (else an error). A new file or time scale also sets a new duration (the file's span),
-    unless the scenario file gives one."""
+    unless the scenario file or a --set gives one (``sets_duration``)."""
     task = scenario.task
     if args.angle_unit is not None and task.kind != "file":
         raise ScenarioError(
@@ -376,15 +581,9 @@ def _recorded_flags(args: argparse.Namespace, scenario: Scenario) -> Scenario:
         changes[field] = value
     if not changes or changes == {"reference": task.reference}:
         return scenario
-    if ("reference" in changes or "time_scale" in changes) and not _file_sets_duration(args):
+    if ("reference" in changes or "time_scale" in changes) and not sets_duration:
         changes["duration_s"] = None
     return replace(scenario, task=replace(task, **changes))
-
-
-def _file_sets_duration(args: argparse.Namespace) -> bool:
-    if args.scenario is None:
-        return False
-    return "duration_s" in read_toml(args.scenario, "scenario").get("task", {})
 
 
 def recorded_report(scenario: Scenario, robot):
@@ -463,7 +662,11 @@ def _json(doc) -> str:
                       allow_nan=False)  # fmt: skip
 
 
-def controller_names(args: argparse.Namespace, scenario: Scenario) -> list[str]:
+def controller_names(
+    args: argparse.Namespace, scenario: Scenario, default: tuple[str, ...] | None = None
+) -> list[str]:
+    """--controller's names, or ``default`` (the scenario's [controllers.NAME] tables, else
+    the six defaults); a --set of the gains of a controller not run is refused."""
     chosen, flag = args.controller, "--controller"
     alias = getattr(args, "controllers_alias", None)
     if alias is not None:
@@ -473,7 +676,7 @@ def controller_names(args: argparse.Namespace, scenario: Scenario) -> list[str]:
             )
         chosen, flag = alias, "--controllers"
     if chosen is None:
-        chosen = ",".join(scenario.controllers) or DEFAULT_CONTROLLERS
+        chosen = ",".join(default or scenario.controllers) or DEFAULT_CONTROLLERS
     names = [c.strip() for c in chosen.split(",") if c.strip()]
     if not names:
         raise ScenarioError(f"{flag} needs at least one controller name")
@@ -482,6 +685,16 @@ def controller_names(args: argparse.Namespace, scenario: Scenario) -> list[str]:
         raise ScenarioError(f"{flag} names {', '.join(repeated)} more than once")
     for name in names:
         controller_class(name)
+    for o in getattr(args, "set", None) or []:
+        if o.path[0] != "controllers":
+            continue
+        given = o.path[1:2] or (list(o.value) if isinstance(o.value, dict) else [])
+        for name in given:
+            if name not in names:
+                raise ScenarioError(
+                    f"--set {o.key} sets the gains of {name}, which {flag} does not run "
+                    f"({', '.join(names)}); add it to {flag} or drop the --set"
+                )
     return names
 
 
@@ -524,8 +737,9 @@ def write_results(out: Path, scenario: Scenario, robot, runs: list, gains: dict,
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     # everything is checked before any folder is made or any viewer started
-    scenario = resolve_scenario(args)
-    names = controller_names(args, scenario)
+    resolved = resolve(args)
+    scenario = resolved.scenario
+    names = controller_names(args, scenario, resolved.controllers)
     source = str(args.scenario) if args.scenario is not None else f"scenario {scenario.name!r}"
     try:  # errors found only now still name the file they come from
         robot = resolve_robot(scenario)
@@ -542,6 +756,9 @@ def main(argv: list[str] | None = None) -> int:
             isinstance(exc, ReferenceFileError) and args.reference is not None
         ):
             raise
+        overrides = args.set or []
+        if blamed(str(exc), overrides):  # a value of a --set: the error names it
+            raise set_error(str(exc), overrides) from exc
         raise ScenarioError(f"{source}: {exc}") from exc
     if report is not None:
         print(format_report(report), flush=True)

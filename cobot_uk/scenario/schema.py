@@ -26,6 +26,7 @@ FILE_TASK_KINDS = ("file", "ee_file")  # a recorded joint trajectory / end-effec
 TASK_KINDS = JOINT_TASK_KINDS + TASK_SPACE_KINDS + ("custom", *FILE_TASK_KINDS)
 FRICTION_KINDS = ("coulomb_viscous", "stribeck")
 NOMINAL_FRICTION_KINDS = ("viscous", *FRICTION_KINDS)
+QUAT_ORDERS = ("wxyz", "xyzw")  # the default first: scalar first (w, x, y, z), or last
 
 Number = float | tuple[float, ...]
 
@@ -141,9 +142,12 @@ class TaskSpec:
     fitted by a quintic spline (``cutoff_hz``, ``resample_hz``:
     :mod:`cobot_uk.trajectories.recorded`) and played ``time_scale`` times slower (2: half the
     speeds, a quarter of the accelerations). The run starts at the first sample (plus the
-    initial offset) and lasts the file's span times ``time_scale`` unless ``duration_s`` is set
-    (after the last sample the reference holds it at rest). ``angle_unit = "deg"``: a joint
-    file in degrees.
+    initial offset) and lasts the file's span times ``time_scale``; a longer ``duration_s`` is
+    refused unless ``hold_last`` (then the reference holds the last sample at rest after the
+    file's end). ``angle_unit = "deg"``: a joint file in degrees. ``quat_order`` ("wxyz", the
+    default, or "xyzw" as scipy's ``as_quat()`` and ROS give it): the order of an ``ee_file``'s
+    quaternion where its columns do not name their components (``q0 .. q3``, or an .npz array
+    ``quat`` (N, 4)); columns named ``qw, qx, qy, qz`` say which is which.
     """
 
     kind: str = "sine"
@@ -170,6 +174,8 @@ class TaskSpec:
     cutoff_hz: float = 4.0  # the fit's smoothing (0: through every sample exactly)
     resample_hz: float = 0.0  # the fit's knots per second (0: ten times cutoff_hz)
     angle_unit: str = "rad"  # file: the file's angles in "rad" or "deg"
+    hold_last: bool = False  # file, ee_file: a duration beyond the file's end holds its last sample
+    quat_order: str = "wxyz"  # ee_file: the order of a quaternion of unnamed components
 
     @property
     def task_space(self) -> bool:
@@ -253,6 +259,23 @@ class TaskSpec:
         if self.angle_unit not in ("rad", "deg"):
             raise InvalidParameterError(
                 f"task.angle_unit must be 'rad' or 'deg', got {self.angle_unit!r}"
+            )
+        if not isinstance(self.hold_last, bool):
+            raise InvalidParameterError(
+                f"task.hold_last must be true or false, got {self.hold_last!r}"
+            )
+        if self.hold_last and not self.recorded:
+            raise InvalidParameterError(
+                f"task.hold_last applies to recorded tasks (file, ee_file), not {self.kind!r}"
+            )
+        if self.quat_order not in QUAT_ORDERS:
+            raise InvalidParameterError(
+                f"task.quat_order must be {' or '.join(map(repr, QUAT_ORDERS))} (the order of "
+                f"an end-effector file's quaternion components), got {self.quat_order!r}"
+            )
+        if self.quat_order != QUAT_ORDERS[0] and self.kind != "ee_file":
+            raise InvalidParameterError(
+                f"task.quat_order applies to an end-effector file (ee_file), not {self.kind!r}"
             )
 
 
@@ -377,16 +400,8 @@ class Scenario:
                     f"{key} must be a string, got {type(getattr(self, key)).__name__}"
                 )
         dt, task = self.simulation.dt, self.task
-        if task.recorded and task.duration_s is None:  # the file's span, in whole periods
-            from cobot_uk.trajectories.reference_file import span
-
-            steps = math.floor(span(task.reference) * task.time_scale / dt + 1e-9)
-            if steps < 1:
-                raise InvalidParameterError(
-                    f"{task.reference}: the recorded samples span less than one control period "
-                    f"simulation.dt = {dt:g} s"
-                )
-            task = replace(task, duration_s=steps * dt)
+        if task.recorded:
+            task = self._recorded_duration(task, dt)
             object.__setattr__(self, "task", task)
         v.control_steps(task.duration_s, dt, "task.duration_s", "simulation.dt")
         if task.kind == "sine" or task.task_space:
@@ -414,6 +429,31 @@ class Scenario:
                 f"task.move_s = {task.move_s:g} s is longer than task.duration_s = "
                 f"{task.duration_s:g} s: the move would not finish"
             )
+
+    @staticmethod
+    def _recorded_duration(task: TaskSpec, dt: float) -> TaskSpec:
+        """A recorded task's duration: the file's span (times the time scale) in whole control
+        periods where none is given; a longer one only with ``hold_last``."""
+        from cobot_uk.trajectories.reference_file import span
+
+        played = span(task.reference) * task.time_scale
+        if task.duration_s is None:
+            steps = math.floor(played / dt + 1e-9)
+            if steps < 1:
+                raise InvalidParameterError(
+                    f"{task.reference}: the recorded samples span less than one control period "
+                    f"simulation.dt = {dt:g} s"
+                )
+            return replace(task, duration_s=steps * dt)
+        if task.duration_s > played + 1e-9 * max(1.0, played) and not task.hold_last:
+            scale = f" played at task.time_scale {task.time_scale:g}" * (task.time_scale != 1)
+            raise InvalidParameterError(
+                f"task.duration_s = {task.duration_s:g} s is longer than the recorded "
+                f"reference: {task.reference} spans {played:.6g} s{scale}; give a duration up "
+                f"to {played:.6g} s, or hold the last sample at rest after it with --hold-last "
+                "(task.hold_last = true)"
+            )
+        return task
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -503,14 +543,25 @@ def scenario_from_mapping(
         raise ScenarioError(f"{where}: {exc}") from exc
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read a scenario TOML file."""
+def scenario_data(path: str | Path, required: tuple[str, ...] = ("robot", "task")) -> dict:
+    """A scenario TOML file as its raw mapping, with the ``required`` tables, its relative
+    paths (robot.urdf, robot.modules_file, robot.package_dirs, task.reference) made relative
+    to the file's folder: what :func:`scenario_from_mapping` reads (with ``base`` None)."""
     path = Path(path)
     data = v.read_toml(path, "scenario")
-    missing = [t for t in ("robot", "task") if t not in data]
+    missing = [t for t in required if t not in data]
     if missing:
         raise ScenarioError(
             f"{path}: a scenario file needs the table(s) {', '.join(f'[{t}]' for t in missing)} "
             "(defaults are not guessed for a file)"
         )
-    return scenario_from_mapping(data, where=str(path), base=path.resolve().parent)
+    base = path.resolve().parent
+    for table, fix in (("robot", _relative_to), ("task", _reference_relative_to)):
+        if table in data:
+            data[table] = fix(base, data[table])
+    return data
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read a scenario TOML file."""
+    return scenario_from_mapping(scenario_data(path), where=str(path))
