@@ -32,8 +32,9 @@ def test_writes_metrics_logs_and_plots(tmp_path, capsys):
             assert isinstance(m[key], float)
         assert m["max_error"] >= 5.0 - 1e-9  # the initial offset
     header = (out / "logs" / "uk-arc.csv").read_text().splitlines()[0].split(",")
-    for col in ("time", "q_ref[joint1]", "q[joint1]", "qdot[joint1]", "tau[joint1]",
-                "current[joint1]", "rho[0]", "iota[0]"):  # fmt: skip
+    for col in ("time[s]", "q_ref[joint1][rad]", "q[joint1][rad]", "qdot[joint1][rad/s]",
+                "tau[joint1][N m]", "current[joint1][A]", "rho[0][rad/s]",
+                "iota[0][-]"):  # fmt: skip
         assert col in header
     for png in ("tracking.png", "error.png", "current.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -156,6 +157,9 @@ def test_an_end_effector_task_reports_millimetres_degrees_and_limits(tmp_path, c
     assert len(uk["per_joint_rms_error"]) == 6  # one per row: 3 mm, 3 deg
     assert json.loads((out / "scenario.json").read_text())["task"]["size_m"] == 0.05
     header = (out / "logs" / "osc.csv").read_text().splitlines()[0]
-    assert "task_error[3:rad]" in header and "ee_ref[z]" in header and "residual" in header
+    assert "task_error[3][rad]" in header and "ee_ref[z][m]" in header
+    assert "residual[-]" in header  # rows of metres and radians: no one unit
+    uk = (out / "logs" / "uk-arc.csv").read_text().splitlines()[0].split(",")
+    assert {"rho[0][m/s]", "rho[3][rad/s]", "p3[0][N m]", "Pi[0][-]"} <= set(uk)
     assert "max rot [deg]" in capsys.readouterr().out
     assert {p.name for p in out.glob("*.png")} == {"tracking.png", "error.png", "current.png"}

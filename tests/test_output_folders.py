@@ -181,7 +181,7 @@ def assert_whole_folder(out: Path, controllers: list[str]) -> dict:
     )
     for name, entry in doc["controllers"].items():
         header, rows = read_log(out / "logs" / f"{name}.csv")
-        assert header[0] == "time"
+        assert header[0] == "time[s]"
         assert len(rows) == entry["steps"]
     no_nan((out / "scenario.json").read_text())
     return doc
@@ -390,9 +390,11 @@ def test_a_diverging_controller_of_ones_own_is_kept_and_reported(tmp_path, runs)
     header, rows = read_log(out / "logs" / "own_controllers_NaNAfter.csv")
     assert len(rows) == 300
     last = dict(zip(header, rows[-1], strict=True))
-    assert last["time"] == pytest.approx(0.299)
-    assert last["q_ref[joint1]"] != 0.0 and last["qdot_ref[joint1]"] != 0.0
-    assert last["q_ref[joint1]"] == pytest.approx(rows[-2][header.index("q_ref[joint1]")], abs=0.01)
+    assert last["time[s]"] == pytest.approx(0.299)
+    assert last["q_ref[joint1][rad]"] != 0.0 and last["qdot_ref[joint1][rad/s]"] != 0.0
+    assert last["q_ref[joint1][rad]"] == pytest.approx(
+        rows[-2][header.index("q_ref[joint1][rad]")], abs=0.01
+    )
     _, rows = read_log(out / "logs" / "ctc.csv")
     assert len(rows) == 500
     assert siblings(out) == []

@@ -347,3 +347,45 @@ def test_random_flag_values_exit_0_1_or_2_without_a_traceback(flags, tmp_path_fa
     out = folder / "out"
     code, err = _run([*flags, *TAIL, "--out", str(out), "--duration", "0.05"])
     _check(code, err, out)
+
+
+# ---- random --set lines --------------------------------------------------------------------
+
+
+def _dotted(parts: list[str]) -> str:
+    """A TOML dotted key (parts that are not bare keys quoted)."""
+    bare = lambda p: p and all(c.isascii() and (c.isalnum() or c in "-_") for c in p)  # noqa: E731
+    return ".".join(p if bare(p) else toml_string(p) for p in parts)
+
+
+@st.composite
+def set_lines(draw) -> list[str]:
+    """A shipped scenario with up to three --set KEY=VALUE: real keys (any value, as TOML or
+    as random text), junk keys, keys below a value, and now and then a flag of the same key."""
+    argv = ["--robot", draw(st.sampled_from(sorted(ROBOTS)))]
+    argv += ["--task", draw(st.sampled_from(["sine", "step", "p2p", "circle", "line", "pose"]))]
+    for _ in range(draw(st.integers(1, 3))):
+        path, key = draw(st.sampled_from([t for t in TARGETS if t != ("task", "duration_s")]))
+        parts = [p for p in path.split(".") if p] + [key]
+        kind = draw(st.sampled_from(["key"] * 6 + ["junk", "below", "table"]))
+        if kind == "junk":
+            parts[-1] = draw(st.sampled_from(JUNK_KEYS) | text)
+        elif kind == "below":
+            parts.append(draw(st.sampled_from(JUNK_KEYS)))
+        elif kind == "table":
+            parts = parts[:-1] or parts
+        value = toml_value(draw(value_for(path, key))) if draw(st.booleans()) else draw(text)
+        argv += ["--set", f"{_dotted(parts)}={value}"]
+    if draw(st.booleans()):
+        argv += [draw(st.sampled_from(["--payload", "--seed", "--initial-offset"])), "1"]
+    return argv
+
+
+@pytest.mark.filterwarnings("ignore")
+@settings(max_examples=150, **SETTINGS)
+@given(argv=set_lines())
+def test_random_set_lines_exit_0_1_or_2_without_a_traceback(argv, tmp_path_factory, in_tmp):
+    folder = tmp_path_factory.mktemp("set")
+    out = folder / "out"
+    code, err = _run([*argv, *TAIL, "--out", str(out), "--duration", "0.05"])
+    _check(code, err, out)

@@ -201,8 +201,8 @@ def test_a_controller_and_a_constraint_of_ones_own_run_through_the_cli(tmp_path)
     assert m["completed"] and doc["unit"] == {"residual": "SI (A qdot - b)"}
     log = np.genfromtxt(tmp_path / "b" / "logs" / "uk-arc.csv", delimiter=",", names=True)
     names = [f"q{j}" for j in range(1, 8)]
-    q = np.column_stack([log[f"qpanda_joint{j}"] for j in range(1, 8)])
-    qdot = np.column_stack([log[f"qdotpanda_joint{j}"] for j in range(1, 8)])
+    q = np.column_stack([log[f"qpanda_joint{j}rad"] for j in range(1, 8)])
+    qdot = np.column_stack([log[f"qdotpanda_joint{j}rads"] for j in range(1, 8)])
     from cobot_uk.robots import load_robot
 
     home = load_robot("panda").home

@@ -539,7 +539,8 @@ def test_with_exact_interpolation_the_limit_error_also_suggests_smoothing(tmp_pa
          ("'qw'", "row 1", "unit quaternion")),
         ("time,x,y\n" + "".join(f"{k * 0.01},0.3,0\n" for k in range(10)), ("'z'", "missing")),
         ("time,x,y,z,qw,qx\n" + "".join(f"{k * 0.01},0.3,0,0.5,1,0\n" for k in range(10)),
-         ("'qy'", "the quaternion's components are given for every component or for none")),
+         ("'qy'", "the quaternion's components qw, qx, qy, qz are given for every component or "
+                  "for none")),
         ("time,panda_joint1\n0,0\n0.1,0\n", ("x, y, z", "task kind 'file'")),
     ],
 )  # fmt: skip
@@ -754,8 +755,8 @@ def test_time_scale_and_initial_offset_on_an_end_effector_path(tmp_path, capsys,
         dt = metrics["dt"]
         assert metrics["duration_s"] == pytest.approx(math.floor(1.2 * scale / dt + 1e-9) * dt)
         log = np.genfromtxt(out / "logs" / "pid.csv", delimiter=",", names=True)
-        assert log["time"][-1] == pytest.approx(metrics["duration_s"], abs=1.5 * dt)
-        first = np.array([log[f"q{j}"][0] - log[f"q_ref{j}"][0] for j in JOINTS])
+        assert log["times"][-1] == pytest.approx(metrics["duration_s"], abs=1.5 * dt)  # time[s]
+        first = np.array([log[f"q{j}rad"][0] - log[f"q_ref{j}rad"][0] for j in JOINTS])
         runs[scale] = (json.loads((out / "reference.json").read_text()), first)
     (one, start_one), (two, start_two) = runs[1.0], runs[2.0]
     assert two["time_scale"] == 2.0 and two["duration_s"] == pytest.approx(2 * one["duration_s"])

@@ -2,6 +2,7 @@
 files, and a truncated (diverged) copy."""
 
 import csv
+import sys
 
 import numpy as np
 import pytest
@@ -52,9 +53,9 @@ def test_csv_and_npz_files(tmp_path):
     r = _log()
     with r.save_csv(tmp_path / "log.csv").open() as fh:
         rows = list(csv.reader(fh))
-    assert rows[0] == list(r.columns())
+    assert rows[0] == list(r.table())
     assert len(rows) == 5
-    assert float(rows[2][rows[0].index("q[b]")]) == pytest.approx(r.q[1, 1])
+    assert float(rows[2][rows[0].index("q[b][rad]")]) == pytest.approx(r.q[1, 1])
     data = np.load(r.save_npz(tmp_path / "log.npz"))
     np.testing.assert_array_equal(data["tau[a]"], r.tau[:, 0])
     assert bool(data["completed"]) and str(data["message"]) == ""
@@ -70,3 +71,81 @@ def test_truncated_keeps_the_first_rows_and_says_why():
     assert (cut.controller, cut.robot, cut.joint_names, cut.dt) == ("ctl", "bot", ("a", "b"), 0.01)
     empty_ref = _log(has_reference=False).truncated(2, "x")
     assert empty_ref.q_ref.shape == (0, 2) and empty_ref.q.shape == (2, 2)
+
+
+def test_the_table_names_each_column_with_its_unit():
+    r = _log()
+    r.diagnostic_units = {"rho": "rad/s"}  # iota's unit is not given
+    table = r.table()
+    assert list(table)[:3] == ["time[s]", "q_ref[a][rad]", "q_ref[b][rad]"]
+    for key, unit in (("q_ref", "rad"), ("qdot_ref", "rad/s"), ("q", "rad"), ("qdot", "rad/s"),
+                      ("tau_cmd", "N m"), ("tau", "N m"), ("current", "A"),
+                      ("current_ref", "A"), ("voltage", "V"), ("friction", "N m")):  # fmt: skip
+        for j, joint in enumerate("ab"):
+            np.testing.assert_array_equal(table[f"{key}[{joint}][{unit}]"], getattr(r, key)[:, j])
+    np.testing.assert_array_equal(table["rho[1][rad/s]"], [1, 3, 5, 7])
+    assert {"iota[0][-]", "iota[1][-]", "iota[2][-]"} <= set(table)
+    # the same columns as columns(), in the same order, each with its unit in brackets
+    assert len(table) == len(r.columns())
+    for (name, a), (labelled, b) in zip(r.columns().items(), table.items(), strict=True):
+        assert labelled.startswith(name) and labelled.endswith("]")
+        np.testing.assert_array_equal(a, b)
+
+
+def test_a_diagnostic_may_give_one_unit_per_component():
+    r = _log()
+    r.diagnostic_units = {"iota": ("-", "s", "s^2")}
+    assert {"iota[0][-]", "iota[1][s]", "iota[2][s^2]"} <= set(r.table())
+    assert r.truncated(2, "x").diagnostic_units == r.diagnostic_units
+
+
+def test_an_end_effector_tasks_columns_carry_their_units():
+    from cobot_uk.simulation.result import TaskLog
+
+    r = _log(has_reference=False)
+    r.task = TaskLog.allocate(("m", "m", "m", "rad"), 4, has_path=True)
+    table = r.table()
+    assert {"task_error[0][m]", "task_error[3][rad]", "residual[-]", "ee[x][m]",
+            "ee_ref[z][m]"} <= set(table)  # fmt: skip
+    assert "task_error[0:m]" in r.columns()  # the npz keys stay as they were
+    r.task = TaskLog.allocate(("m", "m", "m"), 4, has_path=True)
+    assert "residual[m/s]" in r.table()
+
+
+def test_parquet_holds_the_same_table(tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    r = _log()
+    r.diagnostic_units = {"rho": "rad/s"}
+    data = pq.read_table(r.save(tmp_path / "log.parquet", "parquet"))
+    assert data.column_names == list(r.table())
+    for name, values in r.table().items():
+        np.testing.assert_array_equal(data.column(name).to_numpy(), values)
+    meta = {k.decode(): v.decode() for k, v in data.schema.metadata.items()}
+    assert meta["cobot_uk.controller"] == "ctl" and meta["cobot_uk.completed"] == "true"
+
+
+def test_writing_parquet_without_pyarrow_says_how_to_install_it(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "pyarrow", None)
+    with pytest.raises(ImportError, match=r"needs pyarrow.*pip install pyarrow"):
+        _log().save_parquet(tmp_path / "log.parquet")
+    assert not (tmp_path / "log.parquet").exists()
+
+
+def test_to_frame_is_the_table_as_a_dataframe():
+    pd = pytest.importorskip("pandas")
+    r = _log()
+    frame = r.to_frame()
+    assert isinstance(frame, pd.DataFrame) and list(frame.columns) == list(r.table())
+    for name, values in r.table().items():
+        np.testing.assert_array_equal(frame[name].to_numpy(), values)
+
+
+def test_to_frame_without_pandas_says_how_to_install_it(monkeypatch):
+    monkeypatch.setitem(sys.modules, "pandas", None)
+    with pytest.raises(ImportError, match=r"needs pandas.*pip install pandas.*RunResult\.table"):
+        _log().to_frame()
+
+
+def test_save_refuses_an_unknown_format(tmp_path):
+    with pytest.raises(ValueError, match="fmt must be one of csv, parquet"):
+        _log().save(tmp_path / "log.xlsx", "xlsx")

@@ -3,9 +3,12 @@ line, recorded runs no longer than their file, logs with units, quaternion order
 
 from __future__ import annotations
 
+import csv
 import json
+import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cobot_uk.cli.run_arm import main
@@ -225,6 +228,10 @@ def test_task_custom_takes_its_constraint_from_the_command_line(monkeypatch):
     assert scenario.task.constraint_options == {"amplitude_m": 0.03}
     assert names == ["uk-arc", "uk-arc-bl", "osc"]  # the circle's controllers that run task rows
     assert scenario.plant.payload_kg == 1.0 and scenario.name == "panda_custom"
+    # an arm without end-effector tasks: its sine scenario's plant and task-space controllers
+    scenario, names = _resolve(["--robot", "joint_module", "--task", "custom", "--constraint",
+                                "custom_constraint:height"])  # fmt: skip
+    assert scenario.name == "joint_module_custom" and names == ["uk-arc", "uk-arc-bl"]
 
 
 @pytest.mark.slow
@@ -260,3 +267,318 @@ def test_a_constraint_that_is_not_an_import_path_is_an_argument_error(capsys):
         main(["--task", "custom", "--constraint", "height"])
     assert info.value.code == 2
     assert "--constraint must be an import path package.module:factory" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------- a run longer than its file
+def _log(path: Path) -> dict[str, np.ndarray]:
+    """A run's CSV log, column name -> values."""
+    rows = list(csv.reader(path.read_text().splitlines()))
+    data = np.array(rows[1:], dtype=float)
+    return {name: data[:, j] for j, name in enumerate(rows[0])}
+
+
+def _joint_file(path: Path, duration: float) -> Path:
+    from tests.test_recorded import logged, write_csv
+
+    return write_csv(path, *logged(duration=duration)[:2])
+
+
+def _ee_file(path: Path, duration: float) -> Path:
+    """A path of the Panda's flange pointing down: 2 cm along x, at rest at both ends."""
+    k = np.arange(round(duration / 0.01) + 1)
+    s = (1 - np.cos(np.pi * k / k[-1])) / 2
+    rows = [f"{0.01 * i:.3f},{0.3069 + 0.02 * si:.6f},0,0.4868,0,1,0,0"
+            for i, si in zip(k, s, strict=True)]  # fmt: skip
+    path.write_text("\n".join(["time,x,y,z,qw,qx,qy,qz", *rows]) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("kind", ["file", "ee_file"])
+def test_a_recorded_run_longer_than_its_file_is_refused_with_the_files_span(kind, tmp_path,
+                                                                            capsys):  # fmt: skip
+    make = _joint_file if kind == "file" else _ee_file
+    path = make(tmp_path / "ref.csv", 1.0)
+    argv = ["--task", kind, "--reference", str(path), "--controller", "pid", "--duration", "20",
+            "--out", str(tmp_path / "o")]  # fmt: skip
+    code, lines, made = _run(argv, tmp_path, capsys)
+    assert code == 2 and made == set() and len(lines) == 1, lines
+    for part in ("task.duration_s = 20 s is longer than the recorded reference",
+                 f"{path} spans 1 s", "--hold-last", "task.hold_last = true"):  # fmt: skip
+        assert part in lines[0], (part, lines[0])
+    scenario, _ = _resolve([*argv, "--hold-last"])  # accepted when asked to hold
+    assert scenario.task.hold_last and scenario.task.duration_s == 20.0
+
+
+def test_the_span_refused_is_the_played_one_after_the_time_scale(tmp_path, capsys):
+    path = _joint_file(tmp_path / "ref.csv", 1.0)
+    argv = ["--task", "file", "--reference", str(path), "--time-scale", "2"]
+    scenario, _ = _resolve([*argv, "--duration", "1.8"])  # within the 2 s played
+    assert scenario.task.duration_s == 1.8
+    code, lines, _ = _run([*argv, "--duration", "2.5", "--out", str(tmp_path / "o")], tmp_path,
+                          capsys)  # fmt: skip
+    assert code == 2 and "spans 2 s played at task.time_scale 2" in lines[0], lines
+
+
+def test_a_scenario_files_duration_beyond_its_file_is_refused_unless_it_holds(tmp_path, capsys):
+    _joint_file(tmp_path / "log.csv", 1.0)
+    text = '[robot]\nname = "panda"\n[task]\nkind = "file"\nreference = "log.csv"\n'
+    (tmp_path / "s.toml").write_text(text + "duration_s = 3.0\n")
+    code, lines, made = _run(["--scenario", str(tmp_path / "s.toml"), "--out",
+                              str(tmp_path / "o")], tmp_path, capsys)  # fmt: skip
+    assert code == 2 and not made
+    assert lines[0].startswith(f"error: {tmp_path / 's.toml'}: task.duration_s = 3 s is longer")
+    for argv in (["--hold-last"], ["--set", "task.hold_last=true"]):
+        scenario, _ = _resolve(["--scenario", str(tmp_path / "s.toml"), *argv])
+        assert scenario.task.duration_s == 3.0 and scenario.task.hold_last
+    (tmp_path / "h.toml").write_text(text + "duration_s = 3.0\nhold_last = true\n")
+    assert _resolve(["--scenario", str(tmp_path / "h.toml")])[0].task.hold_last
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [(["--task", "sine", "--hold-last"],
+      "--hold-last applies to recorded tasks (--task file or ee_file), not to 'sine'"),
+     (["--task", "sine", "--set", "task.hold_last=true"],
+      "--set task.hold_last: task.hold_last applies to recorded tasks (file, ee_file), not 'sine'"),
+     (["--task", "file", "--reference", "ref.csv", "--set", "task.hold_last=1"],
+      "--set task.hold_last: task.hold_last must be true or false, got 1")],
+)  # fmt: skip
+def test_hold_last_on_a_task_without_a_file_is_refused(argv, expected, tmp_path, capsys,
+                                                       monkeypatch):  # fmt: skip
+    monkeypatch.chdir(tmp_path)
+    _joint_file(tmp_path / "ref.csv", 1.0)
+    code, lines, made = _run([*argv, "--out", "o"], tmp_path, capsys)
+    assert code == 2 and not made and expected in lines[0], lines
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["file", "ee_file"])
+def test_hold_last_holds_the_last_sample_at_rest_after_the_files_end(kind, tmp_path, capsys):
+    make = _joint_file if kind == "file" else _ee_file
+    path = make(tmp_path / "ref.csv", 0.4)
+    out = tmp_path / "out"
+    argv = ["--task", kind, "--reference", str(path), "--controller", "pid", "--duration", "0.6",
+            "--hold-last", *JM[2:], "--out", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    capsys.readouterr()
+    assert _metrics(out)["duration_s"] == pytest.approx(0.6)
+    log = _log(out / "logs" / "pid.csv")
+    t = log["time[s]"]
+    after = t > 0.4 + 1e-9
+    assert after.sum() >= 190
+    for name in [c for c in log if c.startswith("q_ref[")]:
+        speed = log[name.replace("q_ref", "qdot_ref").replace("[rad]", "[rad/s]")]
+        if kind == "file":  # the joint reference stands still at the last sample
+            np.testing.assert_allclose(log[name][after], log[name][after][0], atol=1e-12)
+            np.testing.assert_allclose(speed[after], 0.0, atol=1e-12)
+        else:  # the path's inverse kinematics settles onto its last sample
+            assert abs(speed[-1]) < 1e-5 and abs(speed[-1]) <= abs(speed[after][0]) + 1e-12
+    if kind == "ee_file":  # the path stands still at its fit's end, by the last sample
+        ref = log["ee_ref[x][m]"]
+        np.testing.assert_allclose(ref[after], ref[after][0], atol=1e-15)
+        assert ref[after][0] == pytest.approx(0.3269, abs=5e-5)  # x of the last sample
+
+
+# ---------------------------------------------------------------- logs: units, Parquet
+def test_the_logs_header_names_every_columns_unit(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main([*JM, "--controller", "asmc", "--duration", "0.05", "--out", str(out)]) == 0
+    capsys.readouterr()
+    header = (out / "logs" / "asmc.csv").read_text().splitlines()[0].split(",")
+    assert header[0] == "time[s]"
+    assert {"q[joint1][rad]", "qdot_ref[joint1][rad/s]", "tau_cmd[joint1][N m]",
+            "current_ref[joint1][A]", "voltage[joint1][V]", "friction[joint1][N m]",
+            "s[0][rad/s]", "K[0][rad/s^2]"} <= set(header)  # fmt: skip
+    assert all(h.endswith("]") and h.count("[") == h.count("]") for h in header)
+
+
+def test_log_format_parquet_writes_the_same_table(tmp_path, capsys):
+    pq = pytest.importorskip("pyarrow.parquet")
+    runs = {}
+    for fmt in ("csv", "parquet"):
+        out = tmp_path / fmt
+        assert main([*JM, "--controller", "pid", "--duration", "0.05", "--log-format", fmt,
+                     "--out", str(out)]) == 0  # fmt: skip
+        assert [p.name for p in (out / "logs").iterdir()] == [f"pid.{fmt}"]
+        runs[fmt] = out / "logs" / f"pid.{fmt}"
+    capsys.readouterr()
+    table, log = pq.read_table(runs["parquet"]), _log(runs["csv"])
+    assert table.column_names == list(log)
+    for name, values in log.items():
+        np.testing.assert_allclose(table.column(name).to_numpy(), values, rtol=1e-15)
+
+
+def test_log_format_parquet_without_pyarrow_is_exit_2_before_any_output(tmp_path, capsys,
+                                                                         monkeypatch):  # fmt: skip
+    monkeypatch.setitem(sys.modules, "pyarrow", None)
+    argv = [*JM, "--controller", "pid", "--log-format", "parquet", "--out", str(tmp_path / "o")]
+    code, lines, made = _run(argv, tmp_path, capsys)
+    assert code == 2 and not made and len(lines) == 1
+    for part in ("--log-format parquet", "needs pyarrow", "pip install pyarrow",
+                 "cobot_uk[parquet]", "--log-format csv"):  # fmt: skip
+        assert part in lines[0], lines[0]
+
+
+def test_log_format_is_csv_or_parquet(capsys):
+    with pytest.raises(SystemExit) as info:
+        main([*JM, "--log-format", "xlsx"])
+    assert info.value.code == 2 and "invalid choice: 'xlsx'" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------- quaternion orders
+def _pose_path(n: int = 61):
+    """Times, positions and quaternions (x, y, z, w, as scipy gives them) of the flange
+    pointing down, turning 20 deg about the vertical while moving 2 cm along x."""
+    from scipy.spatial.transform import Rotation
+
+    t = np.linspace(0.0, 0.6, n)
+    s = (1 - np.cos(np.pi * t / t[-1])) / 2
+    p = np.column_stack([0.3069 + 0.02 * s, np.zeros(n), np.full(n, 0.4868)])
+    turn = Rotation.from_euler("z", np.deg2rad(20.0) * s[:, None])
+    xyzw = (turn * Rotation.from_quat([1.0, 0.0, 0.0, 0.0])).as_quat()
+    return t, p, xyzw
+
+
+def _write(path: Path, header: list[str], *blocks) -> Path:
+    data = np.column_stack(blocks)
+    path.write_text("\n".join([",".join(header), *(",".join(f"{x:.12g}" for x in r)
+                                                   for r in data)]) + "\n")  # fmt: skip
+    return path
+
+
+def _orientation(path: Path, order: str = "wxyz"):
+    from cobot_uk.scenario.recorded import ee_reference
+    from cobot_uk.scenario.schema import TaskSpec
+
+    position, orientation = ee_reference(TaskSpec(kind="ee_file", reference=str(path),
+                                                  quat_order=order))  # fmt: skip
+    times = np.linspace(0.0, 0.6, 13)
+    return (np.array([position.evaluate(t).q for t in times]),
+            np.array([orientation.evaluate(t).R for t in times]),
+            np.array([orientation.evaluate(t).omega for t in times]))  # fmt: skip
+
+
+def test_the_same_path_written_in_either_order_gives_the_same_reference(tmp_path):
+    t, p, xyzw = _pose_path()
+    wxyz = xyzw[:, [3, 0, 1, 2]]
+    xyz = ["time", "x", "y", "z"]
+    files = {
+        ("named.csv", "wxyz"): _write(tmp_path / "named.csv", [*xyz, "qw", "qx", "qy", "qz"], t,
+                                      p, wxyz),
+        # named columns say which is which, whatever their order in the file
+        ("named_last.csv", "wxyz"): _write(tmp_path / "named_last.csv",
+                                           [*xyz, "qx", "qy", "qz", "qw"], t, p, xyzw),
+        ("wxyz.csv", "wxyz"): _write(tmp_path / "wxyz.csv", [*xyz, "q0", "q1", "q2", "q3"], t, p,
+                                     wxyz),
+        ("xyzw.csv", "xyzw"): _write(tmp_path / "xyzw.csv", [*xyz, "q0", "q1", "q2", "q3"], t, p,
+                                     xyzw),
+    }  # fmt: skip
+    np.savez(tmp_path / "scipy.npz", time=t, position=p, quat=xyzw)  # as scipy gives them
+    files["scipy.npz", "xyzw"] = tmp_path / "scipy.npz"
+    want = _orientation(files["named.csv", "wxyz"])
+    turned = np.degrees(np.arccos((np.trace(want[1][-1] @ want[1][0].T) - 1) / 2))
+    assert turned == pytest.approx(20.0, abs=0.1)  # the path does turn
+    for (name, order), path in files.items():
+        got = _orientation(path, order)
+        for a, b in zip(got, want, strict=True):
+            np.testing.assert_allclose(a, b, atol=1e-12, err_msg=name)
+    wrong = _orientation(files["xyzw.csv", "xyzw"], "wxyz")  # x, y, z, w read as w, x, y, z
+    assert np.abs(wrong[1] - want[1]).max() > 0.5
+
+
+def test_quat_order_reaches_the_scenario_and_is_refused_without_a_quaternion(tmp_path, capsys):
+    t, p, xyzw = _pose_path()
+    path = _write(tmp_path / "tcp.csv", ["time", "x", "y", "z", "q0", "q1", "q2", "q3"], t, p,
+                  xyzw)  # fmt: skip
+    scenario, _ = _resolve(["--task", "ee_file", "--reference", str(path), "--quat-order",
+                            "xyzw"])  # fmt: skip
+    assert scenario.task.quat_order == "xyzw" and scenario.to_dict()["task"]["quat_order"] == "xyzw"
+    scenario, _ = _resolve(["--task", "ee_file", "--reference", str(path), "--set",
+                            "task.quat_order=xyzw"])  # fmt: skip
+    assert scenario.task.quat_order == "xyzw"
+    joint = _joint_file(tmp_path / "joints.csv", 1.0)
+    for argv, expected in (
+        (["--task", "file", "--reference", str(joint), "--quat-order", "xyzw"],
+         "--quat-order applies to an end-effector file (--task ee_file), not to 'file'; a joint "
+         "file has no quaternion"),
+        (["--task", "circle", "--quat-order", "wxyz"], "--quat-order applies to an end-effector"),
+        (["--task", "ee_file", "--reference", str(path), "--set", "task.quat_order=zyxw"],
+         "--set task.quat_order: task.quat_order must be 'wxyz' or 'xyzw'"),
+        (["--task", "circle", "--set", "task.quat_order=xyzw"],
+         "--set task.quat_order: task.quat_order applies to an end-effector file (ee_file)"),
+    ):  # fmt: skip
+        code, lines, made = _run([*argv, "--out", str(tmp_path / "o")], tmp_path, capsys)
+        assert code == 2 and not made and expected in lines[0], lines
+    with pytest.raises(SystemExit):
+        main(["--task", "ee_file", "--quat-order", "wxzy"])
+    assert "--quat-order must be wxyz or xyzw" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("header", "order", "quat", "expected"),
+    [
+        (["q0", "q1", "q2", "q3"], "xyzw", "0,0,0,2", ("column 'q3'", "norm is 2",
+                                                       "q0, q1, q2, q3 read as x, y, z, w")),
+        (["qw", "qx", "qy", "qz"], "wxyz", "2,0,0,0", ("column 'qw'", "qw, qx, qy, qz must be")),
+        (["q0", "q1", "q2"], "xyzw", "0,1,0", ("column 'q3'", "q0, q1, q2, q3 (in the order x, "
+                                               "y, z, w) are given for every component")),
+        (["qw", "qx", "qy", "qz", "q0", "q1", "q2", "q3"], "wxyz", "1,0,0,0,1,0,0,0",
+         ("the quaternion is given twice",)),
+    ],
+)  # fmt: skip
+def test_a_bad_quaternion_message_states_the_order(header, order, quat, expected, tmp_path):
+    from cobot_uk.trajectories.reference_file import ReferenceFileError, read_table
+    from cobot_uk.trajectories.samples import pose_samples
+
+    path = tmp_path / "tcp.csv"
+    rows = [f"{0.01 * k:.2f},0.3,0,0.5,{quat}" for k in range(10)]
+    path.write_text("\n".join([",".join(["time", "x", "y", "z", *header]), *rows]) + "\n")
+    with pytest.raises(ReferenceFileError) as info:
+        pose_samples(read_table(path), order)
+    for part in expected:
+        assert part in str(info.value), (part, str(info.value))
+
+
+def test_the_advice_for_a_path_the_arm_cannot_follow_states_the_order():
+    from cobot_uk.scenario.recorded import file_advice
+    from cobot_uk.trajectories.samples import Samples
+
+    def advice(columns, order="wxyz"):
+        return file_advice(Samples(np.zeros(1), np.zeros((1, 7)), None, None, columns), order)
+
+    named = advice(("x", "y", "z", "qw", "qx", "qy", "qz"))
+    assert "by its columns' names qw, qx, qy, qz with qw the scalar part" in named
+    unnamed = advice(("x", "y", "z", "q3", "q0", "q1", "q2"), "xyzw")
+    assert "q0, q1, q2, q3 in the order x, y, z, w" in unnamed and "--quat-order wxyz" in unnamed
+
+
+def test_an_npz_quat_array_must_have_four_columns(tmp_path):
+    from cobot_uk.trajectories.reference_file import ReferenceFileError, read_table
+
+    t, p, xyzw = _pose_path()
+    np.savez(tmp_path / "bad.npz", time=t, position=p, quat=xyzw[:, :3])
+    with pytest.raises(ReferenceFileError, match=r"column 'quat': must be 2-D \(samples, 4: q0"):
+        read_table(tmp_path / "bad.npz")
+    np.savez(tmp_path / "twice.npz", time=t, position=p, x=p[:, 0])
+    with pytest.raises(ReferenceFileError, match=r"column 'x': is given twice"):
+        read_table(tmp_path / "twice.npz")
+
+
+def test_a_runs_log_given_as_a_reference_is_refused_clearly(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main([*JM, "--controller", "pid", "--duration", "0.05", "--out", str(out)]) == 0
+    capsys.readouterr()
+    path = out / "logs" / "pid.csv"
+    code, lines, _ = _run(["--task", "file", "--reference", str(path), "--robot", "joint_module",
+                           "--out", str(tmp_path / "o")], tmp_path, capsys)  # fmt: skip
+    assert code == 2 and len(lines) == 1
+    assert "are a run's log, not a reference" in lines[0], lines[0]
+
+
+def test_a_bracketed_joint_column_is_an_unknown_column_not_a_traceback(tmp_path, capsys):
+    # q[NAME] looked like an .npz array's q[0] and failed on int('panda_joint1')
+    path = tmp_path / "ref.csv"
+    path.write_text("time,q[panda_joint1]\n" + "".join(f"{0.1 * k:.1f},0\n" for k in range(8)))
+    code, lines, _ = _run(["--task", "file", "--reference", str(path), "--out",
+                           str(tmp_path / "o")], tmp_path, capsys)  # fmt: skip
+    assert code == 2 and "column 'q[panda_joint1]': unknown column" in lines[0], lines

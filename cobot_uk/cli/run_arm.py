@@ -32,7 +32,7 @@ from cobot_uk.cli.common import (
 )
 from cobot_uk.cli.progress import ProgressBar
 from cobot_uk.controllers import CONTROLLERS, controller_class
-from cobot_uk.errors import CobotUKError, ScenarioError, SimulationDivergedError
+from cobot_uk.errors import CobotUKError, ScenarioError, SimulationDivergedError, UnknownNameError
 from cobot_uk.outputs import INCOMPLETE_FILE, OutputFolder
 from cobot_uk.robots import ROBOTS
 from cobot_uk.scenario import Scenario, build_simulation, scenario_from_mapping
@@ -41,6 +41,7 @@ from cobot_uk.scenario.defaults import default_path, urdf_data, urdf_path
 from cobot_uk.scenario.overrides import apply_overrides, blamed, check_overrides, parse_override
 from cobot_uk.scenario.recorded import format_report
 from cobot_uk.scenario.schema import FILE_TASK_KINDS, QUAT_ORDERS, TASK_KINDS, scenario_data
+from cobot_uk.simulation.result import LOG_FORMATS, require_pyarrow
 from cobot_uk.simulation.runner import SimulationInterruptedError
 from cobot_uk.trajectories.reference_file import ReferenceFileError
 from cobot_uk.trajectories.samples import ANGLE_UNITS
@@ -184,7 +185,8 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="PATH",
         help="--task file / ee_file: the recorded samples (CSV, .npz, or Parquet with pyarrow): "
         "a time column [s] and the joints' names (<joint>_vel, <joint>_acc optional), or x, y, "
-        "z [m] (qw, qx, qy, qz optional)",
+        "z [m] with an optional quaternion: qw, qx, qy, qz by name, or q0, q1, q2, q3 in the "
+        "order of --quat-order (default w, x, y, z)",
     )
     p.add_argument(
         "--time-scale",
@@ -244,8 +246,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--controller",
         help="comma-separated controllers (default: those with a [controllers.NAME] table in "
-        f"the scenario, else {DEFAULT_CONTROLLERS}); available: {', '.join(CONTROLLERS)}, or "
-        "a class of your own by import path package.module:Class",
+        f"the scenario, else {DEFAULT_CONTROLLERS}; and any whose gains a --set sets); "
+        f"available: {', '.join(CONTROLLERS)}, or a class of your own by import path "
+        "package.module:Class",
     )
     # the spelling of campaign.py's flag, accepted so that one name works in every command
     p.add_argument("--controllers", dest="controllers_alias", help=argparse.SUPPRESS)
@@ -305,6 +308,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--overwrite", action="store_true",
                    help="replace a non-empty --out folder whole (else it is refused)")  # fmt: skip
+    p.add_argument(
+        "--log-format",
+        choices=LOG_FORMATS,
+        default="csv",
+        help="the logs/NAME.* files: csv (the default) or parquet (needs pyarrow); either way "
+        "each column's name carries its unit, time[s], q[JOINT][rad], ...",
+    )
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument(
         "--no-animation",
@@ -434,7 +444,13 @@ def _raw_scenario(args: argparse.Namespace) -> tuple[dict, str]:
     elif args.scenario is not None:
         return scenario_data(args.scenario), str(args.scenario)
     else:
-        file = default_path(args.robot or DEFAULT_ROBOT, BASE_TASK.get(kind, kind))
+        robot = args.robot or DEFAULT_ROBOT
+        try:
+            file = default_path(robot, BASE_TASK.get(kind, kind))
+        except UnknownNameError:
+            if kind != "custom":
+                raise
+            file = default_path(robot, "sine")  # an arm without end-effector tasks
         data, where = scenario_data(file), str(file)
     if kind in FILE_TASK_KINDS:
         data = _as_recorded(data, where, kind, args)
@@ -461,8 +477,9 @@ def _as_recorded(data: dict, where: str, kind: str, args: argparse.Namespace) ->
 
 
 def _as_custom(data: dict, where: str, args: argparse.Namespace) -> dict:
-    """``data`` (the arm's circle scenario: its plant, model and gains) with the constraint of
-    ``--constraint`` as its task, run by the controllers that follow task rows."""
+    """``data`` (the arm's circle scenario, or its sine one where it has no circle: its plant,
+    model and gains) with the constraint of ``--constraint`` as its task, run by the
+    controllers that follow task rows."""
     if args.constraint is None:
         raise ScenarioError(
             "--task custom needs --constraint package.module:factory (a constraint of one's "
@@ -610,6 +627,11 @@ def safe_name(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_-]", "_", name)
 
 
+def log_path(folder: Path, name: str, fmt: str) -> Path:
+    """A controller's log in a run's folder: ``logs/NAME.csv`` or ``logs/NAME.parquet``."""
+    return folder / "logs" / f"{safe_name(name)}.{fmt}"
+
+
 def fresh_folder(base: Path, stem: str) -> Path:
     path = base / f"{stem}-{time.strftime('%Y%m%d-%H%M%S')}"
     k = 1
@@ -737,6 +759,11 @@ def write_results(out: Path, scenario: Scenario, robot, runs: list, gains: dict,
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     # everything is checked before any folder is made or any viewer started
+    if args.log_format == "parquet":
+        try:
+            require_pyarrow()
+        except ImportError as exc:
+            raise ScenarioError(f"--log-format parquet: {exc}; or give --log-format csv") from None
     resolved = resolve(args)
     scenario = resolved.scenario
     names = controller_names(args, scenario, resolved.controllers)
@@ -796,12 +823,13 @@ def main(argv: list[str] | None = None) -> int:
                         print(f"\n{name}: {exc}", file=sys.stderr)
                     except SimulationInterruptedError as exc:
                         with deferred_interrupt():
-                            exc.result.save_csv(tmp / "logs" / f"{safe_name(name)}.csv")
+                            exc.result.save(log_path(tmp, name, args.log_format),
+                                            args.log_format)  # fmt: skip
                             runs.append((name, sim, exc.result))
                         folder.incomplete(f"{name} interrupted after {exc.result.steps} steps")
                         raise KeyboardInterrupt from None
                     with deferred_interrupt():  # a finished run is kept whole
-                        result.save_csv(tmp / "logs" / f"{safe_name(name)}.csv")
+                        result.save(log_path(tmp, name, args.log_format), args.log_format)
                         runs.append((name, sim, result))
                     if live is not None:
                         from cobot_uk.viewer.live import stream

@@ -75,5 +75,8 @@ class AdaptiveSlidingModeController(SlidingModeController):
     def diagnostic_sizes(self, task) -> dict[str, int]:
         return {"s": self.n, "K": self.n}
 
+    def diagnostic_units(self, task) -> dict[str, str]:
+        return {"s": "rad/s", "K": "rad/s^2"}  # the switching gain, in acceleration units
+
     def compiled_law(self, task, buffers: LoopBuffers, diagnostics) -> CompiledLaw:
         return _smc_compiled(self, buffers, diagnostics, adaptive=True)

@@ -189,6 +189,11 @@ class Controller(ABC):
         """Shape of each diagnostic for ``task`` (so the log can be allocated up front)."""
         return {}
 
+    def diagnostic_units(self, task: Constraint) -> dict[str, str | tuple[str, ...]]:
+        """The unit of each diagnostic for ``task`` (one for all its components, or one each),
+        named in the log's headers; a diagnostic not named here is logged as ``[-]``."""
+        return {}
+
 
 def joint_reference(controller: Controller, task: Constraint, t: float) -> TrajectoryPoint:
     """The task's joint reference, or a clear error for controllers that need one."""

@@ -91,6 +91,9 @@ class SlidingModeController(Controller):
     def diagnostic_sizes(self, task: Constraint) -> dict[str, int]:
         return {"s": self.n}
 
+    def diagnostic_units(self, task: Constraint) -> dict[str, str]:
+        return {"s": "rad/s"}
+
     def compiled_law(self, task: Constraint, buffers: LoopBuffers, diagnostics) -> CompiledLaw:
         return _smc_compiled(self, buffers, diagnostics, adaptive=False)
 

@@ -326,6 +326,12 @@ class UdwadiaKalabaController(Controller):
             d["sigma_min"] = self._sigma
         return d
 
+    def diagnostic_units(self, task: Constraint) -> dict[str, str | tuple[str, ...]]:
+        # rho = A qdot - b: each row's rate; p2, p3: joint torques; iota, Pi: the bound's
+        # coefficients and value, and sigma_min, in no one unit
+        rho = tuple(f"{u}/s" for u in task.units) if len(task.units) == task.m else "-"
+        return {"rho": rho, "p2": "N m", "p3": "N m"}
+
     def diagnostic_sizes(self, task: Constraint) -> dict[str, int]:
         self._task_space = not task.identity_A
         sizes = {"rho": task.m, "iota": self.n_bound, "p2": self.n, "p3": self.n, "Pi": 1}

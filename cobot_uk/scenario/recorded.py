@@ -36,7 +36,7 @@ from cobot_uk.trajectories.recorded import (
     fit_spline,
 )
 from cobot_uk.trajectories.reference_file import TIME, Table, read_table
-from cobot_uk.trajectories.samples import Samples, joint_samples, pose_samples
+from cobot_uk.trajectories.samples import QUAT_ORDERS, Samples, joint_samples, pose_samples
 
 MOTION_LIMITS_FILE = MODELS_DIR / "motion_limits.toml"
 CHECK_STEP_S = 2e-3  # the fitted reference is checked every 2 ms and at every sample
@@ -71,6 +71,7 @@ def _key(task: TaskSpec, *extra) -> tuple:
         task.cutoff_hz,
         task.resample_hz,
         task.angle_unit,
+        task.quat_order,
         *extra,
     )
 
@@ -212,7 +213,7 @@ def ee_reference(task: TaskSpec) -> tuple[RecordedTrajectory, OrientationTarget 
     key = _key(task)
     if key not in _EE_CACHE:
         table = read_table(task.reference)
-        samples = pose_samples(table)
+        samples = pose_samples(table, task.quat_order)
         _check_length(table, samples)
         if len(_EE_CACHE) > 16:
             _EE_CACHE.clear()
@@ -229,19 +230,26 @@ def check_ee_motion(task: TaskSpec, robot: RobotDescription, trajectory, dt: flo
     """Refuse an end-effector path whose joint motion (the inverse kinematics', sampled every
     ``dt``) exceeds the arm's speed or acceleration limits, naming the file's row."""
     table = read_table(task.reference)
-    samples = pose_samples(table)
+    samples = pose_samples(table, task.quat_order)
     t = np.arange(trajectory.samples[0].shape[0]) * dt
     q, qd, qdd = trajectory.samples
     check_joint_motion(table, samples, task, robot, motion_limits(robot), t, q, qd, qdd, "path")
 
 
-def file_advice(samples: Samples) -> str:
+def file_advice(samples: Samples, quat_order: str = "wxyz") -> str:
     """What to check in an end-effector file that the arm cannot follow."""
     advice = "check the file: positions in metres, in the arm's base (world) frame"
-    if len(samples.columns) > 3:
+    if len(samples.columns) > 3 and samples.columns[3] == "qw":
         advice += (
-            "; the quaternion's columns in the order qw, qx, qy, qz (one written x, y, z, w "
-            "gives another orientation)"
+            "; the quaternion, read by its columns' names qw, qx, qy, qz with qw the scalar "
+            "part (values written x, y, z, w under those names give another orientation)"
+        )
+    elif len(samples.columns) > 3:
+        other = QUAT_ORDERS[1 - QUAT_ORDERS.index(quat_order)]
+        advice += (
+            f"; the quaternion, read from q0, q1, q2, q3 in the order {', '.join(quat_order)} "
+            f"(one written {', '.join(other)} needs --quat-order {other}, task.quat_order "
+            f"{other!r})"
         )
     return advice
 
@@ -279,9 +287,9 @@ def ee_ik_error(task: TaskSpec, robot: RobotDescription, ik: FileIK, dt: float, 
     """``exc`` (the inverse kinematics failing on an ``ee_file`` path) as an error naming the
     file and the first sample row where the path cannot be followed, with advice for a file."""
     table = read_table(task.reference)
-    samples = pose_samples(table)
+    samples = pose_samples(table, task.quat_order)
     scale = task.time_scale
-    advice = file_advice(samples)
+    advice = file_advice(samples, task.quat_order)
     if not ik.started:  # start(): the first sample
         return table.error(
             f"the path's first sample cannot be reached from the arm's home posture ({exc}); "
@@ -437,6 +445,7 @@ def format_report(report: ReferenceReport) -> str:
     if report.end_speed > MOVING_RAD_S:
         warnings.append(
             f"the reference ends moving ({report.end_speed:.3g} rad/s): after it the"
-            " reference holds its last sample at rest (a velocity step, if the run lasts longer)"
+            " reference holds its last sample at rest (a velocity step, if the run lasts longer"
+            " with --hold-last)"
         )
     return "\n".join(lines + [f"warning: {w}" for w in warnings])

@@ -19,6 +19,7 @@ from cobot_uk import validation as v
 from cobot_uk.actuators.params import check_module_overrides
 from cobot_uk.errors import CobotUKError, InvalidParameterError, ScenarioError
 from cobot_uk.simulation.disturbance import Disturbance
+from cobot_uk.trajectories.samples import QUAT_ORDERS
 
 JOINT_TASK_KINDS = ("sine", "step", "p2p")
 TASK_SPACE_KINDS = ("circle", "line", "eight", "plane", "pose")
@@ -26,7 +27,6 @@ FILE_TASK_KINDS = ("file", "ee_file")  # a recorded joint trajectory / end-effec
 TASK_KINDS = JOINT_TASK_KINDS + TASK_SPACE_KINDS + ("custom", *FILE_TASK_KINDS)
 FRICTION_KINDS = ("coulomb_viscous", "stribeck")
 NOMINAL_FRICTION_KINDS = ("viscous", *FRICTION_KINDS)
-QUAT_ORDERS = ("wxyz", "xyzw")  # the default first: scalar first (w, x, y, z), or last
 
 Number = float | tuple[float, ...]
 

@@ -1,4 +1,12 @@
-"""What a run produces: a typed, preallocated log of every control step."""
+"""What a run produces: a typed, preallocated log of every control step.
+
+:meth:`RunResult.table` is the log as a table, one column per joint or component, each named
+with its unit in brackets: ``time[s]``, ``q[panda_joint1][rad]``, ``qdot[...][rad/s]``,
+``tau[...][N m]``, ``current[...][A]``, ``voltage[...][V]``, a controller's signals
+(``rho[0][rad/s]``, ``p3[0][N m]``; ``[-]`` where the unit is not known) and an end-effector
+task's ``task_error[0][m]``, ``residual[m/s]``, ``ee[x][m]``. The CSV and Parquet logs and
+:meth:`RunResult.to_frame` all write it.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +15,42 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+# the unit of each joint series of a run (the table's column "NAME[JOINT][UNIT]")
+UNITS = {
+    "q_ref": "rad",
+    "qdot_ref": "rad/s",
+    "q": "rad",
+    "qdot": "rad/s",
+    "tau_cmd": "N m",
+    "tau": "N m",
+    "current": "A",
+    "current_ref": "A",
+    "voltage": "V",
+    "friction": "N m",
+}
+UNKNOWN_UNIT = "-"  # a controller's signal whose unit it does not say
+LOG_FORMATS = ("csv", "parquet")
+PYARROW_INSTALL = "pip install pyarrow (or pip install 'cobot_uk[parquet]')"
+PANDAS_INSTALL = "pip install pandas (or pip install 'cobot_uk[pandas]')"
+
+
+def require_pyarrow():
+    """``pyarrow`` and ``pyarrow.parquet``, or an ImportError saying how to install them."""
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise ImportError(
+            f"writing Parquet needs pyarrow, which is not installed: {PYARROW_INSTALL}"
+        ) from None
+    return pa, pq
+
+
+def rate_unit(units) -> str:
+    """The unit of the rate of rows in ``units`` ("m" -> "m/s"; rows of mixed units: "-")."""
+    kinds = set(units)
+    return f"{kinds.pop()}/s" if len(kinds) == 1 else UNKNOWN_UNIT
 
 
 @dataclass
@@ -35,14 +79,19 @@ class TaskLog:
         return TaskLog(self.units, c(self.error), c(self.residual), c(self.position),
                        c(self.reference))  # fmt: skip
 
-    def columns(self) -> dict[str, np.ndarray]:
-        cols = {f"task_error[{i}:{u}]": self.error[:, i] for i, u in enumerate(self.units)}
-        cols["residual"] = self.residual
+    def series(self) -> list[tuple[str, str, str, np.ndarray]]:
+        """(column name, table label, unit, values) of every measured column."""
+        out = [(f"task_error[{i}:{u}]", f"task_error[{i}]", u, self.error[:, i])
+               for i, u in enumerate(self.units)]  # fmt: skip
+        out.append(("residual", "residual", rate_unit(self.units), self.residual))
         for name, arr in (("ee", self.position), ("ee_ref", self.reference)):
             if len(arr):
                 for i, axis in enumerate("xyz"):
-                    cols[f"{name}[{axis}]"] = arr[:, i]
-        return cols
+                    out.append((f"{name}[{axis}]", f"{name}[{axis}]", "m", arr[:, i]))
+        return out
+
+    def columns(self) -> dict[str, np.ndarray]:
+        return {name: arr for name, _, _, arr in self.series()}
 
 
 @dataclass
@@ -53,8 +102,9 @@ class RunResult:
     ``q`` [rad], ``qdot`` [rad/s], ``tau_cmd`` commanded and ``tau`` delivered joint torque
     [N m], ``current`` q-axis current [A], ``current_ref`` its reference, ``voltage`` q-axis
     voltage [V], ``friction`` true friction torque [N m], all (N, n); ``diagnostics`` maps a
-    controller signal name (``rho``, ``iota``, ...) to an (N, k) array; ``task`` the
-    end-effector task's measurements (:class:`TaskLog`, ``None`` for joint tasks).
+    controller signal name (``rho``, ``iota``, ...) to an (N, k) array, ``diagnostic_units``
+    its unit (one, or one per component; ``"-"`` where not given); ``task`` the end-effector
+    task's measurements (:class:`TaskLog`, ``None`` for joint tasks).
     """
 
     controller: str
@@ -77,6 +127,7 @@ class RunResult:
     completed: bool = True
     message: str = ""
     task: TaskLog | None = None
+    diagnostic_units: dict[str, str | tuple[str, ...]] = field(default_factory=dict)
 
     @classmethod
     def allocate(
@@ -88,6 +139,7 @@ class RunResult:
         steps: int,
         diagnostic_sizes: dict[str, int],
         has_reference: bool = True,
+        diagnostic_units: dict[str, str | tuple[str, ...]] | None = None,
     ) -> RunResult:
         n = len(joint_names)
         z = lambda: np.zeros((steps, n))  # noqa: E731
@@ -110,6 +162,7 @@ class RunResult:
             friction=z(),
             voltage_saturated=np.zeros((steps, n), dtype=bool),
             diagnostics={k: np.zeros((steps, m)) for k, m in diagnostic_sizes.items()},
+            diagnostic_units=dict(diagnostic_units or {}),
         )
 
     @property
@@ -145,41 +198,75 @@ class RunResult:
             completed=False,
             message=message,
             task=None if self.task is None else self.task.cut(steps),
+            diagnostic_units=dict(self.diagnostic_units),
         )
 
-    def columns(self) -> dict[str, np.ndarray]:
-        """Flat named columns (one per joint / component) for CSV and NPZ files."""
-        cols: dict[str, np.ndarray] = {"time": self.time}
-        series = {
-            "q_ref": self.q_ref,
-            "qdot_ref": self.qdot_ref,
-            "q": self.q,
-            "qdot": self.qdot,
-            "tau_cmd": self.tau_cmd,
-            "tau": self.tau,
-            "current": self.current,
-            "current_ref": self.current_ref,
-            "voltage": self.voltage,
-            "friction": self.friction,
-        }
-        for key, arr in series.items():
+    def series(self) -> list[tuple[str, str, str, np.ndarray]]:
+        """(column name, table label, unit, values) of every logged column, in the log's
+        order: time, the joint series, the controller's signals, the task's measurements."""
+        out = [("time", "time", "s", self.time)]
+        for key, unit in UNITS.items():
+            arr = getattr(self, key)
             if len(arr):
                 for j, name in enumerate(self.joint_names):
-                    cols[f"{key}[{name}]"] = arr[:, j]
+                    out.append((f"{key}[{name}]", f"{key}[{name}]", unit, arr[:, j]))
         for key, arr in self.diagnostics.items():
+            units = self.diagnostic_units.get(key, UNKNOWN_UNIT)
             for j in range(arr.shape[1]):
-                cols[f"{key}[{j}]"] = arr[:, j]
+                unit = units if isinstance(units, str) else units[j]
+                out.append((f"{key}[{j}]", f"{key}[{j}]", unit, arr[:, j]))
         if self.task is not None:
-            cols.update(self.task.columns())
-        return cols
+            out += self.task.series()
+        return out
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """Flat named columns (one per joint / component), without units, for NPZ files."""
+        return {name: arr for name, _, _, arr in self.series()}
+
+    def table(self) -> dict[str, np.ndarray]:
+        """The log as a table: each column (N,) named with its unit, ``time[s]``,
+        ``q[panda_joint1][rad]``, ...: what the CSV and Parquet logs and :meth:`to_frame`
+        hold."""
+        return {f"{label}[{unit}]": arr for _, label, unit, arr in self.series()}
+
+    def to_frame(self):
+        """The log as a pandas DataFrame, the columns of :meth:`table` (needs pandas)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError(
+                f"RunResult.to_frame() needs pandas, which is not installed: {PANDAS_INSTALL}; "
+                "RunResult.table() gives the same columns as a dict of arrays without it"
+            ) from None
+        return pd.DataFrame(self.table())
+
+    def save(self, path: str | Path, fmt: str = "csv") -> Path:
+        """The log written as ``fmt`` ("csv" or "parquet") to ``path``."""
+        if fmt not in LOG_FORMATS:
+            raise ValueError(f"fmt must be one of {', '.join(LOG_FORMATS)}, got {fmt!r}")
+        return self.save_csv(path) if fmt == "csv" else self.save_parquet(path)
 
     def save_csv(self, path: str | Path) -> Path:
+        """The table (:meth:`table`) as CSV: a header of the columns' names with their units,
+        then one row per control step."""
         path = Path(path)
-        cols = self.columns()
+        cols = self.table()
         with path.open("w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(list(cols))
             w.writerows(np.column_stack(list(cols.values())).tolist())
+        return path
+
+    def save_parquet(self, path: str | Path) -> Path:
+        """The table (:meth:`table`) as Parquet (needs pyarrow), with the run's controller,
+        robot, completion and message in the file's metadata."""
+        pa, pq = require_pyarrow()
+        path = Path(path)
+        table = pa.table(self.table())
+        meta = {"controller": self.controller, "robot": self.robot,
+                "completed": str(self.completed).lower(), "message": self.message}  # fmt: skip
+        table = table.replace_schema_metadata({f"cobot_uk.{k}": v for k, v in meta.items()})
+        pq.write_table(table, path)
         return path
 
     def save_npz(self, path: str | Path) -> Path:

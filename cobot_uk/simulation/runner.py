@@ -171,6 +171,7 @@ class Simulation:
             steps,
             ctrl.diagnostic_sizes(task),
             has_reference=has_ref,
+            diagnostic_units=ctrl.diagnostic_units(task),
         )
         measure = self.measurement
         if measure is not None:

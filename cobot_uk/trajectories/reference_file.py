@@ -6,7 +6,9 @@ A file holds a ``time`` column [s] and named columns of samples, one row per sam
   and empty lines are skipped.
 - ``.npz``: one 1-D array per column (``np.savez(path, time=..., panda_joint1=...)``), or the
   arrays ``q`` (N, n) with optional ``qdot``, ``qddot`` (N, n) and ``joints`` (n names; without
-  it the columns are taken in the arm's joint order).
+  it the columns are taken in the arm's joint order); an end-effector path's ``position`` (N, 3)
+  is the columns ``x, y, z`` and ``quat`` (N, 4) the columns ``q0 .. q3`` (in the order
+  ``task.quat_order``, w, x, y, z or x, y, z, w).
 - Parquet (``.parquet``): a table of the same columns as the CSV; reading it needs pyarrow.
 
 Every error is a :class:`ReferenceFileError` naming the file, the column and the first
@@ -29,6 +31,8 @@ SUFFIXES = (".csv", ".npz", ".parquet")
 TIME = "time"
 MAX_MEDIAN_INTERVAL_S = 5.0  # samples further apart than this (median): time not in seconds
 ARRAYS = {"q": "", "qdot": "_vel", "qddot": "_acc"}  # .npz arrays -> column suffixes
+# .npz arrays of an end-effector path -> their columns (the quaternion's in task.quat_order)
+POSE_ARRAYS = {"position": ("x", "y", "z"), "quat": ("q0", "q1", "q2", "q3")}
 
 
 class ReferenceFileError(ScenarioError):
@@ -170,6 +174,18 @@ def _npz(path: str) -> Table:
     columns: dict[str, np.ndarray] = {}
     names = arrays.pop("joints", None)
     matrices = {k: arrays.pop(k) for k in list(arrays) if k in ARRAYS}
+    for key, parts in POSE_ARRAYS.items():
+        if key not in arrays:
+            continue
+        arr = arrays.pop(key)
+        if arr.ndim != 2 or arr.shape[1] != len(parts):
+            raise ReferenceFileError(
+                path, f"must be 2-D (samples, {len(parts)}: {', '.join(parts)}), got shape "
+                f"{arr.shape}", key)  # fmt: skip
+        for j, name in enumerate(parts):
+            if name in arrays:
+                raise ReferenceFileError(path, f"is given twice, as an array and in {key!r}", name)
+            columns[name] = _floats(path, key, arr[:, j])
     if names is not None and not matrices:
         raise ReferenceFileError(path, "'joints' names the columns of the array 'q'; there is none")
     for key, arr in arrays.items():
@@ -239,6 +255,12 @@ def _parquet(path: str) -> Table:
 def check_time(table: Table) -> None:
     """``time`` present, finite and strictly increasing, with at least one sample."""
     if TIME not in table.columns:
+        if f"{TIME}[s]" in table.columns:  # a run's log, its units in its columns' names
+            raise table.error(
+                f"no {TIME!r} column [s]: 'time[s]', 'q_ref[JOINT][rad]', ... are a run's log, "
+                "not a reference; a reference names its columns time and the joints "
+                "(panda_joint1, ...)"
+            )
         raise table.error(
             f"no {TIME!r} column [s]; the columns are {', '.join(table.columns) or '(none)'}"
         )
