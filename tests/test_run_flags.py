@@ -80,13 +80,13 @@ def _resolve(argv):
 
 def test_set_values_are_typed_by_the_schema_and_reach_scenario_json(tmp_path, capsys):
     out = tmp_path / "out"
-    argv = [*JM, "--controller", "pid", "--duration", "0.05", "--set", "plant.payload_kg=1.5",
+    argv = [*JM, "--controller", "pid", "--duration", "0.05", "--set", "plant.payload_kg=0.75",
             "--set", "controllers.pid.kp=300", "--set", "plant.friction=coulomb_viscous",
             "--set", "plant.ideal_sensors=true", "--out", str(out)]  # fmt: skip
     assert main(argv) == 0
     capsys.readouterr()
     scenario = _scenario(out)
-    assert scenario["plant"]["payload_kg"] == 1.5
+    assert scenario["plant"]["payload_kg"] == 0.75
     assert scenario["plant"]["friction"] == "coulomb_viscous"  # a bare word: a string
     assert scenario["plant"]["ideal_sensors"] is True
     assert scenario["controllers"]["pid"]["kp"] == 300
@@ -109,7 +109,9 @@ def test_set_values_are_typed_by_the_schema_and_reach_scenario_json(tmp_path, ca
          "whole number of control periods"),
         (["plant.seed=1", "plant.seed=2"], "--set plant.seed is given more than once"),
         # found while building (the drive cannot hold it), not by the schema: named all the same
-        (["plant.payload_kg=50"], "--set plant.payload_kg: plant.payload_kg = 50 kg: holding"),
+        # (rated for 1 kg: the rating raised so that the holding check is the one that speaks)
+        (["robot.rated_payload_kg=1e7", "plant.payload_kg=50"],
+         "--set plant.payload_kg: plant.payload_kg = 50 kg: holding"),
     ],
 )  # fmt: skip
 def test_a_bad_set_is_exit_2_with_the_schemas_message_naming_the_key(sets, expected, tmp_path,
