@@ -177,6 +177,33 @@ def test_shipped_scenarios_are_written_only_with_write_shipped(step, tmp_path, m
     assert target.read_bytes() != before
 
 
+def test_an_installed_copy_never_writes_its_shipped_scenarios(step, tmp_path, monkeypatch, capsys):
+    """Run from a wheel (no clone around the package), the shipped scenarios are package data:
+    --write-shipped and a --write into them are refused, saying where to write instead."""
+    from cobot_uk import data
+
+    shipped = tmp_path / "site" / "cobot_uk" / "data" / "scenarios"
+    shipped.mkdir(parents=True)
+    target = _copy(SHIPPED / "paper_step.toml", shipped / "paper_step.toml")
+    monkeypatch.setattr(tune_gains, "SHIPPED_DIR", shipped)
+    monkeypatch.setattr(data, "repository_root", lambda: None)
+    monkeypatch.setattr(tune_gains, "tune_all", lambda *a, **k: pytest.fail("tuning ran"))
+    args = ["--tune-on", str(step), "--controller", "pid", "--budget", "2"]
+    cases = [
+        (["--write-shipped"], "--write-shipped"),
+        (["--write", str(target)], f"--write {target}"),
+        (["--write", str(target), "--write-shipped"], "--write-shipped"),
+    ]
+    for extra, where in cases:
+        assert main([*args, *extra]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"error: {where}: this cobot_uk is an installed copy"), err
+        assert str(shipped) in err and "clone of the repository" in err
+    assert (
+        target.read_bytes() == _copy(SHIPPED / "paper_step.toml", tmp_path / "x.toml").read_bytes()
+    )
+
+
 @pytest.mark.parametrize(
     ("args", "flag"),
     [(["--budget", "-5"], "--budget"), (["--budget", "0"], "--budget"),

@@ -12,9 +12,10 @@ from pathlib import Path
 from typing import Any
 
 from cobot_uk import validation as v
+from cobot_uk.data import models_dir
 from cobot_uk.errors import InvalidParameterError, ScenarioError
 
-MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
+MODELS_DIR = models_dir()  # the repository's models/ in a clone, else the installed copy's
 DEFAULT_MODULES_FILE = MODELS_DIR / "joint_modules.toml"
 
 

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import cobot_uk
+from cobot_uk.data import models_dir
 
 STORE_FILE = "runs.jsonl"
 
@@ -39,7 +40,7 @@ def code_version(models: Path | None = None) -> str:
             continue
         h.update(str(path.relative_to(root)).encode())
         h.update(path.read_bytes())
-    models = models or root.parent / "models"  # module and arm data: they make the plant too
+    models = models or models_dir()  # module and arm data: they make the plant too
     for path in sorted(models.glob("*.toml")) if models.is_dir() else []:
         h.update(path.name.encode())
         h.update(path.read_bytes())

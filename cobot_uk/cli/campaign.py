@@ -35,7 +35,7 @@ CAMPAIGN_EXIT_HELP = (
 def build_parser() -> argparse.ArgumentParser:
     from cobot_uk.experiments.campaign import default_workers
 
-    p = argparse.ArgumentParser(prog="campaign.py", description=__doc__.split("\n")[0],
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0],
                                 epilog=CAMPAIGN_EXIT_HELP)  # fmt: skip
     p.add_argument("--campaign", type=Path, help="campaign TOML file ([campaign], "
                    "[distributions]); the flags below override it")  # fmt: skip

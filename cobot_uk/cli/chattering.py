@@ -12,11 +12,12 @@ from dataclasses import replace
 from pathlib import Path
 
 from cobot_uk.cli.common import EXIT_STATUS_HELP, guarded, positive_int
+from cobot_uk.data import scenarios_dir
 from cobot_uk.outputs import check_file_target, write_text_atomic
 
-CASES = (  # (scenario, title, at the library default gains)
-    ("scenarios/paper_sine.toml", "paper_sine: single joint, gains of the fair rule", False),
-    ("scenarios/panda_sine.toml", "panda_sine: the main job, library default gains", True),
+CASES = (  # (shipped scenario, title, at the library default gains)
+    ("paper_sine.toml", "paper_sine: single joint, gains of the fair rule", False),
+    ("panda_sine.toml", "panda_sine: the main job, library default gains", True),
 )
 
 
@@ -24,7 +25,7 @@ CASES = (  # (scenario, title, at the library default gains)
 def main(argv: list[str] | None = None) -> int:
     from cobot_uk.experiments.campaign import default_workers
 
-    p = argparse.ArgumentParser(prog="chattering.py", description=__doc__.split("\n")[0],
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0],
                                 epilog=EXIT_STATUS_HELP)  # fmt: skip
     p.add_argument("--out", type=Path, default=Path("docs/chattering_runs.md"))
     p.add_argument("--workers", type=positive_int("--workers"), default=default_workers())
@@ -41,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
         "",
     ]
     for path, title, defaults in CASES:
-        sc = load_scenario(path)
+        sc = load_scenario(scenarios_dir() / path)
         if defaults:  # the library's default gains, not the arm's tuned ones
             sc = replace(sc, controllers={c: {} for c in sc.controllers})
         table = chattering.study(sc, workers=a.workers)

@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 from cobot_uk.cli.common import EXIT_STATUS_HELP, guarded, positive_int
+from cobot_uk.data import scenarios_dir
 from cobot_uk.outputs import OutputFolder
 
 DEFAULT_CONTROLLERS = "uk-arc,uk-arc-bl,uk-p1p2,pid,smc,asmc,ctc"
@@ -33,11 +34,12 @@ def _write_reports(fs, out: Path, names: list[str]) -> None:
 def main(argv: list[str] | None = None) -> int:
     from cobot_uk.experiments.campaign import default_workers
 
-    p = argparse.ArgumentParser(prog="fronts.py", description=__doc__.split("\n")[0],
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0],
                                 epilog=EXIT_STATUS_HELP)  # fmt: skip
-    p.add_argument("--tune-on", type=Path, default=Path("scenarios/paper_step.toml"))
+    p.add_argument("--tune-on", type=Path, default=scenarios_dir() / "paper_step.toml",
+                   help="the tuning scenario (default: the shipped paper_step.toml)")  # fmt: skip
     p.add_argument("--held-out", default=",".join(HELD_OUT),
-                   help="scenario names under scenarios/ (comma-separated)")  # fmt: skip
+                   help="scenario names beside --tune-on (comma-separated)")  # fmt: skip
     p.add_argument("--controller", default=DEFAULT_CONTROLLERS)
     p.add_argument("--budget", type=positive_int("--budget"), default=192,
                    help="runs per controller")  # fmt: skip

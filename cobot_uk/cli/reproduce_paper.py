@@ -22,7 +22,7 @@ from cobot_uk.outputs import OutputFolder
 
 @guarded
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="reproduce_paper.py", description=__doc__.split("\n")[0],
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0],
                                 epilog=EXIT_STATUS_HELP)  # fmt: skip
     p.add_argument("--out", type=Path, default=Path("runs/paper"), help="output folder")
     p.add_argument("--overwrite", action="store_true", help="replace a non-empty --out whole")

@@ -131,7 +131,6 @@ def _seed(text: str) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="run_arm.py",
         description="Simulate a joint-module robot in MuJoCo under the UK adaptive robust "
         "controller and baselines; print and write metrics, logs and plots.",
         epilog=EXIT_STATUS_HELP,

@@ -36,7 +36,7 @@ def _cell(m) -> str:
 def main(argv: list[str] | None = None) -> int:
     from cobot_uk.experiments.campaign import default_workers
 
-    p = argparse.ArgumentParser(prog="task_space.py", description=__doc__.split("\n")[0],
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0],
                                 epilog=EXIT_STATUS_HELP)  # fmt: skip
     p.add_argument("--out", type=Path, default=Path("docs/task_space_results.md"))
     p.add_argument("--workers", type=positive_int("--workers"), default=default_workers())

@@ -35,6 +35,7 @@ import tomlkit
 from tomlkit.exceptions import TOMLKitError
 from tomlkit.items import InlineTable, Table
 
+from cobot_uk import data
 from cobot_uk.cli.common import EXIT_STATUS_HELP, RunFailedError, guarded, positive_int
 from cobot_uk.controllers import CONTROLLERS
 from cobot_uk.errors import CobotUKError, ScenarioError
@@ -44,7 +45,8 @@ from cobot_uk.tuning import Objective, SearchResult, space_for, tune
 from cobot_uk.tuning.search import DESCRIPTION
 
 MARKER = "# --- gains: written by scripts/tune_gains.py; do not edit below this line by hand ---"
-SHIPPED_DIR = Path(__file__).resolve().parents[2] / "scenarios"  # the project's own scenarios
+# the project's own scenarios: the clone's scenarios/, or the installed copy's (never written)
+SHIPPED_DIR = data.scenarios_dir()
 DEFAULT_TUNE_ON = SHIPPED_DIR / "paper_step.toml"
 RULE = ("objective", "budget", "seed", "tuned_on")  # what makes two tunings the same rule
 SCORE_TABLES = {
@@ -156,6 +158,18 @@ def is_shipped(path: Path) -> bool:
     return path.resolve().is_relative_to(SHIPPED_DIR.resolve())
 
 
+def refuse_installed(where: str) -> None:
+    """The shipped scenarios are written in a clone only: an installed copy's are package data,
+    which the next install replaces."""
+    if data.repository_root() is None:
+        raise ScenarioError(
+            f"{where}: this cobot_uk is an installed copy, whose shipped scenarios "
+            f"({SHIPPED_DIR}) are package data that the next install replaces; write them in a "
+            "clone of the repository (python scripts/tune_gains.py there), or --write a copy "
+            "of the scenario"
+        )
+
+
 def read_target(path: Path, *, write_shipped: bool = False) -> Target:
     """Check that ``path`` can take the gains: a readable, writable UTF-8 scenario file with
     the marker line (and, if it is one of the project's own, that ``--write-shipped`` says so)."""
@@ -165,6 +179,8 @@ def read_target(path: Path, *, write_shipped: bool = False) -> Target:
     if not path.is_file():
         raise ScenarioError(f"{where}: not a regular file")
     real = path.resolve()
+    if is_shipped(real):
+        refuse_installed(where)
     if is_shipped(real) and not write_shipped:
         raise ScenarioError(
             f"{where}: one of the project's shipped scenarios ({SHIPPED_DIR}); "
@@ -458,7 +474,6 @@ def write_all(texts: list[tuple[Target, str]]) -> None:
 
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="tune_gains.py",
         description=__doc__.split("\n")[0].strip("`").replace("``", ""),
         epilog=EXIT_STATUS_HELP + ". Nothing is written unless every controller was tuned and "
         "every --write file checked.",
@@ -503,6 +518,8 @@ def _display(path: Path) -> str:
 @guarded
 def main(argv: list[str] | None = None) -> int:
     a = parser().parse_args(argv)
+    if a.write_shipped:
+        refuse_installed("--write-shipped")
     names = controller_names(a.controller)
     scenario = read_tune_on(a.tune_on)
     shipped = a.tune_on.resolve() == DEFAULT_TUNE_ON.resolve()

@@ -19,11 +19,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from cobot_uk.analysis.pareto import best_at
+from cobot_uk.data import fronts_file
 from cobot_uk.errors import ScenarioError
 from cobot_uk.paper.figures import COLORS, LABELS
 from cobot_uk.tuning.fronts import Evaluation, Front
 
-FRONTS_FILE = Path(__file__).resolve().parents[2] / "docs" / "fronts" / "fronts.json"
+FRONTS_FILE = fronts_file()  # docs/fronts/fronts.json of the clone, else the installed copy
 TV_LEVELS = (5.0, 10.0, 20.0, 50.0, 100.0, 300.0)  # A/s, the table's matched-chattering levels
 
 

@@ -21,6 +21,7 @@ from cobot_uk.analysis.metrics import (
     tracking_metrics,
 )
 from cobot_uk.controllers import CONTROLLERS
+from cobot_uk.data import scenarios_dir
 from cobot_uk.experiments.campaign import Job, JobResult, run_campaign
 from cobot_uk.paper import figures
 from cobot_uk.paper.ablation import ABLATIONS, ablation_jobs, p3_share, without_p3
@@ -30,7 +31,7 @@ from cobot_uk.paper.verdict import YES, less
 from cobot_uk.scenario import Scenario, load_scenario
 from cobot_uk.simulation.result import RunResult
 
-SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
+SCENARIO_DIR = scenarios_dir()
 PAPER_SCENARIOS = ("paper_step", "paper_sine", "paper_sine_load05", "paper_sine_load10")
 TRANSIENT_S = 2.0  # claims about the steady behaviour look at t >= 2 s
 SEEDS = (0, 1, 2, 3, 4)

@@ -2,13 +2,21 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from cobot_uk.errors import UnknownNameError
+from cobot_uk.data import scenarios_dir
+from cobot_uk.errors import ScenarioError, UnknownNameError
 from cobot_uk.scenario.schema import TASK_KINDS, Scenario, load_scenario, scenario_from_mapping
 from cobot_uk.validation import read_toml
 
-SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
+SCENARIO_DIR = scenarios_dir()  # the repository's scenarios/ in a clone, else the installed copy's
+
+
+def _check_shipped() -> None:
+    """An installed copy without its package data says so (not 'available: ' and nothing)."""
+    if not SCENARIO_DIR.is_dir():
+        raise ScenarioError(
+            f"the shipped scenarios are missing: no folder {SCENARIO_DIR} (this copy of cobot_uk "
+            "was installed without its package data; reinstall it: pip install .)"
+        )
 
 
 def default_scenario(robot: str, task: str) -> Scenario:
@@ -20,6 +28,7 @@ def default_scenario(robot: str, task: str) -> Scenario:
     if task not in TASK_KINDS:
         raise UnknownNameError("task", task, list(TASK_KINDS))
     path = SCENARIO_DIR / f"{robot}_{task}.toml"
+    _check_shipped()
     if not path.exists():
         available = sorted(p.stem.split("_")[-1] for p in SCENARIO_DIR.glob(f"{robot}_*.toml"))
         raise UnknownNameError(f"task for robot {robot!r}", task, available)
@@ -32,6 +41,7 @@ def urdf_scenario(task: str) -> Scenario:
     if task not in TASK_KINDS:
         raise UnknownNameError("task", task, list(TASK_KINDS))
     path = SCENARIO_DIR / "urdf" / f"{task}.toml"
+    _check_shipped()
     if not path.exists():
         available = sorted(p.stem for p in (SCENARIO_DIR / "urdf").glob("*.toml"))
         raise UnknownNameError("task for a URDF robot", task, available)
