@@ -32,6 +32,7 @@ from cobot_uk.cli.common import (
 from cobot_uk.cli.progress import ProgressBar
 from cobot_uk.controllers import CONTROLLERS, controller_class
 from cobot_uk.errors import CobotUKError, ScenarioError, SimulationDivergedError
+from cobot_uk.kernel_cache import compile_note
 from cobot_uk.outputs import INCOMPLETE_FILE, OutputFolder
 from cobot_uk.robots import ROBOTS
 from cobot_uk.scenario import Scenario, build_simulation, load_scenario
@@ -521,9 +522,12 @@ def main(argv: list[str] | None = None) -> int:
         robot = resolve_robot(scenario)
         module_data(scenario, robot)  # module overrides checked against the joints now
         sims = {}
-        for name in names:
-            sims[name] = build_simulation(scenario, name, robot=robot)
-            sims[name].check_memory(scenario.task.duration_s)
+        with compile_note():  # the first run after an install or an edit: one line, compiling
+            for name in names:
+                sims[name] = build_simulation(scenario, name, robot=robot)
+                sims[name].check_memory(scenario.task.duration_s)
+            for sim in sims.values():
+                sim.compile_kernels()
         report = recorded_report(scenario, robot) if scenario.task.recorded else None
     except CobotUKError as exc:
         # a reference file given with --reference names itself, as when it is read earlier

@@ -1,6 +1,7 @@
 """Scenario files (TOML) and the builder that turns one into a closed loop."""
 
 from cobot_uk.scenario.build import build_simulation
+from cobot_uk.scenario.defaults import default_scenario
 from cobot_uk.scenario.schema import (
     NominalSpec,
     PlantSpec,
@@ -20,6 +21,7 @@ __all__ = [
     "SimulationSpec",
     "TaskSpec",
     "build_simulation",
+    "default_scenario",
     "load_scenario",
     "scenario_from_mapping",
 ]

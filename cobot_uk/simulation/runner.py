@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 from collections.abc import Callable
@@ -13,7 +14,8 @@ from cobot_uk.actuators.joint_module import JointModuleActuator
 from cobot_uk.constraints.base import Constraint, check_constraint, check_dimensions
 from cobot_uk.controllers.base import Controller
 from cobot_uk.dynamics.model import NominalModel
-from cobot_uk.errors import SimulationDivergedError
+from cobot_uk.errors import CobotUKError, SimulationDivergedError
+from cobot_uk.kernel_cache import compile_note
 from cobot_uk.sensors.encoder import Encoders
 from cobot_uk.simulation.compiled import (
     PROGRESS,
@@ -152,6 +154,24 @@ class Simulation:
             )
 
     def run(self, duration: float, progress: Callable[[float], None] | None = None) -> RunResult:
+        """``duration`` [s] from the start, a fresh run (plant, sensors, actuator and controller
+        reset); ``progress(fraction)`` is called every hundredth of it. A run that compiles the
+        fast kernels (the first after an install or an edit) says so in a line on stderr."""
+        with compile_note() as note:
+            return self._run(duration, note.before(progress))
+
+    def compile_kernels(self) -> bool:
+        """Compile (or load from the on-disk cache) the kernels a run on the compiled path
+        takes, by one control step (of the library's own parts: the next run starts afresh and
+        is the same); True where it did, False for a run on the Python path (which compiles its
+        kernels in its first step). A fault of that step is left to the run to report."""
+        if self.path()[0] != "compiled":
+            return False
+        with contextlib.suppress(CobotUKError):
+            self.run(self.dt)
+        return True
+
+    def _run(self, duration: float, progress: Callable[[float], None] | None) -> RunResult:
         steps = self.steps_for(duration)
         self.check_memory(duration)
         ctrl, task, plant, actuator, model = (
