@@ -7,6 +7,10 @@ The same from the command line:
 
     python scripts/run_arm.py --robot path/to/arm.urdf --modules auto
     python scripts/run_arm.py --scenario scenarios/xarm7_sine.toml
+    python scripts/run_arm.py --robot package://example-robot-data/robots/panda_description/urdf/panda.urdf
+
+(the last, an arm with a gripper: its prismatic finger joints are frozen, with a note;
+``--fixed-joints none`` drives them, ``--fixed-joints J1,J2`` freezes the joints named).
 
 ``urdf_robot`` takes the movable joints in the URDF's order, gives each a module (a table
 joint = module here; ``"auto"`` picks the smallest module that delivers each joint's URDF
@@ -37,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     robot = urdf_robot(args.urdf, modules=MODULES, home=[0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 0.0])
     print(f"{robot.name}: {robot.n} joints, modules {[m.name for m in robot.modules]}")
     print(f"  torque limits [N m] {robot.torque_limit.round(1).tolist()}, flange "
-          f"{robot.flange_link!r}")  # fmt: skip
+          f"{robot.flange_link!r}, frozen joints {list(robot.fixed_joints)}")  # fmt: skip
     scenario = scenario_from_mapping({
         "task": {"kind": "sine", "amplitude_deg": 15.0, "period_s": 4.0},
         "plant": {"payload_kg": 0.5, "modules": {"f_c": 2.5}},  # truth: more Coulomb friction

@@ -230,6 +230,24 @@ def load_modules(path: str | Path = DEFAULT_MODULES_FILE) -> dict[str, JointModu
         raise type(exc)(f"{path}: {exc}") from exc
 
 
+def module_library(
+    modules_file: str | Path | None = None,
+) -> tuple[dict[str, JointModuleParams], tuple[str, ...]]:
+    """The modules a robot chooses from, and notes about them: the shipped ones
+    (``models/joint_modules.toml``) and those of ``modules_file``, where a module of the user's
+    file replaces a shipped one of the same name (each such name noted)."""
+    library = load_modules()
+    if modules_file is None or Path(modules_file).resolve() == DEFAULT_MODULES_FILE.resolve():
+        return library, ()
+    own = load_modules(modules_file)
+    replaced = [name for name in own if name in library]
+    notes = tuple(
+        f"joint module {name!r} of {modules_file} replaces the shipped module of that name"
+        for name in replaced
+    )
+    return {**library, **own}, notes
+
+
 def load_module(name: str, path: str | Path = DEFAULT_MODULES_FILE) -> JointModuleParams:
     from cobot_uk.errors import UnknownNameError
 

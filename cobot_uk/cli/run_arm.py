@@ -35,10 +35,11 @@ from cobot_uk.errors import CobotUKError, ScenarioError, SimulationDivergedError
 from cobot_uk.outputs import INCOMPLETE_FILE, OutputFolder
 from cobot_uk.robots import ROBOTS
 from cobot_uk.scenario import Scenario, build_simulation, load_scenario
-from cobot_uk.scenario.build import module_data, resolve_robot
+from cobot_uk.scenario.build import module_data, resolve_robot, with_fixed_joints
 from cobot_uk.scenario.defaults import default_scenario, urdf_scenario
 from cobot_uk.scenario.recorded import format_report
 from cobot_uk.scenario.schema import FILE_TASK_KINDS, TASK_KINDS, RobotSpec, TaskSpec
+from cobot_uk.scenario.setup import run_setup
 from cobot_uk.simulation.runner import SimulationInterruptedError
 from cobot_uk.trajectories.reference_file import ReferenceFileError
 from cobot_uk.trajectories.samples import ANGLE_UNITS
@@ -119,6 +120,17 @@ def _modules(text: str):
     return parts[0] if len(parts) == 1 else tuple(parts)
 
 
+def _fixed_joints(text: str) -> tuple[str, ...]:
+    if text.strip() == "none":
+        return ()
+    parts = tuple(p.strip() for p in text.split(","))
+    if not all(parts):
+        raise argparse.ArgumentTypeError(
+            f"--fixed-joints takes joint names J1,J2,... or none, got {text!r}"
+        )
+    return parts
+
+
 def _seed(text: str) -> int:
     try:
         value = int(text)
@@ -149,6 +161,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="auto|NAME|N1,N2,...|JOINT=NAME,...",
         help="with a URDF robot: the joint module of every joint (default auto: the "
         "smallest module that delivers each joint's URDF effort limit)",
+    )
+    p.add_argument(
+        "--fixed-joints",
+        type=_fixed_joints,
+        metavar="J1,J2,...|none",
+        help="with a URDF arm: the joints to freeze at zero, without a module (default: a "
+        "gripper's fingers, the prismatic joints named like finger/gripper/jaw/claw; none: "
+        "freeze none)",
     )
     p.add_argument("--task", choices=TASK_KINDS,
                    help="joint task (sine, step, p2p), end-effector task (circle, line, eight, "
@@ -322,6 +342,7 @@ def resolve_scenario(args: argparse.Namespace) -> Scenario:
             raise ScenarioError(f"{flag} applies to the generated end-effector tasks; a "
                                 "recorded path ('ee_file') is the file's")  # fmt: skip
         task = replace(task, **{field: value})
+    scenario = with_fixed_joints(scenario, args.fixed_joints)
     if args.payload is not None:
         plant = replace(plant, payload_kg=args.payload)
     if args.seed is not None:
@@ -477,8 +498,9 @@ def controller_names(args: argparse.Namespace, scenario: Scenario) -> list[str]:
 
 
 def write_results(out: Path, scenario: Scenario, robot, runs: list, gains: dict,
-                  not_run: list[str]) -> dict:  # fmt: skip
-    """metrics.json and scenario.json of the runs so far (``runs``: (name, sim, result))."""
+                  not_run: list[str], setup=None) -> dict:  # fmt: skip
+    """metrics.json and scenario.json of the runs so far (``runs``: (name, sim, result)), with
+    the run's set-up (a :class:`~cobot_uk.scenario.setup.RunSetup`) where given."""
     metrics = {}
     for name, sim, result in runs:
         step = None
@@ -500,6 +522,8 @@ def write_results(out: Path, scenario: Scenario, robot, runs: list, gains: dict,
     doc["status"] = "complete" if not not_run and all(r.completed for _, _, r in runs) else (
         "incomplete")  # fmt: skip
     doc["not_run"] = list(not_run)
+    if setup is not None:
+        doc["setup"] = setup.document()
     for name, _, result in runs:
         entry = doc["controllers"][name]
         entry["gains"] = gains[name]
@@ -526,6 +550,7 @@ def main(argv: list[str] | None = None) -> int:
             sims[name] = build_simulation(scenario, name, robot=robot)
             sims[name].check_memory(scenario.task.duration_s)
         report = recorded_report(scenario, robot) if scenario.task.recorded else None
+        setup = run_setup(robot, sims[names[0]])
     except CobotUKError as exc:
         # a reference file given with --reference names itself, as when it is read earlier
         # (resolve_scenario); one named by a scenario file is prefixed by that file's path
@@ -534,6 +559,7 @@ def main(argv: list[str] | None = None) -> int:
         ):
             raise
         raise ScenarioError(f"{source}: {exc}") from exc
+    print("\n".join(setup.lines()), flush=True)
     if report is not None:
         print(format_report(report), flush=True)
     if args.out is not None and not args.out.strip():
@@ -586,11 +612,11 @@ def main(argv: list[str] | None = None) -> int:
                 done = {n for n, _, _ in runs}
                 not_run = [n for n in names if n not in done]
                 with deferred_interrupt():
-                    write_results(tmp, scenario, robot, runs, gains, not_run)
+                    write_results(tmp, scenario, robot, runs, gains, not_run, setup)
                 if not_run:
                     folder.incomplete(f"interrupted (Ctrl-C); not run: {', '.join(not_run)}")
                 raise
-            doc = write_results(tmp, scenario, robot, runs, gains, [])
+            doc = write_results(tmp, scenario, robot, runs, gains, [], setup)
             for name in failures:
                 folder.incomplete(f"{name} diverged: {doc['controllers'][name]['message']}")
             results = [r for _, _, r in runs]

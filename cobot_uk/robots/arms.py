@@ -17,7 +17,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from cobot_uk import validation as v
-from cobot_uk.actuators.params import MODELS_DIR, JointModuleParams, load_modules
+from cobot_uk.actuators.params import MODELS_DIR, JointModuleParams, module_library
 from cobot_uk.errors import ModelError, UnknownNameError
 from cobot_uk.robots import urdf as urdf_tools
 from cobot_uk.robots.description import RobotDescription
@@ -69,8 +69,9 @@ def module_for_limit(
 def arm_robot(
     name: str, modules_file: str | Path | None = None, modules: list[str] | None = None
 ) -> RobotDescription:
-    """The arm ``name`` of ``models/arms.toml``; ``modules`` (one module name per joint) and
-    ``modules_file`` (a joint-module data file of one's own) replace its module choice."""
+    """The arm ``name`` of ``models/arms.toml``; ``modules`` (one module name per joint) replace
+    its module choice, from the shipped modules and ``modules_file``'s (a joint-module data file
+    of one's own, whose modules replace shipped ones of the same name)."""
     arms = _arms()
     if name not in arms:
         raise UnknownNameError("robot", name, arm_names())
@@ -96,7 +97,7 @@ def arm_robot(
     text = text.replace(PACKAGE_PREFIX, f"{root.as_posix()}/")
     if cfg["fixed_joints"]:
         text = urdf_tools.fix_joints(text, cfg["fixed_joints"])
-    library = load_modules() if modules_file is None else load_modules(modules_file)
+    library, notes = module_library(modules_file)
     joints = tuple(cfg["joints"])
     if len(cfg["modules"]) != len(joints):
         raise ModelError(
@@ -121,6 +122,8 @@ def arm_robot(
         payload_offset=tuple(cfg["payload_offset"]),
         mesh_dirs=(str(root),),
         rated_payload_kg=cfg.get("rated_payload_kg"),
+        fixed_joints=tuple(cfg["fixed_joints"]),
+        notes=notes,
     )
 
 

@@ -1,16 +1,19 @@
 """A user's own arm from a URDF file, with a joint module in every joint.
 
 ``urdf_robot(path, modules=...)`` is all an arm needs: the movable joints are taken in the
-URDF's order (or named), each gets a joint module (``"auto"``: the smallest module that
-delivers the joint's URDF effort limit; or one name for all, a list, or a table from joint to
-module name, from ``models/joint_modules.toml`` or a file of one's own), its current limit set
-from the URDF's effort limit, and the end-effector frame is the last movable joint's
-child link unless named, and the home posture is zero where zero lies 20 degrees inside a
-joint's limits, else the middle of its range, unless given. ``package://NAME/...`` mesh paths
-resolve against the URDF's own package (the folder above its ``urdf/`` folder, the ROS
-layout), against ``package_dirs``, or, for example-robot-data's robots, against its installed
-folder. Continuous joints become
-revolute joints of +-2 pi (Pinocchio gives a continuous joint two coordinates).
+URDF's order (or named), a gripper's fingers (prismatic joints whose name holds finger, gripper,
+jaw or claw) are frozen at zero unless ``fixed_joints`` says otherwise, each other joint gets a
+joint module (``"auto"``: the smallest module that delivers the joint's URDF effort limit; or
+one name for all, a list, or a table from joint to module name, from
+``models/joint_modules.toml`` and a file of one's own, whose modules replace shipped ones of the
+same name), its current limit set from the URDF's effort limit, and the end-effector frame is
+the last movable joint's child link unless named, and the home posture is zero where zero lies
+20 degrees inside a joint's limits, else the middle of its range, unless given.
+``package://NAME/...`` mesh paths resolve against the URDF's own package (the folder above its
+``urdf/`` folder, the ROS layout), against ``package_dirs``, or, for example-robot-data's
+robots, against its installed folder. Continuous joints become revolute joints of +-2 pi
+(Pinocchio gives a continuous joint two coordinates). Its collision meshes must be STL or OBJ
+(MuJoCo reads no COLLADA ``.dae``; the error says how to convert them).
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cobot_uk.actuators.params import load_modules
+from cobot_uk.actuators.params import module_library
 from cobot_uk.errors import ModelError, ScenarioError, UnknownNameError
 from cobot_uk.robots import urdf as urdf_tools
 from cobot_uk.robots.arms import module_for_limit, robots_dir
@@ -73,7 +76,7 @@ def urdf_robot(
     *,
     modules: ModuleChoice = "auto",
     joints: Sequence[str] | None = None,
-    fixed_joints: Sequence[str] = (),
+    fixed_joints: Sequence[str] | None = None,
     home: Sequence[float] | None = None,
     flange: str | None = None,
     torque_limit_from_urdf: bool = True,
@@ -81,24 +84,27 @@ def urdf_robot(
     package_dirs: Sequence[str | Path] = (),
     name: str | None = None,
 ) -> RobotDescription:
-    """The arm of the URDF at ``path`` with one joint module per movable joint."""
+    """The arm of the URDF at ``path`` with one joint module per movable joint.
+
+    ``fixed_joints``: the movable joints to freeze (at zero); default (``None``) a gripper's
+    fingers, :data:`~cobot_uk.robots.urdf.FINGER_RULE` (``[]``: none). Where ``joints`` is
+    given, every other movable joint is frozen too. ``modules`` name modules of the shipped
+    catalogue and of ``modules_file`` (whose module of a shipped name replaces it)."""
     path = urdf_path(path)
     try:
         text = path.read_text()
     except OSError as exc:
         raise ScenarioError(f"cannot read the URDF {path}: {exc.strerror or exc}") from exc
     text = _resolve_packages(text, path, package_dirs)
-    if fixed_joints:
-        text = urdf_tools.fix_joints(text, fixed_joints)
+    frozen, notes = _frozen_joints(text, joints, fixed_joints)
+    if frozen:
+        text = urdf_tools.fix_joints(text, frozen)
     text = urdf_tools.continuous_to_revolute(text)
     movable = urdf_tools.movable_joints(text)
     joints = tuple(movable if joints is None else joints)
-    unknown = [j for j in joints if j not in movable]
-    if unknown:
-        raise UnknownNameError("movable joint", unknown[0], movable)
     if not joints:
         raise ModelError(f"{path}: the URDF has no movable joint")
-    library = load_modules() if modules_file is None else load_modules(modules_file)
+    library, library_notes = module_library(modules_file)
     if modules == "auto":
         names = _auto_modules(library, urdf_tools.joint_efforts(text, joints), joints)
     else:
@@ -125,7 +131,49 @@ def urdf_robot(
         home=np.asarray(home, dtype=float),
         flange_link=flange,
         mesh_dirs=(str(path.parent),),
+        fixed_joints=tuple(frozen),
+        notes=(*notes, *library_notes),
     )
+
+
+def _frozen_joints(
+    urdf: str, joints: Sequence[str] | None, fixed_joints: Sequence[str] | None
+) -> tuple[list[str], tuple[str, ...]]:
+    """The movable joints to freeze, and a note where they were not named one by one: the
+    ``fixed_joints`` given, those left out of ``joints``, and (``fixed_joints`` not given) the
+    gripper's fingers."""
+    movable = urdf_tools.movable_joints(urdf)
+    for joint in joints or ():
+        if joint not in movable:
+            raise UnknownNameError("movable joint", joint, movable)
+    fixed = None if fixed_joints is None else list(dict.fromkeys(fixed_joints))
+    for joint in fixed or ():
+        if joint not in movable:
+            raise UnknownNameError("robot.fixed_joints (--fixed-joints) joint", joint, movable)
+    both = [j for j in joints or () if j in (fixed or ())]
+    if both:
+        raise ScenarioError(
+            f"robot.joints and robot.fixed_joints both name {both}: a joint gets a module "
+            "(joints) or is frozen (fixed_joints), not both"
+        )
+    frozen, notes = list(fixed or ()), []
+    if joints is not None:
+        left_out = [j for j in movable if j not in joints and j not in frozen]
+        if left_out:
+            frozen += left_out
+            notes.append(
+                f"{', '.join(left_out)}: not in robot.joints, frozen at zero without a joint module"
+            )
+    elif fixed is None:
+        fingers = urdf_tools.finger_joints(urdf)
+        if fingers:
+            frozen += fingers
+            notes.append(
+                f"{', '.join(fingers)}: a gripper's fingers ({urdf_tools.FINGER_RULE}), "
+                "frozen at zero without a joint module; to drive them too: "
+                "robot.fixed_joints = [] (--fixed-joints none), or name the joints to freeze"
+            )
+    return [j for j in movable if j in frozen], tuple(notes)
 
 
 def _auto_modules(library: Mapping, efforts: Sequence[float], joints: Sequence[str]) -> list[str]:

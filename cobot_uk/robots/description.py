@@ -30,6 +30,8 @@ class RobotDescription:
     mesh_dirs: tuple[str, ...] = field(default_factory=tuple)
     ee_frame: str = ""  # end-effector frame for viewing (default: the flange link)
     rated_payload_kg: float | None = None  # the maker's rated payload, where one is known
+    fixed_joints: tuple[str, ...] = ()  # movable joints of the source URDF frozen (at zero)
+    notes: tuple[str, ...] = ()  # what building it decided for the user (printed by a run)
     lower: np.ndarray = field(init=False)
     upper: np.ndarray = field(init=False)
 

@@ -47,6 +47,51 @@ def movable_joints(urdf: str) -> list[str]:
     return [j.get("name") for j in _parse(urdf).findall("joint") if j.get("type") in kinds]
 
 
+# A gripper's finger joints, frozen by default on a user's arm (they are not arm joints, and a
+# joint module in each would only add two sliding masses to the arm's task): the prismatic
+# joints whose name contains one of these words, in any case.
+FINGER_WORDS = ("finger", "gripper", "jaw", "claw")
+FINGER_RULE = "prismatic joints whose name holds finger, gripper, jaw or claw"
+
+
+def finger_joints(urdf: str) -> list[str]:
+    """The prismatic joints whose name contains one of :data:`FINGER_WORDS` (any case), in
+    document order: a gripper's fingers."""
+    return [
+        j.get("name")
+        for j in _parse(urdf).findall("joint")
+        if j.get("type") == "prismatic"
+        and any(word in j.get("name", "").lower() for word in FINGER_WORDS)
+    ]
+
+
+def collision_meshes(urdf: str) -> list[str]:
+    """The mesh files of every link's ``<collision>`` geometry, in document order (MuJoCo
+    builds its geoms from these, the visual ones are discarded)."""
+    return [
+        mesh.get("filename", "")
+        for link in _parse(urdf).findall("link")
+        for collision in link.findall("collision")
+        for mesh in collision.iter("mesh")
+    ]
+
+
+def check_mujoco_meshes(urdf: str) -> None:
+    """Refuse a URDF with COLLADA (``.dae``) collision meshes, which MuJoCo cannot read, naming
+    the first such file and how to convert it."""
+    dae = list(dict.fromkeys(f for f in collision_meshes(urdf) if f.lower().endswith(".dae")))
+    if dae:
+        raise ModelError(
+            f"MuJoCo cannot read the COLLADA collision mesh {dae[0]} ({len(dae)} .dae file(s) "
+            "among its collision meshes): convert each to STL or OBJ, e.g. with assimp "
+            '(`assimp export in.dae out.stl`), trimesh (`python -c "import trimesh; '
+            "trimesh.load('in.dae', force='mesh').export('out.stl')\"`), MeshLab or Blender, "
+            'then point the URDF\'s <collision> <mesh filename="..."> at the new files (a '
+            "package://NAME/ path resolves against the URDF's own package or "
+            "robot.package_dirs); the .dae visual meshes can stay, the viewer reads them"
+        )
+
+
 def continuous_to_revolute(urdf: str, limit: float = 2 * np.pi) -> str:
     """Continuous joints as revolute joints of ``+-limit`` [rad] (one coordinate each)."""
     root = _parse(urdf)

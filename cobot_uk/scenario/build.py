@@ -123,6 +123,20 @@ def resolve_robot(scenario: Scenario) -> RobotDescription:
     return robot
 
 
+def with_fixed_joints(scenario: Scenario, names: tuple[str, ...] | None,
+                      flag: str = "--fixed-joints") -> Scenario:  # fmt: skip
+    """``scenario`` with its URDF arm's ``robot.fixed_joints`` set to ``names`` (``None``:
+    unchanged; ``()``: none frozen, the fingers driven too)."""
+    if names is None:
+        return scenario
+    if scenario.robot.urdf is None:
+        raise ScenarioError(
+            f"{flag} goes with a URDF arm (--robot PATH.urdf, or robot.urdf in the scenario); "
+            f"the frozen joints of {scenario.robot.name!r} are part of its data"
+        )
+    return replace(scenario, robot=replace(scenario.robot, fixed_joints=tuple(names)))
+
+
 def check_payload(scenario: Scenario, robot: RobotDescription) -> None:
     """Refuse a payload beyond the arm's rated one (where known), stating the rating."""
     rated = robot.rated_payload_kg

@@ -46,10 +46,12 @@ class RobotSpec:
     ``package://example-robot-data/robots/...``) with a joint module in every joint:
     ``modules`` is ``"auto"`` (the smallest module that delivers each joint's URDF effort
     limit), one module name, one per joint, or a table from joint name to module name, from
-    ``modules_file`` (default: the shipped ``models/joint_modules.toml``). ``joints`` (default:
-    every movable joint, in URDF order), ``fixed_joints`` (held at zero), ``flange`` (the
-    payload's link; default: the last joint's child link) and ``package_dirs`` (where the
-    URDF's ``package://`` meshes lie) complete it."""
+    the shipped ``models/joint_modules.toml`` and ``modules_file`` (a file of one's own, whose
+    module of a shipped name replaces it). ``joints`` (default: every movable joint not frozen,
+    in URDF order; the others are frozen), ``fixed_joints`` (frozen, held at zero; default: a
+    gripper's fingers, the prismatic joints named like finger/gripper/jaw/claw; ``[]``: none),
+    ``flange`` (the payload's link; default: the last joint's child link) and ``package_dirs``
+    (where the URDF's ``package://`` meshes lie) complete it."""
 
     name: str | None = None  # default: "joint_module", or the URDF file's stem
     options: dict[str, Any] = field(default_factory=dict)
@@ -59,7 +61,7 @@ class RobotSpec:
     modules: str | tuple[str, ...] | dict[str, str] = "auto"
     modules_file: str | None = None
     joints: tuple[str, ...] | None = None
-    fixed_joints: tuple[str, ...] = ()
+    fixed_joints: tuple[str, ...] | None = None  # None: the gripper's fingers
     flange: str | None = None
     package_dirs: tuple[str, ...] = ()
     # the payload a scenario may put on the arm [kg]: the maker's rating (Panda 3, UR5 5) unless
@@ -80,7 +82,7 @@ class RobotSpec:
             "modules": self.modules != "auto",
             "modules_file": self.modules_file is not None,
             "joints": self.joints is not None,
-            "fixed_joints": bool(self.fixed_joints),
+            "fixed_joints": self.fixed_joints is not None,
             "flange": self.flange is not None,
             "package_dirs": bool(self.package_dirs),
         }

@@ -36,7 +36,11 @@ def build_mujoco(
     timestep: float,
     mesh_dir: str | None = None,
 ) -> mujoco.MjModel:
-    """MuJoCo model of ``urdf``: armature and damping per joint, implicitfast, no contacts."""
+    """MuJoCo model of ``urdf``: armature and damping per joint, implicitfast, no contacts.
+
+    Its collision meshes must be STL or OBJ: a COLLADA one is refused, saying how to convert it.
+    """
+    urdf_tools.check_mujoco_meshes(urdf)
     text = urdf_tools.ensure_mujoco_compiler(urdf)
     try:
         spec = mujoco.MjSpec.from_string(text)
