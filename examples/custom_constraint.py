@@ -12,6 +12,7 @@ One row, ``z(t) = z0 + a sin(2 pi t / T)`` for the flange's height, written as a
 constraint ``A qdot = b``, ``A qddot = c`` follow from them. The six freedoms the row leaves
 are held near home by a posture in the null space. The uk-* controllers follow the row itself,
 ``osc`` its error coordinates; the joint-space baselines have no joint reference to follow.
+From the command line, ``tracking.png`` plots the row's error [mm] of each controller.
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""PNG plots of runs: tracking, tracking error and q-axis current, one panel per joint."""
+"""PNG plots of runs: tracking, tracking error and q-axis current, one panel per joint (per
+end-effector axis, or per row of a constraint of one's own)."""
 
 from __future__ import annotations
 
@@ -110,12 +111,58 @@ def plot_task_tracking(results: Sequence[RunResult], path: str | Path,
     return _save(fig, Path(path))
 
 
-def plot_task_error(results: Sequence[RunResult], path: str | Path,
-                    title: str = "End-effector error") -> Path:  # fmt: skip
+ROW_SCALES = {"m": (1e3, "mm"), "rad": (180.0 / np.pi, "deg")}  # a row's unit as plotted
+
+
+def constraint_rows_figure(results: Sequence[RunResult],
+                           title: str = "Constraint rows") -> plt.Figure:  # fmt: skip
+    """One panel per row of a constraint without a path: the row's error ``e`` (mm, deg or its
+    own unit) where the constraint gives error coordinates, else its residual
+    ``(A qdot - b)_i`` (SI). The figure is returned open; :func:`plot_constraint_rows` saves it."""
+    task = results[0].task
+    errors = bool(task.units)
+    n = len(task.units) if errors else task.residual_rows.shape[1]
+    fig, axes = _panels(n, title)
+    for i, ax in enumerate(axes):
+        if errors:
+            unit = task.units[i]
+            scale, shown = ROW_SCALES.get(unit, (1.0, unit))
+            label = f"row {i} error [{shown}]"
+        else:
+            scale, label = 1.0, f"row {i}: A qdot - b [SI]"
+        for r in results:
+            rows = r.task.error if errors else r.task.residual_rows
+            ax.plot(r.time, rows[:, i] * scale, lw=1.0, label=r.controller)
+        ax.axhline(0.0, color="k", lw=0.6, ls="--")
+        ax.set_ylabel(label)
+        ax.set_xlabel("time [s]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, ncol=2)
+    return fig
+
+
+def plot_constraint_rows(results: Sequence[RunResult], path: str | Path,
+                         title: str = "Constraint rows") -> Path:  # fmt: skip
+    """:func:`constraint_rows_figure` as a PNG."""
+    return _save(constraint_rows_figure(results, title), Path(path))
+
+
+def task_error_figure(results: Sequence[RunResult],
+                      title: str = "End-effector error") -> plt.Figure:  # fmt: skip
     """Norm of the position error [mm] and, where the task has them, of the orientation
-    error [deg], on a log scale."""
+    error [deg], on a log scale; for a constraint with neither, the residual
+    ``||A qdot - b||``. The figure is returned open; :func:`plot_task_error` saves it."""
     kinds = [("m", 1e3, "position error [mm]"), ("rad", 180.0 / np.pi, "orientation error [deg]")]
     kinds = [k for k in kinds if k[0] in results[0].task.units]
+    if not kinds:  # a constraint measured by its residual alone
+        fig, (ax,) = _panels(1, "Constraint residual")
+        for r in results:
+            ax.semilogy(r.time, np.maximum(r.task.residual, 1e-12), lw=0.9, label=r.controller)
+        ax.set_ylabel("||A qdot - b|| [SI]")
+        ax.set_xlabel("time [s]")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8, ncol=2)
+        return fig
     fig, axes = _panels(len(kinds), title)
     for ax, (unit, scale, label) in zip(axes, kinds, strict=True):
         for r in results:
@@ -125,15 +172,28 @@ def plot_task_error(results: Sequence[RunResult], path: str | Path,
         ax.set_xlabel("time [s]")
         ax.grid(alpha=0.3, which="both")
     axes[0].legend(fontsize=8, ncol=2)
-    return _save(fig, Path(path))
+    return fig
+
+
+def plot_task_error(results: Sequence[RunResult], path: str | Path,
+                    title: str = "End-effector error") -> Path:  # fmt: skip
+    """:func:`task_error_figure` as a PNG."""
+    return _save(task_error_figure(results, title), Path(path))
 
 
 def plot_all(results: Sequence[RunResult], out_dir: str | Path, prefix: str = "") -> list[Path]:
-    """Tracking, error and current PNGs in ``out_dir`` (end-effector ones for such tasks)."""
+    """Tracking, error and current PNGs in ``out_dir``: for an end-effector task its path and
+    error; for a constraint of one's own without a path, its rows (tracking.png) and error or
+    residual norm."""
     out_dir = Path(out_dir)
-    task = results[0].task is not None
+    task = results[0].task
+    if task is None:
+        tracking, error = plot_tracking, plot_error
+    else:
+        tracking = plot_task_tracking if len(task.position) else plot_constraint_rows
+        error = plot_task_error
     return [
-        (plot_task_tracking if task else plot_tracking)(results, out_dir / f"{prefix}tracking.png"),
-        (plot_task_error if task else plot_error)(results, out_dir / f"{prefix}error.png"),
+        tracking(results, out_dir / f"{prefix}tracking.png"),
+        error(results, out_dir / f"{prefix}error.png"),
         plot_current(results, out_dir / f"{prefix}current.png"),
     ]

@@ -18,7 +18,8 @@ from cobot_uk.simulation.result import TaskLog
 
 class TaskMeasurement:
     """Measures a task-space constraint's rows (error and residual), or any other constraint's
-    residual ``||A qdot - b||`` alone, on a kinematic state of the true ``(q, qdot)``."""
+    residual ``A qdot - b`` alone (each row, and its norm), on a kinematic state of the true
+    ``(q, qdot)``."""
 
     def __init__(self, constraint: Constraint, kinematics: KinematicModel, frame: str):
         self.constraint = constraint
@@ -29,13 +30,15 @@ class TaskMeasurement:
 
     def allocate(self, steps: int) -> TaskLog:
         units = self.constraint.units if self.rows else ()
-        return TaskLog.allocate(units, steps, self.has_path)
+        rows = 0 if self.rows else int(self.constraint.m)
+        return TaskLog.allocate(units, steps, self.has_path, residual_rows=rows)
 
     def record(self, log: TaskLog, k: int, q: np.ndarray, qdot: np.ndarray, t: float) -> None:
         state = self.kinematics.update(q, qdot, t)
         if not self.rows:
             A, b, _ = self.constraint.evaluate(state, t)
-            log.residual[k] = float(np.linalg.norm(A @ qdot - b))
+            log.residual_rows[k] = A @ qdot - b
+            log.residual[k] = float(np.linalg.norm(log.residual_rows[k]))
             return
         _, e, _, v, _ = self.constraint.task_terms(state, t)
         log.error[k] = e

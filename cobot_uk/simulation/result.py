@@ -15,7 +15,9 @@ class TaskLog:
 
     ``units`` per constraint row ("m" or "rad"); ``error`` (N, m) the rows' error ``e``;
     ``residual`` (N,) ``||A qdot - b||`` with the task's own rates; ``position`` and
-    ``reference`` (N, 3) the frame's position and the path's [m] (empty without a path).
+    ``reference`` (N, 3) the frame's position and the path's [m] (empty without a path);
+    ``residual_rows`` (N, m) each row of ``A qdot - b`` of a constraint without error
+    coordinates (empty for the others, whose ``error`` has a column per row).
     """
 
     units: tuple[str, ...]
@@ -23,21 +25,27 @@ class TaskLog:
     residual: np.ndarray
     position: np.ndarray
     reference: np.ndarray
+    residual_rows: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
     @classmethod
-    def allocate(cls, units: tuple[str, ...], steps: int, has_path: bool) -> TaskLog:
+    def allocate(cls, units: tuple[str, ...], steps: int, has_path: bool,
+                 residual_rows: int = 0) -> TaskLog:  # fmt: skip
         k = steps if has_path else 0
         return cls(tuple(units), np.zeros((steps, len(units))), np.zeros(steps),
-                   np.zeros((k, 3)), np.zeros((k, 3)))  # fmt: skip
+                   np.zeros((k, 3)), np.zeros((k, 3)),
+                   np.zeros((steps if residual_rows else 0, residual_rows)))  # fmt: skip
 
     def cut(self, steps: int) -> TaskLog:
         c = lambda a: a[:steps] if len(a) else a  # noqa: E731
         return TaskLog(self.units, c(self.error), c(self.residual), c(self.position),
-                       c(self.reference))  # fmt: skip
+                       c(self.reference), c(self.residual_rows))  # fmt: skip
 
     def columns(self) -> dict[str, np.ndarray]:
         cols = {f"task_error[{i}:{u}]": self.error[:, i] for i, u in enumerate(self.units)}
         cols["residual"] = self.residual
+        if len(self.residual_rows):
+            cols.update({f"residual[{i}]": self.residual_rows[:, i]
+                         for i in range(self.residual_rows.shape[1])})  # fmt: skip
         for name, arr in (("ee", self.position), ("ee_ref", self.reference)):
             if len(arr):
                 for i, axis in enumerate("xyz"):

@@ -118,7 +118,7 @@ class Simulation:
         """The controller's gains, with the constraint rate ``kappa`` for ``uk-*`` controllers."""
         gains = self.controller.gains.as_dict()
         if self.controller.follows_constraint and hasattr(self.task, "kappa"):
-            kappa = self.task.kappa
+            kappa = np.atleast_1d(np.asarray(self.task.kappa, dtype=float))  # a user's: a number
             gains["kappa"] = float(kappa[0]) if np.all(kappa == kappa[0]) else kappa.tolist()
         return gains
 
