@@ -199,10 +199,11 @@ def _run_ray(jobs: list[Job], workers: int, done: Callable[[int, JobResult], Non
             "engine 'ray' needs Ray: pip install 'cobot_uk[distributed]' (or use 'process')"
         ) from exc
     started_here = not ray.is_initialized()
+    quiet = {"log_to_driver": False, "logging_level": "WARNING"}  # no INFO line on the terminal
     if started_here and address:  # an existing cluster
-        ray.init(address=address, log_to_driver=False)
+        ray.init(address=address, **quiet)
     elif started_here:  # a local cluster unless RAY_ADDRESS points at one
-        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        ray.init(num_cpus=workers, include_dashboard=False, **quiet)
     pending: dict[Any, int] = {}
     try:
         remote = ray.remote(_run_job_in_worker)

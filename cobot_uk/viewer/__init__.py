@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
+
+with warnings.catch_warnings():  # meshcat's own import of a module pyzmq 17 deprecated, not ours
+    warnings.filterwarnings(
+        "ignore", "zmq.eventloop.ioloop is deprecated", DeprecationWarning, "meshcat"
+    )
+    import meshcat  # noqa: F401  (imported once, here: every later import is the cached module)
 
 from cobot_uk.robots.description import RobotDescription
 from cobot_uk.simulation.result import RunResult
