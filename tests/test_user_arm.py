@@ -238,12 +238,15 @@ def test_the_setup_names_each_joints_module_and_limits():
 def test_the_setup_states_the_tracked_frame_and_its_start_pose():
     import pinocchio as pin
 
-    sc = _scenario({"name": "panda"}, {"kind": "circle", "size_m": 0.05, "period_s": 2.0})
+    # the task tracks panda_link7 (robot.frame), not the flange that carries the payload
+    task = {"kind": "circle", "size_m": 0.05, "period_s": 2.0}
+    sc = _scenario({"name": "panda", "frame": "panda_link7"}, task)
     robot = resolve_robot(sc)
+    assert robot.flange_link == "panda_hand_tcp"  # the premise
     sim = build_simulation(sc, "uk-arc", robot=robot)
     setup = run_setup(robot, sim)
     f = setup.frame
-    assert f.name == "panda_hand_tcp" and f.tracked
+    assert f.name == "panda_link7" and f.tracked
     # the pose at the run's start posture, from Pinocchio directly
     model = pin.buildModelFromXML(robot.urdf)
     data = model.createData()
@@ -251,7 +254,7 @@ def test_the_setup_states_the_tracked_frame_and_its_start_pose():
     for name, qi in zip(robot.joint_names, sim.q0, strict=True):
         q[model.joints[model.getJointId(name)].idx_q] = qi
     pin.framesForwardKinematics(model, data, q)
-    pose = data.oMf[model.getFrameId("panda_hand_tcp")]
+    pose = data.oMf[model.getFrameId("panda_link7")]
     np.testing.assert_allclose(f.position_m, pose.translation, atol=1e-12)
     w, x, y, z = f.quaternion_wxyz
     assert w >= 0 and abs(np.linalg.norm(f.quaternion_wxyz) - 1) < 1e-12
@@ -260,7 +263,7 @@ def test_the_setup_states_the_tracked_frame_and_its_start_pose():
     np.testing.assert_allclose(pin.rpy.rpyToMatrix(np.deg2rad(f.rpy_deg)), pose.rotation,
                                atol=1e-12)  # fmt: skip
     line = next(x for x in setup.lines() if "frame" in x)
-    assert line.startswith("  tracked frame 'panda_hand_tcp' at the start: position (")
+    assert line.startswith("  tracked frame 'panda_link7' at the start: position (")
     assert f"quaternion ({QUATERNION_ORDER})" in line and "roll-pitch-yaw (" in line
     assert setup.document()["frame"]["quaternion_order"] == "w, x, y, z"
 
