@@ -94,7 +94,7 @@ def test_a_one_row_task_space_constraint_plots_its_rows_error(
     for controller, (x, y) in zip(("uk-arc", "osc"), data, strict=True):
         log = _logged(out, controller)
         np.testing.assert_allclose(x, _column(log, "time"), atol=1e-12)
-        np.testing.assert_allclose(y, 1e3 * _column(log, "task_error[0:m]"), rtol=1e-6, atol=1e-9)
+        np.testing.assert_allclose(y, 1e3 * _column(log, "task_error[0]"), rtol=1e-6, atol=1e-9)
         assert np.ptp(y) > 0  # the row moves: a line, not a flat placeholder
     (error_panel,) = figures["error.png"]
     assert error_panel[0] == "position error [mm]" and len(error_panel[1]) == 2
