@@ -5,9 +5,11 @@ folder.
 
 :func:`user_sources` names the files a user's module is made of (its own file and the modules
 of the user's own package or folder it imports), so that a result can be keyed by their
-content (:func:`sources_digest`); a module whose files changed since this process imported it
-is imported afresh by :func:`load_object`, so that a long-lived process (a notebook) never
-runs the old code under the new content's key.
+content (:func:`sources_digest`); a module whose files changed since this process imported it,
+or that was imported before :func:`load_object` first saw it (an ``import`` in a notebook), is
+imported afresh by :func:`load_object` (under every name it was imported as), so that a
+long-lived process never runs the old code under the new content's key (an installed package
+is never reloaded: one changed under the process is refused).
 """
 
 from __future__ import annotations
@@ -29,7 +31,8 @@ from cobot_uk.errors import ScenarioError
 _IMPORT_PATH = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*(\.[A-Za-z_]\w*)*$")
 # the library's own modules: a result is keyed by them already (the code's version)
 _LIBRARY = "cobot_uk"
-# the digest of a user module's sources when this process imported it, by module name
+# the hash of each user module's file when this process last imported it, by the module's
+# name in sys.modules (a file imported under two names is two modules, each tracked)
 _IMPORTED: dict[str, str] = {}
 _PARSED: dict[tuple[Path, int, int], list[str]] = {}  # a file's imports, by its stat
 
@@ -204,32 +207,56 @@ def sources_digest(path: str) -> str:
     return _digest_files(root, files) if files else ""
 
 
-def _module_names(files: list[Path]) -> list[str]:
-    by_file = {}
+def _module_names(files: list[Path]) -> list[tuple[str, Path]]:
+    """Every module in ``sys.modules`` made from one of ``files`` (a file imported under two
+    names gives both), in the order of ``files``; never the running script (``__main__``, or
+    ``__mp_main__`` in a worker), which reloading would run again."""
+    by_file: dict[Path, list[str]] = {}
     for name, module in list(sys.modules.items()):
         file = getattr(module, "__file__", None)
-        if file:
-            by_file[Path(file).resolve()] = name
-    return [by_file[f] for f in files if f in by_file]
+        if file and name not in ("__main__", "__mp_main__"):
+            by_file.setdefault(Path(file).resolve(), []).append(name)
+    return [(name, f) for f in files for name in by_file.get(f, [])]
+
+
+def _file_digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def _import_fresh(module_name: str) -> Any:
-    """``module_name`` imported, afresh where its sources changed since this process imported
-    it (the user's own modules it imports first, their stale bytecode removed)."""
+    """``module_name`` imported, afresh where one of the user's modules it is made of (its
+    :func:`user_sources`) may be older than its file: one edited since this process imported
+    it, or one imported before this process first asked for it here (by an ``import`` in a
+    notebook: what it was made from is not known). Then every one of them is reloaded,
+    dependencies first, their bytecode removed. An installed package (among site-packages)
+    is never reloaded (a package such as NumPy does not survive it): one imported before is
+    taken as it is, and one whose files changed since (an upgrade) is refused."""
+    before = set(sys.modules)
     module = importlib.import_module(module_name)
     root, files = _sources(module_name)
     if not files:
         return module
-    digest = _digest_files(root, files)
-    if _IMPORTED.setdefault(module_name, digest) != digest:
+    installed = _shared_root(root)
+    digests = {f: _file_digest(f) for f in files}
+    loaded = _module_names(files)
+    for name, file in loaded:
+        if name not in before or (installed and name not in _IMPORTED):  # as it is now
+            _IMPORTED[name] = digests[file]
+    if any(_IMPORTED.get(name) != digests[file] for name, file in loaded):
+        if installed:
+            raise ScenarioError(
+                f"module {module_name!r} is installed ({root}) and its files changed since "
+                "this process imported it (an upgrade?); an installed package is not "
+                "imported afresh: start a new process"
+            )
         importlib.invalidate_caches()
         for file in files:
             cached = Path(importlib.util.cache_from_source(str(file)))
             if cached.exists():  # an edit within the second of its bytecode could reuse it
                 cached.unlink(missing_ok=True)
-        for name in _module_names(files):
+        for name, file in loaded:
             importlib.reload(sys.modules[name])
-        _IMPORTED[module_name] = digest
+            _IMPORTED[name] = digests[file]
         module = sys.modules[module_name]
     return module
 

@@ -473,6 +473,65 @@ def test_a_user_modules_sources_are_its_own_not_the_library_nor_installed(tmp_pa
     assert found == ["a.b:c"]
 
 
+def _value_module(root: Path, package: str, value: int) -> Path:
+    """A package ``package`` in ``root`` whose module ``m`` holds ``class C: V = value``."""
+    (root / package).mkdir()
+    (root / package / "__init__.py").write_text("")
+    (root / package / "m.py").write_text(f"class C:\n    V = {value}\n")
+    return root / package / "m.py"
+
+
+def test_a_user_module_imported_before_its_edit_is_imported_afresh(tmp_path, monkeypatch):
+    import importlib
+
+    from cobot_uk.imports import load_object
+
+    monkeypatch.syspath_prepend(str(tmp_path))
+    module = _value_module(tmp_path, "userlab_early", 1)
+    assert importlib.import_module("userlab_early.m").C.V == 1  # a notebook's own import
+    _edit(module, "V = 1", "V = 2")  # then the file edited, then the campaign asks for it
+    assert load_object("userlab_early.m:C", "controller").V == 2  # not the old class
+    assert load_object("userlab_early.m:C", "controller").V == 2  # (and not reloaded again)
+    assert sys.modules["userlab_early.m"].C.V == 2
+
+
+def test_an_installed_package_is_never_imported_afresh(tmp_path, monkeypatch):
+    import importlib
+
+    from cobot_uk.imports import load_object
+
+    site = tmp_path / "site-packages"  # as pip installs it
+    site.mkdir()
+    monkeypatch.syspath_prepend(str(site))
+    module = _value_module(site, "userlab_site", 1)
+    early = importlib.import_module("userlab_site.m").C  # imported before (NumPy, say)
+    assert load_object("userlab_site.m:C", "controller") is early  # taken as it is
+    assert load_object("numpy:pi", "constant") == np.pi and np.exceptions  # NumPy intact
+    _edit(module, "V = 1", "V = 2")  # upgraded under the running process
+    with pytest.raises(ScenarioError, match=r"'userlab_site\.m' is installed .* start a new"):
+        load_object("userlab_site.m:C", "controller")
+
+
+def test_a_user_module_imported_under_two_names_is_fresh_under_both(tmp_path, monkeypatch):
+    from cobot_uk.imports import load_object
+
+    module = _value_module(tmp_path, "userlab_twice", 1)
+    monkeypatch.syspath_prepend(str(tmp_path / "userlab_twice"))  # `m` is also a module
+    monkeypatch.syspath_prepend(str(tmp_path))
+    both = ("userlab_twice.m:C", "m:C")
+    assert [load_object(x, "controller").V for x in both] == [1, 1]
+    for value in (2, 3):
+        _edit(module, f"V = {value - 1}", f"V = {value}")
+        assert [load_object(x, "controller").V for x in both] == [value, value]
+        assert [load_object(x, "controller").V for x in reversed(both)] == [value, value]
+    main = type(sys)("__main__")  # the same file run as the script: never run again
+    main.__file__ = str(module)
+    monkeypatch.setitem(sys.modules, "__main__", main)
+    _edit(module, "V = 3", "V = 4")
+    assert load_object("userlab_twice.m:C", "controller").V == 4
+    assert sys.modules["__main__"] is main and not hasattr(main, "C")
+
+
 def test_a_user_module_that_does_not_parse_is_named_with_its_line(tmp_path, monkeypatch):
     monkeypatch.syspath_prepend(str(tmp_path))
     (tmp_path / "userlab_broken.py").write_text("x = 1\ndef f(:\n")
