@@ -584,6 +584,36 @@ def test_a_campaign_folder_grows_with_a_controller_and_reports_all_it_holds(tmp_
     assert code == 2 and "differs in duration_s (0.2 there, 0.4 asked));" in err  # that alone
 
 
+def test_a_call_that_asks_for_less_than_the_folder_holds_runs_only_what_it_asks(tmp_path, capsys):
+    from cobot_uk.cli.campaign import main
+
+    out = tmp_path / "c"
+
+    def cli(*args):
+        code = main([*args, "--robot", "joint_module", "--duration", "0.2", "--out", str(out),
+                     "--no-plots", "--backend", "serial"])  # fmt: skip
+        return code, *capsys.readouterr()
+
+    assert cli("--samples", "2", "--controller", "pid,ctc")[0] == 0
+    store = out / "runs.jsonl"
+    lines = store.read_text().splitlines()
+    first = next(
+        x for x in lines if (json.loads(x)["plant"], json.loads(x)["controller"]) == (0, "pid")
+    )
+    store.write_text(first + "\n")  # as if stopped after its first run
+    code, std, err = cli("--samples", "1", "--controller", "ctc")
+    assert code == 0, err
+    assert "1 plants x 1 controllers = 1 runs" in std
+    assert err.count("] plant") == 1 and "plant    0 ctc" in err  # the one run asked for
+    assert "2 of the folder's 4 runs are not finished" in err
+    assert "run with --samples 2 --controller pid,ctc to finish them" in err
+    doc = json.loads((out / "summary.json").read_text())  # all the folder holds, reported
+    assert {c: s["runs"] for c, s in doc["controllers"].items()} == {"pid": 1, "ctc": 1}
+    code, std, err = cli("--samples", "2", "--controller", "pid,ctc")  # the folder's campaign
+    assert code == 0 and err.count("] plant") == 2 and "not finished" not in err
+    assert "resuming: 2 already done" in std and len(store.read_text().splitlines()) == 4
+
+
 def test_the_controller_flag_is_the_run_commands_name_and_accepts_the_plural():
     from cobot_uk.cli.campaign import build_parser
 

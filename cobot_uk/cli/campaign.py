@@ -10,8 +10,9 @@ amplitude and frequency, the encoders' offsets from each plant's seed). Runs are
 that finished (a run is keyed by its plant, its controller's effective gains, the duration, the
 code's version and the sources of the user's modules it imports). A folder only grows: more
 ``--samples`` or another ``--controller`` extend it, keeping every finished run; fewer than it
-holds are reported in full (and said so); another robot, task, seed, duration, bound or
-distribution is another campaign (refused, naming what differs, unless ``--overwrite``).
+holds are reported in full (and said so), and only the runs asked for are run; another robot,
+task, seed, duration, bound or distribution is another campaign (refused, naming what differs,
+unless ``--overwrite``).
 """
 
 from __future__ import annotations
@@ -143,16 +144,17 @@ def main(argv: list[str] | None = None) -> int:
     unit = "mm" if planned and planned[0].plant.scenario.task.task_space else "deg"
     with FolderLock(a.out):
         mode, grown_spec, notes = prepare_folder(a.out, spec, a.overwrite)
-        if grown_spec != spec:  # more plants or controllers than asked are in the folder
-            spec, plants, planned = plan(grown_spec)
+        asked, shape = {p.key for p in planned}, (spec.samples, len(spec.controllers))
+        if grown_spec != spec:  # more plants or controllers than asked are in the folder:
+            spec, plants, planned = plan(grown_spec)  # reported, but only those asked run
         for note in notes:
             print(f"note: {note}", file=sys.stderr, flush=True)
         write_text_atomic(a.out / "campaign.json", json.dumps(spec_doc(spec), indent=2))
-        done = len(RunStore(a.out).done() & {p.key for p in planned})
-        total = len(planned)
+        done = len(RunStore(a.out).done() & asked)
+        total = len(asked)
         print(
-            f"{spec.robot} / {spec.task}: {spec.samples} plants x {len(spec.controllers)} "
-            f"controllers = {total} runs, {a.backend} backend, {a.workers} workers"
+            f"{spec.robot} / {spec.task}: {shape[0]} plants x {shape[1]} controllers = {total} "
+            f"runs, {a.backend} backend, {a.workers} workers"
             + (f"; resuming: {done} already done" if mode == "resume" else ""),
             flush=True,
         )
@@ -179,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
 
         try:
             run = run_robustness(spec, a.out, engine=a.backend, workers=a.workers,
-                                 address=a.address, progress=progress)  # fmt: skip
+                                 address=a.address, progress=progress, only=asked)  # fmt: skip
         except KeyboardInterrupt:
             from cobot_uk.campaigns.run import CampaignRun
 
@@ -188,13 +190,19 @@ def main(argv: list[str] | None = None) -> int:
             partial = CampaignRun(spec, plants, planned, records, 0, 0.0, a.workers)
             if records:
                 write_report(partial, a.out, unit, plots=False)
-            print(f"\ninterrupted: {len(records)} of {total} runs are kept in {a.out}/"
+            print(f"\ninterrupted: {len(records)} of {len(planned)} runs are kept in {a.out}/"
                   "runs.jsonl; run the same command to resume", file=sys.stderr)  # fmt: skip
             raise
         wall = time.perf_counter() - t0
         if run.cut_lines:
             print(f"note: {run.cut_lines} line(s) of runs.jsonl cut short by a kill were ignored "
                   "and their runs redone", file=sys.stderr)  # fmt: skip
+        if not run.complete:  # runs of the folder's campaign that this call did not ask for
+            finished = len({r["key"] for r in run.records})
+            print(f"note: {len(planned) - finished} of the folder's {len(planned)} runs are not "
+                  f"finished (this call did not ask for them): the tables cover the {finished} "
+                  f"that are; run with --samples {spec.samples} --controller "
+                  f"{','.join(spec.controllers)} to finish them", file=sys.stderr)  # fmt: skip
         written = write_report(run, a.out, unit, plots=not a.no_plots)
     print((a.out / "summary.md").read_text())
     if run.ran_now:
