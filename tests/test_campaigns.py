@@ -701,6 +701,14 @@ def test_another_campaign_is_named_by_what_differs_alone():
     assert differences(stored, _spec(samples=2, controllers=("ctc",))) == []  # it may grow
     assert differences(stored, _spec(duration_s=None, samples=9)) == [
         "duration_s (0.5 there, the scenario's asked)"]  # fmt: skip
+    # an unset field named by what it stands for: a folder of an older campaign.py judged the
+    # joint module's sine (it starts 20 deg off) on the max error, by the task's default
+    older = {**stored, "failure_metric": None}
+    assert differences(older, _spec(failure_metric="steady_error")) == [
+        "failure_metric (max_error by default there, 'steady_error' asked)"]  # fmt: skip
+    scenario = str(ROOT / "scenarios" / "joint_module_sine.toml")
+    assert differences(stored, _spec(scenario=scenario)) == [
+        f"scenario (the robot's own there, {scenario!r} asked)"]  # fmt: skip
     wider = dict(DEFAULTS, friction_scale=(0.4, 1.5))
     other = _spec(distributions={k: Distribution(*b) for k, b in wider.items()}, seed=3)
     assert differences(stored, other) == [

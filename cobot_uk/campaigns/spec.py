@@ -96,6 +96,13 @@ def _distribution(name: str, data: Any, where: str) -> Distribution:
     return Distribution(low, high)
 
 
+def default_failure_metric(task: str) -> str:
+    """The metric a campaign of ``task`` is judged on where it names none: the steady error
+    for a step or point-to-point task (whose max error is the step itself), else the max
+    error."""
+    return "steady_error" if task in ("step", "p2p") else "max_error"
+
+
 @dataclass(frozen=True)
 class CampaignSpec:
     """What a campaign runs; see the module docstring for the distributions."""
@@ -123,7 +130,7 @@ class CampaignSpec:
         """The metric a run's failure is judged on (see ``failure_metric``)."""
         if self.failure_metric is not None:
             return self.failure_metric
-        return "steady_error" if self.task in ("step", "p2p") else "max_error"
+        return default_failure_metric(self.task)
 
     def __post_init__(self) -> None:
         if not isinstance(self.robot, str) or not isinstance(self.task, str):
@@ -219,13 +226,23 @@ def differences(stored: dict[str, Any], spec: CampaignSpec) -> list[str]:
             out += [f"distributions.{n} ({stored[key].get(n)} there, {doc[key].get(n)} asked)"
                     for n in names]  # fmt: skip
         else:
-            there, asked = (_shown(x) for x in (stored.get(key), doc[key]))
+            there, asked = (_shown(key, x, d) for x, d in ((stored.get(key), stored),
+                                                           (doc[key], doc)))  # fmt: skip
             out.append(f"{key} ({there} there, {asked} asked)")
     return out
 
 
-def _shown(value: Any) -> str:
-    return "the scenario's" if value is None else repr(value)  # None: the scenario's own
+def _shown(key: str, value: Any, doc: dict[str, Any]) -> str:
+    """A field of a campaign (``doc``, as campaign.json holds it) as a refusal names it: what
+    an unset one stands for (the scenario's duration, the robot's own scenario, the task's
+    default metric)."""
+    if value is not None:
+        return repr(value)
+    if key == "scenario":
+        return "the robot's own"
+    if key == "failure_metric":
+        return f"{default_failure_metric(doc.get('task'))} by default"
+    return "the scenario's"  # duration_s: the scenario's own
 
 
 def grown(stored: dict[str, Any], spec: CampaignSpec) -> tuple[CampaignSpec, list[str]]:
