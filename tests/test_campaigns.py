@@ -466,8 +466,21 @@ def test_a_user_modules_sources_are_its_own_not_the_library_nor_installed(tmp_pa
     (pkg / "sub" / "helpers.py").write_text("K = 2\n")
     assert sources_digest("userlab_tree.ctrl:C") != before
     assert sources_digest("cobot_uk.controllers:PIDController") == ""  # the code's version
-    assert user_sources("numpy") and not any("site-packages" not in str(p)
-                                            for p in user_sources("numpy"))  # fmt: skip
+    # installed among site-packages: its own package is the user's, not its neighbours there
+    for folder in ("lab", "site-packages"):
+        root = tmp_path / folder
+        (root / "userlab_inst").mkdir(parents=True)
+        (root / "userlab_inst" / "__init__.py").write_text("from . import ctrl\n")
+        (root / "userlab_inst" / "ctrl.py").write_text("import userlab_neighbour\n")
+        (root / "userlab_neighbour.py").write_text("N = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path / "site-packages"))
+    assert [p.name for p in user_sources("userlab_inst.ctrl")] == ["ctrl.py", "__init__.py"]
+    before = sources_digest("userlab_inst.ctrl:C")
+    (tmp_path / "site-packages" / "userlab_neighbour.py").write_text("N = 2\n")
+    assert sources_digest("userlab_inst.ctrl:C") == before  # another installed package
+    monkeypatch.syspath_prepend(str(tmp_path / "lab"))  # the same beside it in a folder
+    assert [p.name for p in user_sources("userlab_inst.ctrl")] == [
+        "userlab_neighbour.py", "ctrl.py", "__init__.py"]  # fmt: skip
     found = import_paths_in({"task": {"constraint": "a.b:c"}, "x": ["C:/data", "pkg://u"],
                              "name": "panda_sine#plant0"})  # fmt: skip
     assert found == ["a.b:c"]
