@@ -436,9 +436,15 @@ def test_a_campaign_is_keyed_by_the_source_of_its_scenarios_constraint(tmp_path,
     assert set(before[0].user_code) == {"userlab_height:height"}
     _, _, same = plan(spec)
     assert same[0].key == before[0].key
-    _edit(module, "kappa=20.0", "kappa=25.0")
+    # the reference's shape edited, not a gain: the key changes by the file's source alone
+    _edit(module, "return self.z0 + a * s,", "return self.z0 + 0.5 * a * s,")
     _, _, after = plan(spec)
+    assert after[0].effective_gains == before[0].effective_gains
+    assert after[0].user_code != before[0].user_code
     assert after[0].key != before[0].key  # the constraint's file edited: not the same run
+    _edit(module, "kappa=20.0", "kappa=25.0")  # its default rate: the gains say so too
+    _, _, faster = plan(spec)
+    assert faster[0].effective_gains["kappa"] == 25.0 and faster[0].key != after[0].key
 
 
 def test_a_user_modules_sources_are_its_own_not_the_library_nor_installed(tmp_path, monkeypatch):
