@@ -633,6 +633,24 @@ def test_a_call_that_asks_for_less_than_the_folder_holds_runs_only_what_it_asks(
     assert "resuming: 2 already done" in std and len(store.read_text().splitlines()) == 4
 
 
+def test_the_progress_line_shows_the_judged_metric_and_marks_a_failed_run(tmp_path, capsys):
+    from cobot_uk.cli.campaign import main
+
+    lines = {}
+    for bound in ("1e-6", "1e3"):  # every run beyond the bound, then none
+        code = main(["--robot", "joint_module", "--duration", "0.2", "--samples", "1",
+                     "--controller", "pid", "--error-bound", bound, "--out",
+                     str(tmp_path / bound), "--no-plots", "--backend", "serial"])  # fmt: skip
+        err = capsys.readouterr().err
+        assert code == 0, err
+        lines[bound] = next(x for x in err.splitlines() if "] plant" in x)
+    # the joint module's sine starts 20 deg off: judged on its steady error, and so shown
+    steady = json.loads((tmp_path / "1e3" / "runs.jsonl").read_text())["metrics"]["steady_error"]
+    assert f"pid        steady {steady:8.3g} deg  (failed)" in lines["1e-6"]
+    assert f"pid        steady {steady:8.3g} deg   " in lines["1e3"]
+    assert "(failed)" not in lines["1e3"]
+
+
 def test_the_controller_flag_is_the_run_commands_name_and_accepts_the_plural():
     from cobot_uk.cli.campaign import build_parser
 
