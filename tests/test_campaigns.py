@@ -633,6 +633,29 @@ def test_a_call_that_asks_for_less_than_the_folder_holds_runs_only_what_it_asks(
     assert "resuming: 2 already done" in std and len(store.read_text().splitlines()) == 4
 
 
+def test_a_controller_the_folder_holds_that_no_longer_imports_is_named_as_the_folders(
+    tmp_path, monkeypatch, capsys
+):
+    import importlib
+
+    from cobot_uk.cli.campaign import main
+
+    monkeypatch.syspath_prepend(str(tmp_path))
+    _user_package(tmp_path, "userlab_gone")
+    args = ["--robot", "joint_module", "--samples", "1", "--duration", "0.2", "--out",
+            str(tmp_path / "c"), "--no-plots", "--backend", "serial"]  # fmt: skip
+    assert main([*args, "--controller", "userlab_gone.ctrl:MyPD,pid"]) == 0
+    (tmp_path / "userlab_gone").rename(tmp_path / "elsewhere")  # another shell, another path
+    for name in [n for n in sys.modules if n.startswith("userlab_gone")]:
+        monkeypatch.delitem(sys.modules, name)
+    importlib.invalidate_caches()
+    capsys.readouterr()
+    assert main([*args, "--controller", "pid"]) == 2  # asked for pid alone
+    err = capsys.readouterr().err
+    assert f"--out {tmp_path / 'c'} also holds the runs of userlab_gone.ctrl:MyPD" in err
+    assert "cannot import module 'userlab_gone.ctrl'" in err and "Traceback" not in err
+
+
 def test_the_progress_line_shows_the_judged_metric_and_marks_a_failed_run(tmp_path, capsys):
     from cobot_uk.cli.campaign import main
 

@@ -131,6 +131,25 @@ def prepare_folder(out: Path, spec, overwrite: bool):
     return "new", spec, []
 
 
+def _plan_folder(out: Path, asked, grown):
+    """The plan of the folder's campaign (``grown``: ``asked`` grown to all it holds), where a
+    controller the folder holds and the call does not name no longer resolves, an error that
+    says it is the folder's."""
+    from cobot_uk.campaigns.run import plan
+    from cobot_uk.errors import CobotUKError
+
+    try:
+        return plan(grown)
+    except CobotUKError as exc:
+        theirs = [c for c in grown.controllers if c not in asked.controllers]
+        if not theirs:
+            raise
+        raise ScenarioError(
+            f"--out {out} also holds the runs of {', '.join(theirs)} (reported "
+            f"with those asked), and: {exc} Or choose another folder."
+        ) from exc
+
+
 @guarded
 def main(argv: list[str] | None = None) -> int:
     a = build_parser().parse_args(argv)
@@ -146,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
         mode, grown_spec, notes = prepare_folder(a.out, spec, a.overwrite)
         asked, shape = {p.key for p in planned}, (spec.samples, len(spec.controllers))
         if grown_spec != spec:  # more plants or controllers than asked are in the folder:
-            spec, plants, planned = plan(grown_spec)  # reported, but only those asked run
+            spec, plants, planned = _plan_folder(a.out, spec, grown_spec)  # all reported
         for note in notes:
             print(f"note: {note}", file=sys.stderr, flush=True)
         write_text_atomic(a.out / "campaign.json", json.dumps(spec_doc(spec), indent=2))
