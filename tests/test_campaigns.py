@@ -250,15 +250,24 @@ def test_the_paired_verdict_separates_only_what_the_plants_agree_on(tmp_path):
     records += [_record("half", p, rms_error=0.5) for p in range(10)]
     records += [_record("mixed", p, rms_error=0.5 if p % 2 else 2.0) for p in range(10)]
     records += [_record("near", p, rms_error=1.05) for p in range(10)]
-    fake = replace(run, spec=replace(run.spec, controllers=("a", "half", "mixed", "near")),
-                   records=records)  # fmt: skip
+    # within the margin with the plants on no one side: 0.97x and 1.05x, or the same error
+    records += [_record("either", p, rms_error=0.97 if p % 2 else 1.05) for p in range(10)]
+    records += [_record("same", p) for p in range(10)]
+    names = ("a", "half", "mixed", "near", "either", "same")
+    fake = replace(run, spec=replace(run.spec, controllers=names), records=records)
     v = {c: e["rms_error"]["verdict"] for c, e in paired(fake)["controllers"].items()}
-    assert v == {"half": "lower", "mixed": "mixed", "near": "equivalent"}
+    assert v == {"half": "lower", "mixed": "mixed", "near": "equivalent",
+                 "either": "equivalent", "same": "equivalent"}  # fmt: skip
     write_report(fake, tmp_path / "fake", plots=False)
     text = (tmp_path / "fake" / "summary.md").read_text()
     assert "not a statistical test" in text and "practically equivalent within that margin" in text
     assert "percentile bootstrap over the plants, 10000 resamples, seed 0" in text
-    assert "| near | rms_error | 1.050 | 1.050-1.050 | 1.05-1.05 | 0% of 10 | equivalent |" in text
+    # equivalent within the margin, but higher on every plant: summary.md says so too
+    assert ("| near | rms_error | 1.050 | 1.050-1.050 | 1.05-1.05 | 0% of 10 | equivalent, but "
+            "higher on 100% |") in text  # fmt: skip
+    assert "| either | rms_error | 1.010 |" in text and "| 50% of 10 | equivalent |" in text
+    assert "| same | rms_error | 1.000 | 1.000-1.000 | 1.00-1.00 | 0% of 10 | equivalent |" in text
+    assert paired(fake)["controllers"]["near"]["rms_error"]["share_higher"] == 1.0
 
 
 def test_overwrite_never_removes_a_folder_that_holds_no_campaign(tmp_path):

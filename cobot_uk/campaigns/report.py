@@ -173,6 +173,7 @@ def paired(run: CampaignRun, reference: str | None = None) -> dict:
             entry[m] = {"median_ratio": med, "ci95": [lo, hi],
                         "p5": float(np.percentile(ratio, 5)),
                         "p95": float(np.percentile(ratio, 95)), "share_lower": lower,
+                        "share_higher": float(np.mean(ratio > 1.0)),
                         "verdict": verdict(med, lower)}  # fmt: skip
         out[c] = entry
     return {"reference": ref, "margin": MARGIN, "agree": AGREE,
@@ -183,6 +184,17 @@ def paired(run: CampaignRun, reference: str | None = None) -> dict:
 
 def _ratio(x: float) -> str:
     return f"{x:.3f}" if x < 10 else f"{x:.4g}"
+
+
+def _verdict_cell(x: dict, agree: float) -> str:
+    """The verdict as summary.md gives it: an *equivalent* one says so where the plants agree
+    on a side all the same (within the margin, yet higher on every plant is not the same)."""
+    if x["verdict"] != "equivalent":
+        return x["verdict"]
+    for side, share in (("lower", x["share_lower"]), ("higher", x.get("share_higher"))):
+        if share is not None and share >= agree:
+            return f"equivalent, but {side} on {share:.0%}"
+    return "equivalent"
 
 
 def paired_markdown(pairs: dict) -> str:
@@ -202,8 +214,10 @@ def paired_markdown(pairs: dict) -> str:
         f"The verdict is a practical rule on these plants, not a statistical test: *lower* or "
         f"*higher* when the median ratio is beyond {margin:.0%} of 1 and at least "
         f"{agree:.0%} of the plants agree; *equivalent* when the median ratio is within "
-        f"{margin:.0%} of 1 (practically equivalent within that margin, whatever the spread); "
-        "*mixed* otherwise (beyond the margin on the median, the plants disagreeing).",
+        f"{margin:.0%} of 1 (practically equivalent within that margin, whatever the spread), "
+        f"*equivalent, but higher on ...* where at least {agree:.0%} of the plants are on one "
+        "side all the same; *mixed* otherwise (beyond the margin on the median, the plants "
+        "disagreeing).",
         "",
         f"| controller | metric | median ratio | {level} interval | plants 5th-95th | lower on "
         "| verdict |",
@@ -218,7 +232,7 @@ def paired_markdown(pairs: dict) -> str:
             lo, hi = x["ci95"]
             lines.append(f"| {c} | {m} | {_ratio(x['median_ratio'])} | {_ratio(lo)}-{_ratio(hi)} | "
                          f"{x['p5']:.2f}-{x['p95']:.2f} | {x['share_lower']:.0%} of "
-                         f"{e['plants']} | {x['verdict']} |")  # fmt: skip
+                         f"{e['plants']} | {_verdict_cell(x, agree)} |")  # fmt: skip
     left = {c: e["left_out"] for c, e in pairs["controllers"].items() if e["left_out"]}
     if left:
         lines += ["", "Plants left out (a failed run on either side): " + ", ".join(
