@@ -642,6 +642,36 @@ def test_a_call_that_asks_for_less_than_the_folder_holds_runs_only_what_it_asks(
     assert "resuming: 2 already done" in std and len(store.read_text().splitlines()) == 4
 
 
+def test_a_file_edited_while_the_command_starts_still_has_the_asked_runs_run(
+    tmp_path, monkeypatch, capsys
+):
+    import cobot_uk.campaigns.run as campaign_run
+    from cobot_uk.cli.campaign import main
+
+    monkeypatch.syspath_prepend(str(tmp_path))
+    ctrl = _user_package(tmp_path, "userlab_race")
+    original = campaign_run.run_robustness
+
+    def edited_first(*args, **kwargs):  # saved between the command's plan and its runs
+        _edit(ctrl, "damping = 2.0", "damping = 3.0")
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(campaign_run, "run_robustness", edited_first)
+    code = main(["--robot", "joint_module", "--samples", "1", "--duration", "0.2",
+                 "--controller", "userlab_race.ctrl:MyPD", "--out", str(tmp_path / "c"),
+                 "--no-plots", "--backend", "serial"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert err.count("] plant") == 1 and "not finished" not in err  # run, under the new key
+    record = json.loads((tmp_path / "c" / "runs.jsonl").read_text())
+    assert (
+        record["user_code"]
+        == plan(_spec(controllers=("userlab_race.ctrl:MyPD",), samples=1, duration_s=0.2))[2][
+            0
+        ].user_code
+    )
+
+
 def test_a_controller_the_folder_holds_that_no_longer_imports_is_named_as_the_folders(
     tmp_path, monkeypatch, capsys
 ):

@@ -147,19 +147,20 @@ def run_robustness(
     workers: int | None = None,
     address: str | None = None,
     progress: Callable[[int, int, dict, float], None] | None = None,
-    only: Collection[str] | None = None,
+    only: Collection[tuple[int, str]] | None = None,
 ) -> CampaignRun:
     """Run the campaign's missing runs into ``folder`` (its store); see the module docstring.
-    ``only``: the keys of the runs to run where they are missing (a call that asks for less
-    than the folder's campaign holds); the result still holds every finished run of the
-    campaign (default: every missing run is run)."""
+    ``only``: the runs to run where they are missing, as ``(plant index, controller)`` (a
+    call that asks for less than the folder's campaign holds); the result still holds every
+    finished run of the campaign (default: every missing run is run)."""
     from cobot_uk.experiments.campaign import default_workers
 
     spec, plants, planned = plan(spec)
     Path(folder).mkdir(parents=True, exist_ok=True)
     store = RunStore(folder)
     done = store.done()
-    todo = [p for p in planned if p.key not in done and (only is None or p.key in only)]
+    asked = (lambda p: True) if only is None else (lambda p: (p.plant.index, p.controller) in only)
+    todo = [p for p in planned if p.key not in done and asked(p)]
     jobs = [Job(p.plant.scenario, p.controller, p.gains, p.duration_s, reduce=summarise)
             for p in todo]  # fmt: skip
     workers = workers or default_workers()

@@ -163,13 +163,16 @@ def main(argv: list[str] | None = None) -> int:
     unit = "mm" if planned and planned[0].plant.scenario.task.task_space else "deg"
     with FolderLock(a.out):
         mode, grown_spec, notes = prepare_folder(a.out, spec, a.overwrite)
-        asked, shape = {p.key for p in planned}, (spec.samples, len(spec.controllers))
+        # the runs this call asks for, by plant and controller: only those are run
+        asked = {(p.plant.index, p.controller) for p in planned}
+        shape = (spec.samples, len(spec.controllers))
         if grown_spec != spec:  # more plants or controllers than asked are in the folder:
             spec, plants, planned = _plan_folder(a.out, spec, grown_spec)  # all reported
         for note in notes:
             print(f"note: {note}", file=sys.stderr, flush=True)
         write_text_atomic(a.out / "campaign.json", json.dumps(spec_doc(spec), indent=2))
-        done = len(RunStore(a.out).done() & asked)
+        stored = RunStore(a.out).done()
+        done = sum(p.key in stored for p in planned if (p.plant.index, p.controller) in asked)
         total = len(asked)
         print(
             f"{spec.robot} / {spec.task}: {shape[0]} plants x {shape[1]} controllers = {total} "
