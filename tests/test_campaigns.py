@@ -250,15 +250,24 @@ def test_the_paired_verdict_separates_only_what_the_plants_agree_on(tmp_path):
     records += [_record("half", p, rms_error=0.5) for p in range(10)]
     records += [_record("mixed", p, rms_error=0.5 if p % 2 else 2.0) for p in range(10)]
     records += [_record("near", p, rms_error=1.05) for p in range(10)]
-    fake = replace(run, spec=replace(run.spec, controllers=("a", "half", "mixed", "near")),
-                   records=records)  # fmt: skip
+    # within the margin with the plants on no one side: 0.97x and 1.05x, or the same error
+    records += [_record("either", p, rms_error=0.97 if p % 2 else 1.05) for p in range(10)]
+    records += [_record("same", p) for p in range(10)]
+    names = ("a", "half", "mixed", "near", "either", "same")
+    fake = replace(run, spec=replace(run.spec, controllers=names), records=records)
     v = {c: e["rms_error"]["verdict"] for c, e in paired(fake)["controllers"].items()}
-    assert v == {"half": "lower", "mixed": "mixed", "near": "equivalent"}
+    assert v == {"half": "lower", "mixed": "mixed", "near": "equivalent",
+                 "either": "equivalent", "same": "equivalent"}  # fmt: skip
     write_report(fake, tmp_path / "fake", plots=False)
     text = (tmp_path / "fake" / "summary.md").read_text()
     assert "not a statistical test" in text and "practically equivalent within that margin" in text
     assert "percentile bootstrap over the plants, 10000 resamples, seed 0" in text
-    assert "| near | rms_error | 1.050 | 1.050-1.050 | 1.05-1.05 | 0% of 10 | equivalent |" in text
+    # equivalent within the margin, but higher on every plant: summary.md says so too
+    assert ("| near | rms_error | 1.050 | 1.050-1.050 | 1.05-1.05 | 0% of 10 | equivalent, but "
+            "higher on 100% |") in text  # fmt: skip
+    assert "| either | rms_error | 1.010 |" in text and "| 50% of 10 | equivalent |" in text
+    assert "| same | rms_error | 1.000 | 1.000-1.000 | 1.00-1.00 | 0% of 10 | equivalent |" in text
+    assert paired(fake)["controllers"]["near"]["rms_error"]["share_higher"] == 1.0
 
 
 def test_overwrite_never_removes_a_folder_that_holds_no_campaign(tmp_path):
@@ -436,9 +445,15 @@ def test_a_campaign_is_keyed_by_the_source_of_its_scenarios_constraint(tmp_path,
     assert set(before[0].user_code) == {"userlab_height:height"}
     _, _, same = plan(spec)
     assert same[0].key == before[0].key
-    _edit(module, "kappa=20.0", "kappa=25.0")
+    # the reference's shape edited, not a gain: the key changes by the file's source alone
+    _edit(module, "return self.z0 + a * s,", "return self.z0 + 0.5 * a * s,")
     _, _, after = plan(spec)
+    assert after[0].effective_gains == before[0].effective_gains
+    assert after[0].user_code != before[0].user_code
     assert after[0].key != before[0].key  # the constraint's file edited: not the same run
+    _edit(module, "kappa=20.0", "kappa=25.0")  # its default rate: the gains say so too
+    _, _, faster = plan(spec)
+    assert faster[0].effective_gains["kappa"] == 25.0 and faster[0].key != after[0].key
 
 
 def test_a_user_modules_sources_are_its_own_not_the_library_nor_installed(tmp_path, monkeypatch):
@@ -466,11 +481,83 @@ def test_a_user_modules_sources_are_its_own_not_the_library_nor_installed(tmp_pa
     (pkg / "sub" / "helpers.py").write_text("K = 2\n")
     assert sources_digest("userlab_tree.ctrl:C") != before
     assert sources_digest("cobot_uk.controllers:PIDController") == ""  # the code's version
-    assert user_sources("numpy") and not any("site-packages" not in str(p)
-                                            for p in user_sources("numpy"))  # fmt: skip
+    # installed among site-packages: its own package is the user's, not its neighbours there
+    for folder in ("lab", "site-packages"):
+        root = tmp_path / folder
+        (root / "userlab_inst").mkdir(parents=True)
+        (root / "userlab_inst" / "__init__.py").write_text("from . import ctrl\n")
+        (root / "userlab_inst" / "ctrl.py").write_text("import userlab_neighbour\n")
+        (root / "userlab_neighbour.py").write_text("N = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path / "site-packages"))
+    assert [p.name for p in user_sources("userlab_inst.ctrl")] == ["ctrl.py", "__init__.py"]
+    before = sources_digest("userlab_inst.ctrl:C")
+    (tmp_path / "site-packages" / "userlab_neighbour.py").write_text("N = 2\n")
+    assert sources_digest("userlab_inst.ctrl:C") == before  # another installed package
+    monkeypatch.syspath_prepend(str(tmp_path / "lab"))  # the same beside it in a folder
+    assert [p.name for p in user_sources("userlab_inst.ctrl")] == [
+        "userlab_neighbour.py", "ctrl.py", "__init__.py"]  # fmt: skip
     found = import_paths_in({"task": {"constraint": "a.b:c"}, "x": ["C:/data", "pkg://u"],
                              "name": "panda_sine#plant0"})  # fmt: skip
     assert found == ["a.b:c"]
+
+
+def _value_module(root: Path, package: str, value: int) -> Path:
+    """A package ``package`` in ``root`` whose module ``m`` holds ``class C: V = value``."""
+    (root / package).mkdir()
+    (root / package / "__init__.py").write_text("")
+    (root / package / "m.py").write_text(f"class C:\n    V = {value}\n")
+    return root / package / "m.py"
+
+
+def test_a_user_module_imported_before_its_edit_is_imported_afresh(tmp_path, monkeypatch):
+    import importlib
+
+    from cobot_uk.imports import load_object
+
+    monkeypatch.syspath_prepend(str(tmp_path))
+    module = _value_module(tmp_path, "userlab_early", 1)
+    assert importlib.import_module("userlab_early.m").C.V == 1  # a notebook's own import
+    _edit(module, "V = 1", "V = 2")  # then the file edited, then the campaign asks for it
+    assert load_object("userlab_early.m:C", "controller").V == 2  # not the old class
+    assert load_object("userlab_early.m:C", "controller").V == 2  # (and not reloaded again)
+    assert sys.modules["userlab_early.m"].C.V == 2
+
+
+def test_an_installed_package_is_never_imported_afresh(tmp_path, monkeypatch):
+    import importlib
+
+    from cobot_uk.imports import load_object
+
+    site = tmp_path / "site-packages"  # as pip installs it
+    site.mkdir()
+    monkeypatch.syspath_prepend(str(site))
+    module = _value_module(site, "userlab_site", 1)
+    early = importlib.import_module("userlab_site.m").C  # imported before (NumPy, say)
+    assert load_object("userlab_site.m:C", "controller") is early  # taken as it is
+    assert load_object("numpy:pi", "constant") == np.pi and np.exceptions  # NumPy intact
+    _edit(module, "V = 1", "V = 2")  # upgraded under the running process
+    with pytest.raises(ScenarioError, match=r"'userlab_site\.m' is installed .* start a new"):
+        load_object("userlab_site.m:C", "controller")
+
+
+def test_a_user_module_imported_under_two_names_is_fresh_under_both(tmp_path, monkeypatch):
+    from cobot_uk.imports import load_object
+
+    module = _value_module(tmp_path, "userlab_twice", 1)
+    monkeypatch.syspath_prepend(str(tmp_path / "userlab_twice"))  # `m` is also a module
+    monkeypatch.syspath_prepend(str(tmp_path))
+    both = ("userlab_twice.m:C", "m:C")
+    assert [load_object(x, "controller").V for x in both] == [1, 1]
+    for value in (2, 3):
+        _edit(module, f"V = {value - 1}", f"V = {value}")
+        assert [load_object(x, "controller").V for x in both] == [value, value]
+        assert [load_object(x, "controller").V for x in reversed(both)] == [value, value]
+    main = type(sys)("__main__")  # the same file run as the script: never run again
+    main.__file__ = str(module)
+    monkeypatch.setitem(sys.modules, "__main__", main)
+    _edit(module, "V = 3", "V = 4")
+    assert load_object("userlab_twice.m:C", "controller").V == 4
+    assert sys.modules["__main__"] is main and not hasattr(main, "C")
 
 
 def test_a_user_module_that_does_not_parse_is_named_with_its_line(tmp_path, monkeypatch):
@@ -523,6 +610,107 @@ def test_a_campaign_folder_grows_with_a_controller_and_reports_all_it_holds(tmp_
     assert len((out / "runs.jsonl").read_text().splitlines()) == 4
     code, _, err = cli("--duration", "0.4", "--samples", "1", "--controller", "pid")
     assert code == 2 and "differs in duration_s (0.2 there, 0.4 asked));" in err  # that alone
+
+
+def test_a_call_that_asks_for_less_than_the_folder_holds_runs_only_what_it_asks(tmp_path, capsys):
+    from cobot_uk.cli.campaign import main
+
+    out = tmp_path / "c"
+
+    def cli(*args):
+        code = main([*args, "--robot", "joint_module", "--duration", "0.2", "--out", str(out),
+                     "--no-plots", "--backend", "serial"])  # fmt: skip
+        return code, *capsys.readouterr()
+
+    assert cli("--samples", "2", "--controller", "pid,ctc")[0] == 0
+    store = out / "runs.jsonl"
+    lines = store.read_text().splitlines()
+    first = next(
+        x for x in lines if (json.loads(x)["plant"], json.loads(x)["controller"]) == (0, "pid")
+    )
+    store.write_text(first + "\n")  # as if stopped after its first run
+    code, std, err = cli("--samples", "1", "--controller", "ctc")
+    assert code == 0, err
+    assert "1 plants x 1 controllers = 1 runs" in std
+    assert err.count("] plant") == 1 and "plant    0 ctc" in err  # the one run asked for
+    assert "2 of the folder's 4 runs are not finished" in err
+    assert "run with --samples 2 --controller pid,ctc to finish them" in err
+    doc = json.loads((out / "summary.json").read_text())  # all the folder holds, reported
+    assert {c: s["runs"] for c, s in doc["controllers"].items()} == {"pid": 1, "ctc": 1}
+    code, std, err = cli("--samples", "2", "--controller", "pid,ctc")  # the folder's campaign
+    assert code == 0 and err.count("] plant") == 2 and "not finished" not in err
+    assert "resuming: 2 already done" in std and len(store.read_text().splitlines()) == 4
+
+
+def test_a_file_edited_while_the_command_starts_still_has_the_asked_runs_run(
+    tmp_path, monkeypatch, capsys
+):
+    import cobot_uk.campaigns.run as campaign_run
+    from cobot_uk.cli.campaign import main
+
+    monkeypatch.syspath_prepend(str(tmp_path))
+    ctrl = _user_package(tmp_path, "userlab_race")
+    original = campaign_run.run_robustness
+
+    def edited_first(*args, **kwargs):  # saved between the command's plan and its runs
+        _edit(ctrl, "damping = 2.0", "damping = 3.0")
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(campaign_run, "run_robustness", edited_first)
+    code = main(["--robot", "joint_module", "--samples", "1", "--duration", "0.2",
+                 "--controller", "userlab_race.ctrl:MyPD", "--out", str(tmp_path / "c"),
+                 "--no-plots", "--backend", "serial"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert err.count("] plant") == 1 and "not finished" not in err  # run, under the new key
+    record = json.loads((tmp_path / "c" / "runs.jsonl").read_text())
+    assert (
+        record["user_code"]
+        == plan(_spec(controllers=("userlab_race.ctrl:MyPD",), samples=1, duration_s=0.2))[2][
+            0
+        ].user_code
+    )
+
+
+def test_a_controller_the_folder_holds_that_no_longer_imports_is_named_as_the_folders(
+    tmp_path, monkeypatch, capsys
+):
+    import importlib
+
+    from cobot_uk.cli.campaign import main
+
+    monkeypatch.syspath_prepend(str(tmp_path))
+    _user_package(tmp_path, "userlab_gone")
+    args = ["--robot", "joint_module", "--samples", "1", "--duration", "0.2", "--out",
+            str(tmp_path / "c"), "--no-plots", "--backend", "serial"]  # fmt: skip
+    assert main([*args, "--controller", "userlab_gone.ctrl:MyPD,pid"]) == 0
+    (tmp_path / "userlab_gone").rename(tmp_path / "elsewhere")  # another shell, another path
+    for name in [n for n in sys.modules if n.startswith("userlab_gone")]:
+        monkeypatch.delitem(sys.modules, name)
+    importlib.invalidate_caches()
+    capsys.readouterr()
+    assert main([*args, "--controller", "pid"]) == 2  # asked for pid alone
+    err = capsys.readouterr().err
+    assert f"--out {tmp_path / 'c'} also holds the runs of userlab_gone.ctrl:MyPD" in err
+    assert "cannot import module 'userlab_gone.ctrl'" in err and "Traceback" not in err
+
+
+def test_the_progress_line_shows_the_judged_metric_and_marks_a_failed_run(tmp_path, capsys):
+    from cobot_uk.cli.campaign import main
+
+    lines = {}
+    for bound in ("1e-6", "1e3"):  # every run beyond the bound, then none
+        code = main(["--robot", "joint_module", "--duration", "0.2", "--samples", "1",
+                     "--controller", "pid", "--error-bound", bound, "--out",
+                     str(tmp_path / bound), "--no-plots", "--backend", "serial"])  # fmt: skip
+        err = capsys.readouterr().err
+        assert code == 0, err
+        lines[bound] = next(x for x in err.splitlines() if "] plant" in x)
+    # the joint module's sine starts 20 deg off: judged on its steady error, and so shown
+    steady = json.loads((tmp_path / "1e3" / "runs.jsonl").read_text())["metrics"]["steady_error"]
+    assert f"pid        steady {steady:8.3g} deg  (failed)" in lines["1e-6"]
+    assert f"pid        steady {steady:8.3g} deg   " in lines["1e3"]
+    assert "(failed)" not in lines["1e3"]
 
 
 def test_the_controller_flag_is_the_run_commands_name_and_accepts_the_plural():
@@ -612,6 +800,14 @@ def test_another_campaign_is_named_by_what_differs_alone():
     assert differences(stored, _spec(samples=2, controllers=("ctc",))) == []  # it may grow
     assert differences(stored, _spec(duration_s=None, samples=9)) == [
         "duration_s (0.5 there, the scenario's asked)"]  # fmt: skip
+    # an unset field named by what it stands for: a folder of an older campaign.py judged the
+    # joint module's sine (it starts 20 deg off) on the max error, by the task's default
+    older = {**stored, "failure_metric": None}
+    assert differences(older, _spec(failure_metric="steady_error")) == [
+        "failure_metric (max_error by default there, 'steady_error' asked)"]  # fmt: skip
+    scenario = str(ROOT / "scenarios" / "joint_module_sine.toml")
+    assert differences(stored, _spec(scenario=scenario)) == [
+        f"scenario (the robot's own there, {scenario!r} asked)"]  # fmt: skip
     wider = dict(DEFAULTS, friction_scale=(0.4, 1.5))
     other = _spec(distributions={k: Distribution(*b) for k, b in wider.items()}, seed=3)
     assert differences(stored, other) == [
