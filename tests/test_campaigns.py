@@ -840,3 +840,53 @@ def test_the_command_redoes_a_user_controllers_runs_after_its_file_is_edited(tmp
     assert edited.returncode == 0, edited.stderr
     assert "resuming: 2 already done" in edited.stdout  # pid's two runs
     assert edited.stderr.count("] plant") == 2 and "userlab_cli.ctrl:MyPD" in edited.stderr
+
+
+# ---- issue 19: links, locks, repeated lines ---------------------------------------------------
+
+
+def _cli_here(capsys, *args):
+    """campaign.py's main in this process: (exit status, stdout, stderr)."""
+    from cobot_uk.cli.campaign import main
+
+    code = main([*args, "--no-plots", "--backend", "serial"])
+    return code, *capsys.readouterr()
+
+
+JM_CAMPAIGN = ["--robot", "joint_module", "--duration", "0.2", "--controller", "pid"]
+
+
+def test_a_campaign_into_a_link_to_a_folder_being_written_is_refused(tmp_path, capsys):
+    from cobot_uk.outputs import FolderLock
+
+    folder, link = tmp_path / "c", tmp_path / "link"
+    folder.mkdir()
+    link.symlink_to(folder)
+    with FolderLock(folder):  # a campaign running into the folder itself
+        code, _, err = _cli_here(capsys, *JM_CAMPAIGN, "--samples", "1", "--out", str(link))
+    assert code == 2 and "another run" in err and str(tmp_path / ".c.lock") in err
+    assert list(folder.iterdir()) == []
+    code, _, err = _cli_here(capsys, *JM_CAMPAIGN, "--samples", "1", "--out", str(link))
+    assert code == 0, err
+    assert link.is_symlink() and (folder / "runs.jsonl").is_file()
+    # --overwrite through the link starts afresh in its folder and keeps the link
+    code, _, err = _cli_here(capsys, *JM_CAMPAIGN, "--samples", "1", "--seed", "3",
+                             "--out", str(link), "--overwrite")  # fmt: skip
+    assert code == 0, err
+    assert link.is_symlink() and json.loads((folder / "campaign.json").read_text())["seed"] == 3
+
+
+def test_a_run_written_twice_into_the_store_is_counted_once(tmp_path, capsys):
+    out = tmp_path / "c"
+    args = [*JM_CAMPAIGN, "--samples", "2", "--out", str(out)]
+    assert _cli_here(capsys, *args)[0] == 0
+    store = out / "runs.jsonl"
+    lines = store.read_text().splitlines()
+    store.write_text("\n".join([*lines, *lines, lines[0]]) + "\n")  # two campaigns at once
+    assert [r["key"] for r in RunStore(out).records()] == [json.loads(x)["key"] for x in lines]
+    code, std, err = _cli_here(capsys, *args)
+    assert code == 0 and "nothing to run" in std
+    assert "3 line(s) of runs.jsonl repeat a run it already holds" in err
+    doc = json.loads((out / "summary.json").read_text())
+    assert doc["controllers"]["pid"]["runs"] == 2
+    assert len((out / "runs.csv").read_text().splitlines()) == 1 + 2

@@ -550,3 +550,44 @@ def test_an_unfinished_overwrite_keeps_the_finished_results_it_was_to_replace(tm
     with OutputFolder(out, overwrite=True) as tmp:
         (tmp / "new.txt").write_text("x")
     assert sorted(p.name for p in out.iterdir()) == ["new.txt"]
+
+
+# ---- (f) paths: links, one lock per folder ----------------------------------------------------
+
+
+def test_a_symlinked_out_keeps_its_link_and_the_results_go_into_its_folder(tmp_path, capsys):
+    target = tmp_path / "data" / "run42"
+    link = tmp_path / "latest"
+    link.symlink_to(target, target_is_directory=True)  # dangling: the folder is made
+    assert main([*JM, "--controller", "pid", "--duration", "0.1", "--out", str(link)]) == 0
+    assert link.is_symlink() and link.resolve() == target.resolve()
+    assert_whole_folder(target, ["pid"])
+    # --overwrite through the link replaces the folder it points at, and keeps the link
+    code = main([*JM, "--controller", "ctc", "--duration", "0.1", "--out", str(link),
+                 "--overwrite"])  # fmt: skip
+    assert code == 0, capsys.readouterr().err
+    assert link.is_symlink() and link.resolve() == target.resolve()
+    assert_whole_folder(target, ["ctc"])
+    assert siblings(target) == [] and siblings(link) == []
+
+
+def test_a_link_and_its_folder_take_one_lock(tmp_path):
+    from cobot_uk.errors import ScenarioError
+    from cobot_uk.outputs import FolderLock
+
+    folder = tmp_path / "c"
+    folder.mkdir()
+    (tmp_path / "link").symlink_to(folder)
+    for other in (tmp_path / "link", tmp_path / "x" / ".." / "c", Path(os.path.relpath(folder))):
+        with FolderLock(folder), pytest.raises(ScenarioError, match="another run"):
+            FolderLock(other).__enter__()
+    assert not (tmp_path / ".c.lock").exists() and not (tmp_path / ".link.lock").exists()
+
+
+def test_a_loop_of_links_is_refused_naming_the_flag(tmp_path, capsys):
+    (tmp_path / "a").symlink_to(tmp_path / "b")
+    (tmp_path / "b").symlink_to(tmp_path / "a")
+    assert main([*JM, "--controller", "pid", "--out", str(tmp_path / "a")]) == 2
+    (line,) = error_lines(capsys.readouterr().err)
+    assert "--out" in line and "loop" in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b"]

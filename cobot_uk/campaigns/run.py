@@ -132,6 +132,7 @@ class CampaignRun:
     wall_s: float
     workers: int
     cut_lines: int = 0  # lines of the store cut short by a kill (ignored; their runs redone)
+    repeated_lines: int = 0  # lines of a run the store already held (each run counts once)
 
     @property
     def complete(self) -> bool:
@@ -186,7 +187,7 @@ def run_robustness(
         run_campaign(jobs, engine=engine, workers=workers, progress=finished, address=address)
     records = [r for r in store.records() if r["key"] in {p.key for p in planned}]
     return CampaignRun(spec, plants, planned, records, count[0], time.perf_counter() - t0,
-                       workers, store.skipped_lines)  # fmt: skip
+                       workers, store.skipped_lines, store.repeated_lines)  # fmt: skip
 
 
 class Throughput(NamedTuple):

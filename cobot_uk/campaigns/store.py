@@ -6,7 +6,9 @@ package's source) and the source of every module of the user's that the run impo
 controller, a constraint factory named by import path: :func:`cobot_uk.imports.sources_digest`),
 so that a resumed campaign redoes nothing that finished and never mixes in a run made by other
 code (the library's or the user's), other gains or another plant.
-A line cut short by a kill is ignored (and said so) when the store is read back.
+A line cut short by a kill is ignored (and said so) when the store is read back, and a run
+appended twice (two campaigns that wrote into one folder at once) is read once: the first of
+its lines.
 """
 
 from __future__ import annotations
@@ -99,12 +101,14 @@ class RunStore:
 
     def __init__(self, folder: Path):
         self.path = Path(folder) / STORE_FILE
-        self.skipped_lines = 0
+        self.skipped_lines = 0  # lines cut short by a kill (ignored)
+        self.repeated_lines = 0  # lines of a run already read (ignored: each run counts once)
 
     def records(self) -> list[dict]:
+        """The finished runs, one per key (the first line of each), in the order written."""
         if not self.path.exists():
             return []
-        out, self.skipped_lines = [], 0
+        out, seen, self.skipped_lines, self.repeated_lines = [], set(), 0, 0
         with self.path.open() as fh:
             for line in fh:
                 try:
@@ -112,7 +116,11 @@ class RunStore:
                 except json.JSONDecodeError:  # a line cut by a kill
                     self.skipped_lines += 1
                     continue
-                if isinstance(rec, dict) and "key" in rec:
+                if isinstance(rec, dict) and isinstance(rec.get("key"), str):
+                    if rec["key"] in seen:
+                        self.repeated_lines += 1
+                        continue
+                    seen.add(rec["key"])
                     out.append(rec)
         return out
 

@@ -27,7 +27,7 @@ from pathlib import Path
 
 from cobot_uk.cli.common import guarded, positive_int
 from cobot_uk.errors import ScenarioError
-from cobot_uk.outputs import FolderLock, check_target, write_text_atomic
+from cobot_uk.outputs import FolderLock, check_target, resolved, write_text_atomic
 
 BACKENDS = ("process", "ray", "serial")
 CAMPAIGN_EXIT_HELP = (
@@ -126,8 +126,8 @@ def prepare_folder(out: Path, spec, overwrite: bool):
             raise ScenarioError(f"--out {out} holds another campaign (it differs in "
                                 f"{'; '.join(diff)}); choose another folder or add "
                                 "--overwrite to start afresh")  # fmt: skip
-        shutil.rmtree(out)
-    out.mkdir(parents=True, exist_ok=True)
+        shutil.rmtree(resolved(out))  # a link's folder: the link is kept
+    resolved(out).mkdir(parents=True, exist_ok=True)
     return "new", spec, []
 
 
@@ -161,6 +161,7 @@ def main(argv: list[str] | None = None) -> int:
     spec = resolve_spec(a)
     spec, plants, planned = plan(spec)  # every name, distribution and plant checked first
     unit = "mm" if planned and planned[0].plant.scenario.task.task_space else "deg"
+    check_target(a.out, overwrite=True)  # before the lock makes the folder's parents
     with FolderLock(a.out):
         mode, grown_spec, notes = prepare_folder(a.out, spec, a.overwrite)
         # the runs this call asks for, by plant and controller: only those are run
@@ -219,6 +220,10 @@ def main(argv: list[str] | None = None) -> int:
         if run.cut_lines:
             print(f"note: {run.cut_lines} line(s) of runs.jsonl cut short by a kill were ignored "
                   "and their runs redone", file=sys.stderr)  # fmt: skip
+        if run.repeated_lines:
+            print(f"note: {run.repeated_lines} line(s) of runs.jsonl repeat a run it already "
+                  "holds (two campaigns wrote into the folder at once): each run is counted "
+                  "once", file=sys.stderr)  # fmt: skip
         if not run.complete:  # runs of the folder's campaign that this call did not ask for
             finished = len({r["key"] for r in run.records})
             print(f"note: {len(planned) - finished} of the folder's {len(planned)} runs are not "

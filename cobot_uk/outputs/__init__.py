@@ -6,6 +6,7 @@ from cobot_uk.outputs.folder import (
     OutputFolder,
     check_file_target,
     check_target,
+    resolved,
     write_text_atomic,
 )
 
@@ -15,5 +16,6 @@ __all__ = [
     "OutputFolder",
     "check_file_target",
     "check_target",
+    "resolved",
     "write_text_atomic",
 ]

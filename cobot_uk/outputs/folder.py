@@ -2,7 +2,10 @@
 
 A run writes into ``.<name>.tmp-<pid>-<random>`` beside its target and renames it to the
 target when it stops. Two runs cannot share a target: the first holds the lock file
-``.<name>.lock`` (with its process id; a lock whose process is gone is taken over). A target
+``.<name>.lock`` (with its process id; a lock whose process is gone is taken over). The target
+is the folder the path names once its symbolic links are followed (:func:`resolved`): a link
+stays a link and the results go into the folder it points at, and two paths to one folder (a
+link and the folder, ``a/../b`` and ``b``) share one lock. A target
 that exists and is not empty is refused unless ``overwrite``, which replaces it whole (the old
 folder is removed only once the new one is in place). A run that failed or was interrupted is
 renamed into place too, with the file ``INCOMPLETE`` saying what did not finish, so that
@@ -40,22 +43,33 @@ def _first_existing(path: Path) -> Path:
     return Path(".")
 
 
+def resolved(path: Path | str, flag: str = "--out") -> Path:
+    """The folder ``path`` names, absolute, its symbolic links followed (the last one too: a
+    link to a folder names that folder; a dangling one, the path it points at), or a
+    :class:`ScenarioError` naming ``flag`` (a loop of links)."""
+    target = Path(os.path.realpath(Path(path)))
+    if target.is_symlink():  # realpath stops where the links go round in a loop
+        raise ScenarioError(f"{flag} {path}: its symbolic links go round in a loop ({target})")
+    return target
+
+
 def check_target(path: Path | str, *, overwrite: bool = False, flag: str = "--out") -> Path:
     """``path`` as an output folder, or a :class:`ScenarioError` naming ``flag``: not empty, not
     a file, not a non-empty folder (unless ``overwrite``), in a place that can be written."""
     if not str(path).strip():
         raise ScenarioError(f"{flag}: the folder name is empty")
     path = Path(path)
-    if path.exists() and not path.is_dir():
+    target = resolved(path, flag)  # a link's folder: what is written
+    if target.exists() and not target.is_dir():
         raise ScenarioError(f"{flag} {path}: exists and is not a folder")
-    if path.is_dir() and any(path.iterdir()) and not overwrite:
+    if target.is_dir() and any(target.iterdir()) and not overwrite:
         raise ScenarioError(
             f"{flag} {path}: the folder is not empty; choose another, or add --overwrite to "
             "replace it whole"
         )
-    if path.resolve() == Path.cwd().resolve() or path.resolve() == Path(path.anchor).resolve():
+    if target == Path.cwd().resolve() or target == Path(target.anchor):
         raise ScenarioError(f"{flag} {path}: give a folder of its own, not the current folder")
-    base = _first_existing(path.parent if not path.exists() else path)
+    base = _first_existing(target.parent if not target.exists() else target)
     if not base.is_dir():
         raise ScenarioError(f"{flag} {path}: {base} is a file, not a folder")
     if not os.access(base, os.W_OK | os.X_OK):
@@ -81,15 +95,18 @@ def deferred_interrupt() -> Iterator[None]:
 
 
 class FolderLock:
-    """``.<name>.lock`` beside ``path`` while a run writes there, held with ``flock``: a second
-    run is refused (naming the first's process); a lock file left by a run that is gone holds
-    no ``flock`` and is simply taken. The file is removed, while still held, when the run
-    ends; a run that opened the removed file sees that it is no longer the lock and retries."""
+    """``.<name>.lock`` beside the folder ``path`` names (:func:`resolved`: its links followed,
+    so that every path to one folder takes the same lock) while a run writes there, held with
+    ``flock``: a second run is refused (naming the first's process); a lock file left by a run
+    that is gone holds no ``flock`` and is simply taken. The file is removed, while still held,
+    when the run ends; a run that opened the removed file sees that it is no longer the lock
+    and retries."""
 
     def __init__(self, path: Path | str, flag: str = "--out"):
-        self.path = Path(path)
+        self.path = Path(path)  # as given: what the errors name
         self.flag = flag
-        self.lock = self.path.parent / f".{self.path.name}.lock"
+        self.target = resolved(self.path, flag)
+        self.lock = self.target.parent / f".{self.target.name}.lock"
         self._fd: int | None = None
 
     def __enter__(self) -> FolderLock:
@@ -101,7 +118,7 @@ class FolderLock:
             ) from exc
 
     def _take(self) -> FolderLock:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.target.parent.mkdir(parents=True, exist_ok=True)
         for _ in range(50):
             fd = os.open(self.lock, os.O_CREAT | os.O_RDWR, 0o644)
             try:
@@ -147,6 +164,7 @@ class OutputFolder:
         self.flag = flag
         self.tmp: Path | None = None
         self._lock = FolderLock(self.path, flag)
+        self.target = self._lock.target  # the folder written (a link's: the link is kept)
         self._incomplete: list[str] = []
         self.placed = self.path  # where the results end up (beside it: see _move_into_place)
 
@@ -159,8 +177,8 @@ class OutputFolder:
         try:
             # re-checked under the lock: another run may have filled it meanwhile
             check_target(self.path, overwrite=self.overwrite, flag=self.flag)
-            name = f".{self.path.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}"
-            self.tmp = self.path.parent / name
+            name = f".{self.target.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}"
+            self.tmp = self.target.parent / name
             try:
                 self.tmp.mkdir()
             except OSError as exc:
@@ -195,23 +213,25 @@ class OutputFolder:
                 "This run did not finish. What is here is what finished:\n"
                 + "".join(f"- {r}\n" for r in self._incomplete)
             )
-            if self.path.exists() and any(self.path.iterdir()):
+            if self.target.exists() and any(self.target.iterdir()):
                 # --overwrite asked to replace finished results with finished ones: an
                 # unfinished run goes beside them instead of over them
                 stamp = time.strftime("%Y%m%d-%H%M%S")
-                self.placed = self.path.parent / f"{self.path.name}.incomplete-{stamp}"
+                target = self.target
+                self.placed = target.parent / f"{target.name}.incomplete-{stamp}"
                 k = 1
                 while self.placed.exists():
                     k += 1
-                    self.placed = self.path.parent / f"{self.path.name}.incomplete-{stamp}-{k}"
+                    self.placed = target.parent / f"{target.name}.incomplete-{stamp}-{k}"
                 os.replace(tmp, self.placed)
                 return
         old = None
-        if self.path.exists():
-            old = self.path.parent / f".{self.path.name}.old-{os.getpid()}-{secrets.token_hex(3)}"
-            os.replace(self.path, old)
-        os.replace(tmp, self.path)
-        self.placed = self.path
+        target = self.target
+        if target.exists():
+            old = target.parent / f".{target.name}.old-{os.getpid()}-{secrets.token_hex(3)}"
+            os.replace(target, old)
+        os.replace(tmp, target)
+        self.placed = self.path  # as given (a link still leads there)
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
 
