@@ -694,6 +694,65 @@ def test_bad_flag_values_exit_2_naming_the_flag(flags, flag, tmp_path, monkeypat
     assert tree(tmp_path) == set()
 
 
+# ---- the campaign and reproduction commands: refused before the first write or job --------
+
+CAMPAIGN = ["--robot", "joint_module", "--controller", "pid", "--samples", "2", "--no-plots",
+            "--backend", "serial"]  # fmt: skip
+CAMPAIGN_CASES = [
+    (["--duration", "1e6"], ("campaign.duration_s = 1e+06 s", "GB", "more than")),
+    (["--duration", "1.0005"], ("campaign.duration_s = 1.0005 s", "whole number", "0.001 s")),
+    (["--samples", "1000000000"], ("campaign.samples = 1000000000", "TB of memory", "plants fit")),
+    (["--samples", "1000000000", "--controller", "pid,ctc"], ("2000000000 runs",)),
+]
+
+
+@pytest.mark.parametrize(("flags", "expected"), CAMPAIGN_CASES,
+                         ids=[" ".join(f) for f, _ in CAMPAIGN_CASES])  # fmt: skip
+def test_a_campaign_no_run_of_which_can_be_made_exits_2_and_writes_nothing(
+    flags, expected, tmp_path, monkeypatch, capsys
+):
+    from cobot_uk.cli.campaign import main as campaign_main
+    from cobot_uk.experiments import campaign as engines
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(engines, "run_job", _no_job)
+    code = run_with(campaign_main, [*CAMPAIGN, *flags, "--out", str(tmp_path / "out")])
+    assert code == 2
+    assert_one_error(capsys.readouterr().err, expected)
+    assert tree(tmp_path) == set()  # no campaign.json, no lock
+
+
+def _no_job(job):
+    raise AssertionError("a job ran before its input was checked")
+
+
+def test_reproduce_refuses_a_file_that_is_not_a_fronts_file_before_its_first_job(
+    tmp_path, monkeypatch, capsys
+):
+    from cobot_uk.cli.reproduce_paper import main as reproduce_main
+    from cobot_uk.experiments import campaign as engines
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(engines, "run_job", _no_job)
+    for name, content in (("README.md", "# not JSON\n"), ("list.json", "[1, 2]"), ("dir", None)):
+        path = tmp_path / "in" / name
+        path.parent.mkdir(exist_ok=True)
+        path.mkdir() if content is None else path.write_text(content)
+        code = run_with(reproduce_main, ["--fronts", str(path), "--out", str(tmp_path / "out"),
+                                         "--engine", "serial"])  # fmt: skip
+        assert code == 2, name
+        assert_one_error(capsys.readouterr().err, ("--fronts", str(path)))
+    assert tree(tmp_path) == {"in", "in/README.md", "in/list.json", "in/dir"}
+
+
+def run_with(entry, argv: list[str]) -> int:
+    """``entry(argv)``'s exit status; argparse's errors (SystemExit) included."""
+    try:
+        return entry(argv)
+    except SystemExit as exc:
+        return exc.code
+
+
 # ---- the library API ----------------------------------------------------------------------
 
 BASE = {"robot": {"name": "joint_module"}, "task": {"duration_s": 0.2}}

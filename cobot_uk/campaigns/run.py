@@ -7,6 +7,7 @@ a kill loses at most the runs in flight, and a second call with the same campaig
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from collections.abc import Callable, Collection
@@ -16,12 +17,23 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from cobot_uk import validation as v
 from cobot_uk.analysis.metrics import tracking_metrics
 from cobot_uk.campaigns.sampling import PlantSample, sample_plants
+from cobot_uk.campaigns.size import (
+    BUILD_SECONDS,
+    DISK_BYTES_PER_RUN,
+    CampaignSize,
+    RunCost,
+    check_plan,
+    estimate,
+    step_seconds,
+)
+from cobot_uk.campaigns.size import check as check_size
 from cobot_uk.campaigns.spec import CampaignSpec
 from cobot_uk.campaigns.store import RunStore, code_version, plain, run_key
 from cobot_uk.controllers import controller_class
-from cobot_uk.errors import ScenarioError
+from cobot_uk.errors import InvalidParameterError, ScenarioError
 from cobot_uk.experiments.campaign import Job, JobResult, run_campaign
 from cobot_uk.imports import import_paths_in, is_import_path, sources_digest
 from cobot_uk.scenario import Scenario, load_scenario
@@ -58,6 +70,7 @@ class PlannedRun:
     duration_s: float
     effective_gains: dict = field(default_factory=dict)  # what it runs with, defaults included
     user_code: dict = field(default_factory=dict)  # import path -> hash of its sources
+    cost: RunCost | None = None  # its steps, log, record and time (campaigns.size)
 
 
 def base_scenario(spec: CampaignSpec) -> Scenario:
@@ -98,15 +111,21 @@ def plan(spec: CampaignSpec) -> tuple[CampaignSpec, list[PlantSample], list[Plan
     base = base_scenario(spec)
     spec = resolved(spec, base)
     robot = resolve_robot(base)
+    duration = spec.duration_s or base.task.duration_s
+    # plant 0 (the same whatever the number of plants) checks what every run needs before the
+    # others are drawn: the gains each controller runs with (the same on every plant: the
+    # plants differ in the plant's tables, not in [controllers]), the duration, the sizes
+    first = sample_plants(spec, base, robot, samples=1)[0]
+    check_payload(first.scenario, robot)
+    given = {c: dict(base.controllers.get(c, {})) for c in spec.controllers}
+    sims = {c: build_simulation(first.scenario, c, given[c]) for c in spec.controllers}
+    effective = {c: plain(sims[c].effective_gains()) for c in spec.controllers}
+    cost = {c: _cost(sims[c], duration, _duration_field(spec, base), effective[c])
+            for c in spec.controllers}  # fmt: skip
+    check_plan(spec.samples, len(spec.controllers))
     plants = sample_plants(spec, base, robot)
     for p in plants:
         check_payload(p.scenario, robot)
-    duration = spec.duration_s or base.task.duration_s
-    # the gains each controller runs with: the same on every plant (the plants differ in the
-    # plant's tables, not in [controllers]), read off one built simulation of each
-    given = {c: dict(base.controllers.get(c, {})) for c in spec.controllers}
-    effective = {c: plain(build_simulation(plants[0].scenario, c, given[c]).effective_gains())
-                 for c in spec.controllers}  # fmt: skip
     # the user's modules a run imports: its controller (by import path) and the scenario's
     scenario_code = {path: sources_digest(path) for path in import_paths_in(base.to_dict())}
     code = {c: {**scenario_code, **({c: sources_digest(c)} if is_import_path(c) else {})}
@@ -118,8 +137,44 @@ def plan(spec: CampaignSpec) -> tuple[CampaignSpec, list[PlantSample], list[Plan
         sc = {k: x for k, x in p.scenario.to_dict().items() if k != "controllers"}
         for c in spec.controllers:
             key = run_key(sc, c, effective[c], duration, code[c])
-            runs.append(PlannedRun(key, p, c, given[c], duration, effective[c], code[c]))
+            runs.append(PlannedRun(key, p, c, given[c], duration, effective[c], code[c], cost[c]))
     return spec, plants, runs
+
+
+def _duration_field(spec: CampaignSpec, base: Scenario) -> str:
+    """Where a campaign's run duration comes from, as an error names it."""
+    if spec.duration_s is not None:
+        return "campaign.duration_s"
+    return f"{spec.scenario}: task.duration_s" if spec.scenario else f"{base.name}: task.duration_s"
+
+
+def _cost(sim, duration: float, where: str, gains: dict) -> RunCost:
+    """A run of ``sim`` for ``duration`` [s]: a whole number of control periods and a log that
+    fits (else an error naming ``where``, before anything is written), and what it costs."""
+    steps = v.control_steps(duration, sim.dt, name=where, dt_name="simulation.dt")
+    try:
+        sim.check_memory(duration)
+    except InvalidParameterError as exc:
+        raise InvalidParameterError(f"{where} = {duration:g} s: {exc}") from None
+    disk = DISK_BYTES_PER_RUN + len(json.dumps(gains, default=str))
+    seconds = BUILD_SECONDS + steps * step_seconds(len(sim.joint_names),
+                                                   sim.path()[0] == "compiled")  # fmt: skip
+    return RunCost(steps, sim.log_bytes(duration), disk, seconds)
+
+
+def campaign_size(planned: list[PlannedRun], plants: int, folder: Path, *, workers: int,
+                  engine: str = "process", address: str | None = None,
+                  only: Collection[tuple[int, str]] | None = None) -> CampaignSize:  # fmt: skip
+    """The memory, disk and time (:mod:`~cobot_uk.campaigns.size`) of running ``planned``
+    into ``folder``: the runs its store does not hold yet (of those asked, ``only``) on
+    ``workers`` workers of ``engine`` (a Ray cluster's at ``address`` are not this machine's)."""
+    done = RunStore(folder).done() if Path(folder).is_dir() else set()
+    new = sum(p.key not in done and (only is None or (p.plant.index, p.controller) in only)
+              for p in planned)  # fmt: skip
+    controllers = len({p.controller for p in planned})
+    return estimate([p.cost for p in planned if p.cost is not None], plants, controllers,
+                    new=new, workers=1 if engine == "serial" else workers,
+                    local_workers=not (engine == "ray" and address))  # fmt: skip
 
 
 @dataclass
@@ -157,6 +212,10 @@ def run_robustness(
     from cobot_uk.experiments.campaign import default_workers
 
     spec, plants, planned = plan(spec)
+    workers = workers or default_workers()
+    size = campaign_size(planned, len(plants), folder, workers=workers, engine=engine,
+                         address=address, only=only)  # fmt: skip
+    check_size(size, Path(folder))
     Path(folder).mkdir(parents=True, exist_ok=True)
     store = RunStore(folder)
     done = store.done()
@@ -164,7 +223,6 @@ def run_robustness(
     todo = [p for p in planned if p.key not in done and asked(p)]
     jobs = [Job(p.plant.scenario, p.controller, p.gains, p.duration_s, reduce=summarise)
             for p in todo]  # fmt: skip
-    workers = workers or default_workers()
     t0 = time.perf_counter()
     count = [0]
     # a finished job is matched to its run by (plant scenario name, controller): both unique

@@ -154,7 +154,8 @@ def _plan_folder(out: Path, asked, grown):
 def main(argv: list[str] | None = None) -> int:
     a = build_parser().parse_args(argv)
     from cobot_uk.campaigns.report import failed, write_report
-    from cobot_uk.campaigns.run import plan, run_robustness
+    from cobot_uk.campaigns.run import campaign_size, plan, run_robustness
+    from cobot_uk.campaigns.size import check as check_size
     from cobot_uk.campaigns.spec import spec_doc
     from cobot_uk.campaigns.store import RunStore
 
@@ -162,6 +163,9 @@ def main(argv: list[str] | None = None) -> int:
     spec, plants, planned = plan(spec)  # every name, distribution and plant checked first
     unit = "mm" if planned and planned[0].plant.scenario.task.task_space else "deg"
     check_target(a.out, overwrite=True)  # before the lock makes the folder's parents
+    size = campaign_size(planned, len(plants), a.out, workers=a.workers, engine=a.backend,
+                         address=a.address)  # fmt: skip
+    check_size(size, a.out)  # the memory and the disk it needs fit, before anything is written
     with FolderLock(a.out):
         mode, grown_spec, notes = prepare_folder(a.out, spec, a.overwrite)
         # the runs this call asks for, by plant and controller: only those are run
@@ -181,6 +185,8 @@ def main(argv: list[str] | None = None) -> int:
             + (f"; resuming: {done} already done" if mode == "resume" else ""),
             flush=True,
         )
+        if size.new:
+            print(f"estimated: {size.describe()}", flush=True)
         todo = total - done
         t0 = time.perf_counter()
 

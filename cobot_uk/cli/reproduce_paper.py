@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 from cobot_uk.cli.common import EXIT_STATUS_HELP, guarded, positive_int
-from cobot_uk.errors import ScenarioError
+from cobot_uk.errors import CobotUKError, ScenarioError
 from cobot_uk.experiments.campaign import ENGINES, default_workers
 from cobot_uk.outputs import OutputFolder
 
@@ -33,13 +33,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--fronts", type=Path, default=None, help="default: docs/fronts/fronts.json")
     a = p.parse_args(argv)
     from cobot_uk.analysis.metrics import json_default, tracking_metrics
-    from cobot_uk.paper.fronts import FRONTS_FILE
+    from cobot_uk.paper.fronts import FRONTS_FILE, FrontSet
     from cobot_uk.paper.reproduce import reproduce, write_outputs
     from cobot_uk.paper.verdict import DEPENDS, NO, TIE, YES
 
     fronts = a.fronts or FRONTS_FILE
     if not Path(fronts).is_file():
         raise ScenarioError(f"--fronts {fronts}: no such file (make it with scripts/fronts.py)")
+    try:  # read now: a file that is not a fronts file is refused before the first job
+        front_set = FrontSet.load(Path(fronts))
+    except OSError as exc:
+        raise ScenarioError(f"--fronts {fronts}: cannot be read ({exc.strerror or exc})") from None
+    except CobotUKError as exc:
+        raise ScenarioError(f"--fronts {exc}") from None
     folder = OutputFolder(a.out, overwrite=a.overwrite)  # checked before any run
     t0 = time.perf_counter()
     with folder as tmp:
@@ -61,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
 
         try:
             rep = reproduce(engine=a.engine, workers=a.workers, seeds=range(a.seeds),
-                            fronts=Path(fronts), progress=progress)  # fmt: skip
+                            fronts=front_set, progress=progress)  # fmt: skip
         except KeyboardInterrupt:
             finished.close()
             folder.incomplete(f"interrupted after {count[0]} of {count[1]} jobs; jobs.jsonl "

@@ -108,6 +108,8 @@ def reproduce(
             sc = with_seed(sc0, seed)
             jobs += [Job(sc, c, duration_s=duration) for c in controllers]
             jobs += [j for j in ablation_jobs(sc, duration) if ABLATIONS[j.label][1] in controllers]
+    judged = set(controllers) >= set(CLAIM_CONTROLLERS)  # the claims are judged: their fronts
+    front_set = FrontSet.load(fronts) if judged and isinstance(fronts, Path) else fronts
     done = run_campaign(jobs, engine=engine, workers=workers, progress=progress)
     results: dict[str, dict[str, RunResult]] = {n: {} for n in base}
     metrics: dict[str, dict[str, list[TrackingMetrics]]] = {n: {} for n in base}
@@ -122,8 +124,7 @@ def reproduce(
             results[sc.name][name], gains[sc.name][name] = jr.result, jr.gains
     claims: list[ClaimResult] = []
     variant: list[ClaimResult] = []
-    if set(controllers) >= set(CLAIM_CONTROLLERS):
-        front_set = FrontSet.load(fronts) if isinstance(fronts, Path) else fronts
+    if judged:
         claims = evaluate_claims(Evidence(metrics, base, front_set))
         variant = evaluate_claims(Evidence(metrics, base, front_set, law="uk-arc-bl"))
     ablation = ablation_rows(metrics, [c for c in UK_LAWS if c in controllers])
