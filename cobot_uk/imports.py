@@ -8,11 +8,18 @@ of the user's own package or folder it imports), so that a result can be keyed b
 content (:func:`sources_digest`); a module whose files changed since this process imported it
 is imported afresh by :func:`load_object`, so that a long-lived process (a notebook) never
 runs the old code under the new content's key.
+
+A user's code that fails where it is imported or built (a module that does not parse or raises
+at import, a class that cannot be made, a factory that raises) is bad input: :func:`user_error`
+makes of it one :class:`~cobot_uk.errors.ScenarioError` line naming what the user named, the
+file and line of the user's code it was raised at, and the exception (the package's own errors
+too, where the user's code raised them); :func:`user_code` does so for a block.
 """
 
 from __future__ import annotations
 
 import ast
+import contextlib
 import hashlib
 import importlib
 import importlib.util
@@ -20,10 +27,12 @@ import os
 import re
 import sys
 import sysconfig
+import traceback
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from cobot_uk.errors import ScenarioError
+from cobot_uk.errors import CobotUKError, ScenarioError
 
 # a string that names an object by import path: dotted identifiers, a colon, dotted identifiers
 _IMPORT_PATH = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*(\.[A-Za-z_]\w*)*$")
@@ -32,6 +41,8 @@ _LIBRARY = "cobot_uk"
 # the digest of a user module's sources when this process imported it, by module name
 _IMPORTED: dict[str, str] = {}
 _PARSED: dict[tuple[Path, int, int], list[str]] = {}  # a file's imports, by its stat
+_LIBRARY_DIR = Path(__file__).resolve().parent
+MAX_MESSAGE = 300  # characters of a user's exception message shown on the error line
 
 
 def is_import_path(name: str) -> bool:
@@ -234,28 +245,117 @@ def _import_fresh(module_name: str) -> Any:
     return module
 
 
+def _stdlib_file(path: Path) -> bool:
+    paths = sysconfig.get_paths()
+    roots = {Path(paths[k]).resolve() for k in ("stdlib", "platstdlib") if k in paths}
+    return any(parent in roots for parent in path.parents)
+
+
+def _installed_file(path: Path) -> bool:
+    return any(_shared_root(parent) for parent in path.parents)
+
+
+def _user_frame(exc: BaseException) -> traceback.FrameSummary | None:
+    """The innermost frame of ``exc``'s traceback in the user's code: not the library's, the
+    standard library's or the import machinery's; one in an installed package only where the
+    traceback has no other (the user's module may be installed)."""
+    frames = []
+    for frame in traceback.extract_tb(exc.__traceback__):
+        path = Path(frame.filename).resolve()
+        if not (frame.filename.startswith("<") or _LIBRARY_DIR in path.parents
+                or _stdlib_file(path)):  # fmt: skip
+            frames.append((frame, _installed_file(path)))
+    own = [f for f, installed in frames if not installed]
+    return (own or [f for f, _ in frames] or [None])[-1]
+
+
+def _one_line(text: str) -> str:
+    text = " ".join(str(text).split())
+    return text if len(text) <= MAX_MESSAGE else text[: MAX_MESSAGE - 3] + "..."
+
+
+def user_error(what: str, exc: BaseException, doing: str) -> ScenarioError:
+    """``exc``, raised by a user's code while ``doing`` (``"importing module 'pkg.mod'"``,
+    ``"calling factory(robot)"``), as one line: ``what`` (the import path as given, with the
+    field or flag that named it), the exception and where the user's code raised it:
+    ``controller 'pkg.mod:C': C(context, gains) raised ValueError: kp < 0 (pkg/mod.py, line 12,
+    in __init__)``. A SyntaxError names its own file and line."""
+    name = type(exc).__name__
+    if isinstance(exc, SyntaxError):
+        where = f"{exc.filename}, line {exc.lineno}" if exc.filename else None
+        message = exc.msg
+    else:
+        frame = _user_frame(exc)
+        where = f"{frame.filename}, line {frame.lineno}, in {frame.name}" if frame else None
+        message = str(exc) if not isinstance(exc, SystemExit) else f"exit status {exc.code}"
+    text = f"{name}: {_one_line(message)}" if message else name
+    return ScenarioError(f"{what}: {doing} raised {text}" + (f" ({where})" if where else ""))
+
+
+def _users(exc: BaseException) -> bool:
+    """``exc`` is the user's code failing: any exception but one of the package's own raised
+    by the library alone (its check of what the user gave: no frame of the user's code in
+    its traceback). Ctrl-C is never caught."""
+    if isinstance(exc, CobotUKError):
+        return _user_frame(exc) is not None
+    return isinstance(exc, (Exception, SystemExit))
+
+
+@contextlib.contextmanager
+def user_code(what: str, doing: str) -> Iterator[None]:
+    """Within the block, an exception raised by a user's code (``sys.exit()`` and the
+    package's own errors raised through it included, Ctrl-C not) becomes
+    :func:`user_error`'s ScenarioError, naming ``what``, ``doing`` and the user's line."""
+    try:
+        yield
+    except (Exception, SystemExit) as exc:
+        if not _users(exc):
+            raise
+        raise user_error(what, exc, doing) from exc
+
+
+def _not_found(exc: ImportError, module_name: str) -> bool:
+    """``exc`` says that ``module_name`` itself (or a package above it) is not to be found,
+    not that the module, found, failed in an import of its own."""
+    missing = getattr(exc, "name", None)
+    return (
+        isinstance(exc, ModuleNotFoundError)
+        and missing is not None
+        and (module_name == missing or module_name.startswith(missing + "."))
+    )
+
+
 def load_object(path: str, what: str) -> Any:
-    """The object ``Name`` of ``package.module`` for ``"package.module:Name"``."""
+    """The object ``Name`` of ``package.module`` for ``"package.module:Name"``. A module that is
+    not found, does not parse, or raises at import (an import of its own that fails included)
+    is a :class:`~cobot_uk.errors.ScenarioError` naming ``what``, the path, the file, the line
+    and the exception."""
     if not is_import_path(path):
         raise ScenarioError(f"{what} {path!r}: expected an import path 'package.module:Name'")
     module_name, _, attr = path.partition(":")
     if not module_name or not attr:
         raise ScenarioError(f"{what} {path!r}: expected an import path 'package.module:Name'")
     _cwd_on_path()
+    named = f"{what} {path!r}"
     try:
         module = _import_fresh(module_name)
     except ImportError as exc:
+        if not _not_found(exc, module_name):
+            raise user_error(named, exc, f"importing module {module_name!r}") from exc
         raise ScenarioError(
-            f"{what} {path!r}: cannot import module {module_name!r} ({exc}); is it on the "
+            f"{named}: cannot import module {module_name!r} ({exc}); is it on the "
             "Python path (PYTHONPATH, or installed)?"
         ) from exc
-    except SyntaxError as exc:  # the user's file: its line, not a traceback
-        raise ScenarioError(
-            f"{what} {path!r}: {exc.filename}, line {exc.lineno}: {exc.msg}"
-        ) from exc
+    except (Exception, SystemExit) as exc:  # the user's module failing: its line
+        if not _users(exc):
+            raise
+        raise user_error(named, exc, f"importing module {module_name!r}") from exc
     obj = module
     for part in attr.split("."):
-        if not hasattr(obj, part):
-            raise ScenarioError(f"{what} {path!r}: module {module_name!r} has no {attr!r}")
-        obj = getattr(obj, part)
+        with user_code(named, f"reading {attr!r} of module {module_name!r}"):
+            found = hasattr(obj, part)  # a module's own __getattr__ may raise
+            if found:
+                obj = getattr(obj, part)
+        if not found:
+            raise ScenarioError(f"{named}: module {module_name!r} has no {attr!r}")
     return obj

@@ -94,6 +94,57 @@ def _bad_modules_files(case_dir: Path) -> None:
     (case_dir / "a_folder.toml").mkdir()
 
 
+# a user's modules that fail where they are imported or built, one per case (a module once
+# imported stays imported); written beside the case's folder, on the Python path
+USER_MODULES = {
+    "bad_syntax": "x = 1\ndef f(:\n    pass\n",
+    "bad_raises": "VALUE = 1\nraise RuntimeError('no licence server')\n",
+    "bad_scenario_raises": "raise RuntimeError('no licence server')\n",
+    "bad_imports": "import os\nimport bad_not_installed_anywhere\n",
+    "bad_controllers": (
+        "from dataclasses import dataclass\n"
+        "from cobot_uk.controllers import Controller, Gains\n"
+        "@dataclass(frozen=True)\n"
+        "class G(Gains):\n"
+        "    kp: float = 1.0\n"
+        "    def __post_init__(self):\n"
+        "        if self.kp < 0:\n"
+        "            raise ValueError('kp < 0')\n"
+        "class Abstract(Controller):\n"
+        "    name, Gains = 'abstract', G\n"
+        "class Fails(Abstract):\n"
+        "    def __init__(self, context, gains=None):\n"
+        "        raise ValueError('no torque table')\n"
+        "    def compute(self, state, t, task):\n"
+        "        return state.G\n"
+    ),
+    "bad_constraints": (
+        "from cobot_uk.constraints.base import Constraint\n"
+        "class EvaluateFails(Constraint):\n"
+        "    def __init__(self, robot):\n"
+        "        self.m, self.n = 1, robot.n\n"
+        "    def evaluate(self, state, t):\n"
+        "        return 1 / 0\n"
+        "def factory_fails(robot):\n"
+        "    raise ValueError('no such tool')\n"
+        "def returns_none(robot):\n"
+        "    pass\n"
+    ),
+}
+
+
+def _user_modules(case_dir: Path) -> Path:
+    folder = case_dir.parent / "modules"
+    folder.mkdir(exist_ok=True)
+    for name, text in USER_MODULES.items():
+        (folder / f"{name}.py").write_text(text)
+    return folder
+
+
+CUSTOM = ["--robot", "joint_module", "--task", "custom", "--no-plots", "--no-animation",
+          "--duration", "0.2", "--controller", "uk-arc", "--constraint"]  # fmt: skip
+
+
 def _modules_file_scenario(name: str) -> str:
     return (
         f'[robot]\nname = "panda"\noptions = {{modules_file = "{{dir}}/{name}"}}\n\n'
@@ -587,6 +638,99 @@ CASES = [
         ("{scenario}", "joint module", "'nope'"),
         '[robot]\nname = "joint_module"\noptions = {module = "nope"}\n[task]\nduration_s = 0.2\n',
     ),
+    # ---- a user's code that fails where it is imported or built (issue 19, item 4) --------
+    Case(
+        "import-path-syntax-error",
+        [*JM, "--controller", "bad_syntax:C"],
+        ("controller 'bad_syntax:C'", "SyntaxError", "bad_syntax.py, line 2"),
+        setup=_user_modules,
+    ),
+    Case(
+        "import-path-raises-at-import",
+        [*JM, "--controller", "bad_raises:C"],
+        ("controller 'bad_raises:C'", "RuntimeError: no licence server", "bad_raises.py, line 2"),
+        setup=_user_modules,
+    ),
+    Case(
+        "import-path-its-import-fails",
+        [*JM, "--controller", "bad_imports:C"],
+        (
+            "controller 'bad_imports:C'",
+            "No module named 'bad_not_installed_anywhere'",
+            "bad_imports.py, line 2",
+        ),
+        setup=_user_modules,
+    ),
+    Case(
+        "import-path-abstract-controller",
+        [*JM, "--controller", "bad_controllers:Abstract"],
+        ("controller 'bad_controllers:Abstract'", "does not define compute"),
+        setup=_user_modules,
+    ),
+    Case(
+        "import-path-init-raises",
+        [*JM, "--controller", "bad_controllers:Fails"],
+        (
+            "controller 'bad_controllers:Fails'",
+            "ValueError: no torque table",
+            "bad_controllers.py, line 13, in __init__",
+        ),
+        setup=_user_modules,
+    ),
+    Case(
+        "import-path-gains-check-raises",
+        _file("--controller", "bad_controllers:Fails"),
+        (
+            "{scenario}",
+            "controllers.bad_controllers:Fails",
+            "ValueError: kp < 0",
+            "bad_controllers.py, line 8, in __post_init__",
+        ),
+        GOOD_FILE + '[controllers."bad_controllers:Fails"]\nkp = -1.0\n',
+        setup=_user_modules,
+    ),
+    Case(
+        "import-path-constraint-factory-raises",
+        [*CUSTOM, "bad_constraints:factory_fails"],
+        (
+            "task.constraint 'bad_constraints:factory_fails'",
+            "ValueError: no such tool",
+            "bad_constraints.py, line 8, in factory_fails",
+        ),
+        setup=_user_modules,
+    ),
+    Case(
+        "import-path-constraint-returns-none",
+        [*CUSTOM, "bad_constraints:returns_none"],
+        (
+            "task.constraint 'bad_constraints:returns_none'",
+            "returned NoneType",
+            "not a cobot_uk.constraints.Constraint",
+        ),
+        setup=_user_modules,
+    ),
+    Case(
+        "import-path-constraint-evaluate-raises",
+        [*CUSTOM, "bad_constraints:EvaluateFails"],
+        (
+            "EvaluateFails.evaluate(state, 0.0) raised ZeroDivisionError",
+            "bad_constraints.py, line 6, in evaluate",
+        ),
+        setup=_user_modules,
+    ),
+    Case(
+        "import-path-scenario-constraint-raises-at-import",
+        _file(),
+        (
+            "{scenario}",
+            "task.constraint 'bad_scenario_raises:f'",
+            "RuntimeError: no licence",
+            "bad_scenario_raises.py, line 1",
+        ),
+        '[robot]\nname = "joint_module"\n[task]\nkind = "custom"\nduration_s = 0.2\n'
+        'constraint = "bad_scenario_raises:f"\n',
+        setup=_user_modules,
+    ),
     # ---- flags contradicting a file -------------------------------------------------------
     Case("scenario-and-robot-flag", _file("--robot", "panda"), ("--robot", "panda")),
     Case("scenario-and-task-flag", _file("--task", "step"), ("--task", "step")),
@@ -619,7 +763,10 @@ def test_bad_input_exits_2_with_one_error_and_writes_nothing(case, tmp_path, mon
         else:
             path.write_text(_fill(case.scenario, case_dir))
     if case.setup is not None:
-        case.setup(case_dir)
+        modules = case.setup(case_dir)
+        if modules is not None:  # a folder of the user's modules, beside the case's own
+            monkeypatch.syspath_prepend(str(modules))
+            monkeypatch.setattr("sys.dont_write_bytecode", True)
     argv = [_fill(a, case_dir) for a in case.argv]
     if "--out" not in argv:
         argv += ["--out", str(case_dir / "out")]

@@ -540,7 +540,8 @@ def test_a_scenario_names_its_custom_constraint_by_import_path(panda):
     r = sim.run(0.2)
     assert r.completed and r.task.residual[-1] < 0.5 * r.task.residual[0]
     task["constraint_options"] = {"offset": 3.0}
-    with pytest.raises(ScenarioError, match=r"task\.constraint: .*'offset'.*\['offset'\]"):
+    with pytest.raises(ScenarioError, match=r"task\.constraint 'tests\.test_extension:"
+                       r"hold_posture': .*'offset'.*\['offset'\]"):  # fmt: skip
         build_simulation(_scenario(PANDA, task=task), "uk-arc")
 
 
@@ -635,3 +636,288 @@ def test_controllers_by_import_path(panda):
 def test_controller_import_path_errors(path, error, message):
     with pytest.raises(error, match=message):
         controller_class(path)
+
+
+# ------------------------------------------- a user's code failing where it is imported or built
+
+# modules of a user's own, each written into a folder on the Python path by the test that names
+# it; each test gives its modules names of their own (a module once imported stays imported)
+_USER_CONTROLLER = """
+from dataclasses import dataclass
+
+from cobot_uk.controllers import Controller, Gains
+
+
+@dataclass(frozen=True)
+class G(Gains):
+    kp: float = 1.0
+
+    def __post_init__(self):
+        if self.kp < 0:
+            raise ValueError(f"kp must be >= 0, got {self.kp}")
+
+
+class Abstract(Controller):
+    name = "abstract"
+    Gains = G
+
+
+class Fails(Controller):
+    name = "fails"
+    Gains = G
+
+    def __init__(self, context, gains=None):
+        super().__init__(context, gains)
+        raise ValueError("no torque table for this arm")
+
+    def compute(self, state, t, task):
+        return state.G
+
+
+class Good(Fails):
+    name = "good"
+
+    def __init__(self, context, gains=None):
+        Controller.__init__(self, context, gains)
+
+
+class Plain(Controller):
+    name = "plain"
+    Gains = G
+
+    def compute(self, state, t, task):
+        return state.G
+"""
+_USER_CONSTRAINT = """
+import sys
+
+import numpy as np
+
+from cobot_uk.constraints.base import Constraint, ConstraintTerms
+from cobot_uk.robots import load_robot
+
+
+class NoEvaluate(Constraint):
+    def __init__(self, robot):
+        self.m, self.n = 1, robot.n
+
+
+class EvaluateFails(NoEvaluate):
+    def evaluate(self, state, t):
+        return ConstraintTerms(np.ones((1, self.n)), np.zeros(1), {}["rows"])
+
+
+def factory_fails(robot, gain=1.0):
+    raise ZeroDivisionError(f"gain {gain} for {robot.n} joints")
+
+
+def returns_a_number(robot):
+    return 42
+
+
+def exits(robot):
+    sys.exit(3)
+
+
+def unknown_robot(robot):
+    return load_robot("pandaa")
+"""
+
+
+def _write_modules(folder, monkeypatch, **modules):
+    for name, text in modules.items():
+        (folder / f"{name}.py").write_text(text)
+    monkeypatch.syspath_prepend(str(folder))
+    monkeypatch.setattr("sys.dont_write_bytecode", True)
+
+
+def _line_of(folder, module, text):
+    """The line (from 1) of ``module``'s file that holds ``text``."""
+    lines = (folder / f"{module}.py").read_text().splitlines()
+    return next(k for k, line in enumerate(lines, start=1) if text in line)
+
+
+@pytest.mark.parametrize(
+    ("source", "text", "message"),
+    [
+        ("x = 1\ndef f(:\n    pass\n", "def f(:",
+         r"importing module '{m}' raised SyntaxError: .*\({f}, line {n}\)$"),
+        ("import numpy\nVALUE = 1\nraise RuntimeError('boom at import')\n", "raise",
+         r"importing module '{m}' raised RuntimeError: boom at import \({f}, line {n}, in "
+         r"<module>\)$"),
+        ("import os\nimport tests_not_installed_anywhere\n", "import tests_not",
+         r"importing module '{m}' raised ModuleNotFoundError: No module named "
+         r"'tests_not_installed_anywhere' \({f}, line {n}, in <module>\)$"),
+        ("import sys\nsys.exit(4)\n", "sys.exit",
+         r"importing module '{m}' raised SystemExit: exit status 4 \({f}, line {n}, in "
+         r"<module>\)$"),
+        ("import numpy as np\nTABLE = np.zeros(3)[5]\n", "TABLE",
+         r"importing module '{m}' raised IndexError: index 5 is out of bounds .*\({f}, line {n}, "
+         r"in <module>\)$"),
+        ("def __getattr__(name):\n    raise KeyError(name)\n", "raise KeyError",
+         r"reading 'C' of module '{m}' raised KeyError: 'C' \({f}, line {n}, in __getattr__\)$"),
+    ],
+    ids=["syntax-error", "raises-at-import", "its-import-fails", "exits-at-import",
+         "numpy-raises-at-import", "getattr-raises"],
+)  # fmt: skip
+def test_a_module_that_fails_at_import_is_named_with_its_line(source, text, message, tmp_path,
+                                                              monkeypatch, request):  # fmt: skip
+    module = "userfail_" + re.sub(r"\W", "_", request.node.callspec.id)
+    _write_modules(tmp_path, monkeypatch, **{module: source})
+    expected = message.format(m=module, f=re.escape(str(tmp_path / f"{module}.py")),
+                              n=_line_of(tmp_path, module, text))  # fmt: skip
+    with pytest.raises(ScenarioError, match=rf"^controller '{module}:C': {expected}") as err:
+        controller_class(f"{module}:C")
+    assert "\n" not in str(err.value)
+    # the same module named as a scenario's constraint: the same line, named by its field
+    sc = _scenario(JOINT, task={"kind": "custom", "constraint": f"{module}:C"})
+    with pytest.raises(ScenarioError, match=rf"^task\.constraint '{module}:C': {expected}"):
+        build_simulation(sc, "uk-arc")
+
+
+def test_a_module_that_is_not_found_is_still_said_to_be_off_the_python_path(tmp_path, monkeypatch):
+    # a module found, whose own import fails, is not "off the path" (above); this one is
+    with pytest.raises(
+        ScenarioError,
+        match=r"cannot import module 'userfail_absent\.sub' "
+        r"\(No module named 'userfail_absent'\); is it on the Python path",
+    ):
+        controller_class("userfail_absent.sub:C")
+
+
+@pytest.mark.parametrize(
+    ("cls", "expected"),
+    [
+        (
+            "Abstract",
+            r"^controller '{m}:Abstract': Abstract does not define compute \(a "
+            r"Controller implements compute\(state, t, task\)",
+        ),
+        (
+            "Fails",
+            r"^controllers?\.?.*'?{m}:Fails'?: Fails\(context, gains\) raised ValueError: no "
+            r"torque table for this arm \({f}, line {n}, in __init__\)$",
+        ),
+    ],
+    ids=["abstract", "init-raises"],
+)
+def test_a_controller_that_cannot_be_made_is_named_with_its_line(cls, expected, tmp_path,
+                                                                 monkeypatch, request):  # fmt: skip
+    module = "userctl_" + request.node.callspec.id.replace("-", "_")
+    _write_modules(tmp_path, monkeypatch, **{module: _USER_CONTROLLER})
+    expected = expected.format(m=module, f=re.escape(str(tmp_path / f"{module}.py")),
+                               n=_line_of(tmp_path, module, "no torque table"))  # fmt: skip
+    with pytest.raises(ScenarioError, match=expected):
+        build_simulation(_scenario(JOINT), f"{module}:{cls}")
+
+
+def test_a_users_gains_check_failing_names_the_gains_table_and_its_line(tmp_path, monkeypatch):
+    _write_modules(tmp_path, monkeypatch, usergains=_USER_CONTROLLER)
+    path = re.escape(str(tmp_path / "usergains.py"))
+    line = _line_of(tmp_path, "usergains", "kp must be")
+    with pytest.raises(ScenarioError, match=rf"controllers\.usergains:Good: G\(\*\*gains\) raised "
+                       rf"ValueError: kp must be >= 0, got -1\.0 \({path}, line {line}, in "
+                       r"__post_init__\)"):  # fmt: skip
+        _scenario(JOINT, controllers={"usergains:Good": {"kp": -1.0}})
+    sim = build_simulation(_scenario(JOINT, controllers={"usergains:Good": {"kp": 2.0}}),
+                           "usergains:Good")  # fmt: skip
+    assert sim.controller.gains.kp == 2.0  # a good one is built
+
+
+@pytest.mark.parametrize(
+    ("name", "options", "expected"),
+    [
+        ("NoEvaluate", {}, r"NoEvaluate does not define evaluate \(a Constraint implements "
+                           r"evaluate\(state, t\)"),
+        ("EvaluateFails", {}, r"EvaluateFails\.evaluate\(state, 0\.0\) raised KeyError: 'rows' "
+                              r"\({f}, line {n}, in evaluate\)$"),
+        ("factory_fails", {"gain": 2.0}, r"calling factory_fails\(robot, \*\*task\."
+         r"constraint_options\) raised ZeroDivisionError: gain 2\.0 for 1 joints \({f}, line {n}, "
+         r"in factory_fails\)$"),
+        ("factory_fails", {"gian": 2.0}, r"got an unexpected keyword argument 'gian' \(task\."
+                                         r"constraint_options: \['gian'\]\)"),
+        ("returns_a_number", {}, r"its factory returned int 42, not a cobot_uk\.constraints\."
+                                 r"Constraint$"),
+        ("exits", {}, r"raised SystemExit: exit status 3 \({f}, line {n}, in exits\)$"),
+        ("unknown_robot", {}, r"raised UnknownNameError: unknown robot 'pandaa'; available: .* "
+                              r"\({f}, line {n}, in unknown_robot\)$"),
+    ],
+    ids=["abstract", "evaluate-raises", "factory-raises", "wrong-option", "returns-a-number",
+         "exits", "raises-the-librarys-error"],
+)  # fmt: skip
+def test_a_custom_constraint_that_fails_at_build_is_named_with_its_line(name, options, expected,
+                                                                        tmp_path, monkeypatch,
+                                                                        request):  # fmt: skip
+    module = "usercon_" + request.node.callspec.id.replace("-", "_")
+    _write_modules(tmp_path, monkeypatch, **{module: _USER_CONSTRAINT})
+    marks = {"EvaluateFails": '{}["rows"]', "factory_fails": "raise ZeroDivisionError",
+             "exits": "sys.exit(3)", "unknown_robot": 'load_robot("pandaa")'}  # fmt: skip
+    n = _line_of(tmp_path, module, marks[name]) if name in marks else 0
+    expected = expected.format(f=re.escape(str(tmp_path / f"{module}.py")), n=n)
+    task = {"kind": "custom", "constraint": f"{module}:{name}", "constraint_options": options}
+    with pytest.raises(ScenarioError, match=rf"^task\.constraint '{module}:{name}'.*{expected}"):
+        build_simulation(_scenario(JOINT, task=task), "uk-arc")
+
+
+def test_the_librarys_own_check_of_a_users_class_is_not_blamed_on_the_user(tmp_path, monkeypatch):
+    # an unknown gain of a user's class is the library's message, as for its own controllers
+    _write_modules(tmp_path, monkeypatch, userkeys=_USER_CONTROLLER)
+    with pytest.raises(ScenarioError, match=r"^unknown key\(s\) 'kq' in controllers\.plain"):
+        build_simulation(_scenario(JOINT), "userkeys:Plain", gains={"kq": 1.0})
+    # raised through the user's own __init__: the library's message, at the user's line
+    line = _line_of(tmp_path, "userkeys", "Controller.__init__(self")
+    with pytest.raises(ScenarioError, match=r"^controller 'userkeys:Good': Good\(context, gains\) "
+                       r"raised ScenarioError: unknown key\(s\) 'kq' in controllers\.good.*"
+                       rf"userkeys\.py, line {line}, in __init__\)$"):  # fmt: skip
+        build_simulation(_scenario(JOINT), "userkeys:Good", gains={"kq": 1.0})
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["--controller", "usercli:Fails"],
+         ("controller 'usercli:Fails'", "raised ValueError: no torque table", "usercli.py, line")),
+        (["--controller", "usercli:Abstract"], ("usercli:Abstract", "does not define compute")),
+        (["--task", "custom", "--constraint", "usercli:factory_fails", "--controller",
+          "uk-arc"], ("task.constraint 'usercli:factory_fails'", "ZeroDivisionError",
+                      "usercli.py, line")),
+        (["--task", "custom", "--constraint", "usercli:EvaluateFails", "--controller",
+          "uk-arc"], ("EvaluateFails.evaluate(state, 0.0) raised KeyError",)),
+    ],
+    ids=["controller-init", "controller-abstract", "constraint-factory", "constraint-evaluate"],
+)  # fmt: skip
+def test_a_users_code_failing_at_build_exits_2_with_one_line_and_writes_nothing(
+    argv, expected, tmp_path, monkeypatch, capsys, request
+):
+    from cobot_uk.cli.run_arm import main
+
+    mods = tmp_path / "mods"
+    mods.mkdir()
+    tag = request.node.callspec.id.replace("-", "_")  # modules of this case's own
+    argv = [a.replace("usercli", f"usercli_{tag}") for a in argv]
+    expected = [e.replace("usercli", f"usercli_{tag}") for e in expected]
+    _write_modules(mods, monkeypatch, **{f"usercli_{tag}": _USER_CONTROLLER + _USER_CONSTRAINT})
+    monkeypatch.chdir(tmp_path)
+    code = main(["--robot", "joint_module", "--duration", "0.2", "--no-plots", "--no-animation",
+                 *argv, "--out", "out"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err, err
+    (line,) = [ln for ln in err.splitlines() if ln.startswith("error:")]
+    for part in expected:
+        assert part in line, (part, line)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mods"]  # no out/, no lock
+
+
+def test_a_campaign_of_a_controller_that_fails_at_import_exits_2_and_writes_nothing(
+    tmp_path, monkeypatch, capsys
+):
+    from cobot_uk.cli.campaign import main
+
+    _write_modules(tmp_path, monkeypatch, usercamp="raise RuntimeError('no licence')\n")
+    code = main(["--controllers", "usercamp:C", "--samples", "2", "--duration", "0.2",
+                 "--out", str(tmp_path / "camp")])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err, err
+    assert "controller 'usercamp:C': importing module 'usercamp' raised RuntimeError: no " \
+           "licence" in err and "usercamp.py, line 1" in err  # fmt: skip
+    assert not (tmp_path / "camp").exists()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Mapping
 from typing import Any
 
@@ -19,7 +20,7 @@ from cobot_uk.controllers.udwadia_kalaba import (
     UKP1P2Controller,
 )
 from cobot_uk.errors import InvalidParameterError, ScenarioError, UnknownNameError
-from cobot_uk.imports import is_import_path, load_object
+from cobot_uk.imports import is_import_path, load_object, user_code
 
 CONTROLLERS: dict[str, type[Controller]] = {
     cls.name: cls
@@ -56,6 +57,12 @@ def controller_class(name: str) -> type[Controller]:
         raise ScenarioError(
             f"controller {name!r}: its Gains must be a subclass of cobot_uk.controllers.Gains"
         )
+    if inspect.isabstract(cls):
+        missing = ", ".join(sorted(cls.__abstractmethods__))
+        raise ScenarioError(
+            f"controller {name!r}: {cls.__qualname__} does not define {missing} (a Controller "
+            "implements compute(state, t, task), the joint torque [N m] of each step)"
+        )
     return cls
 
 
@@ -66,7 +73,11 @@ def make_controller(
     ``controllers.NAME``."""
     cls = controller_class(name)
     try:
-        return cls(context, gains)
+        if name in CONTROLLERS:
+            return cls(context, gains)
+        # a user's class: its own code failing is bad input, named with its line
+        with user_code(f"controller {name!r}", f"{cls.__qualname__}(context, gains)"):
+            return cls(context, gains)
     except InvalidParameterError as exc:
         if str(exc).startswith(f"controllers.{name}"):
             raise

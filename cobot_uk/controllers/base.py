@@ -18,6 +18,7 @@ from cobot_uk import validation as v
 from cobot_uk.constraints.base import Constraint
 from cobot_uk.dynamics.model import RobotState
 from cobot_uk.errors import InvalidParameterError, ScenarioError
+from cobot_uk.imports import user_code
 from cobot_uk.trajectories.base import TrajectoryPoint
 
 Gain = float | tuple[float, ...]
@@ -69,7 +70,11 @@ class Gains:
         v.check_keys(where, data, [f.name for f in fields(cls)])
         data = {k: tuple(x) if isinstance(x, list) else x for k, x in data.items()}
         try:
-            return cls(**data)
+            if cls.__module__.partition(".")[0] == "cobot_uk":
+                return cls(**data)
+            # a user's gains: a check of its own failing is bad input, named with its line
+            with user_code(where, f"{cls.__qualname__}(**gains)"):
+                return cls(**data)
         except InvalidParameterError as exc:
             raise ScenarioError(f"{where}: {exc}") from exc
 

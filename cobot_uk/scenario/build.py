@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import inspect
 from collections.abc import Callable, Mapping
 from dataclasses import replace
 from typing import Any
@@ -23,7 +25,7 @@ from cobot_uk.constraints.joint_trajectory import JointTrajectoryConstraint
 from cobot_uk.controllers import ControllerContext, controller_class, make_controller
 from cobot_uk.dynamics.model import KinematicModel, NominalModel
 from cobot_uk.errors import InvalidParameterError, ScenarioError
-from cobot_uk.imports import load_object
+from cobot_uk.imports import load_object, user_code
 from cobot_uk.robots import RobotDescription, check_within_limits, load_robot
 from cobot_uk.robots import urdf as urdf_tools
 from cobot_uk.robots.custom import urdf_robot
@@ -262,15 +264,24 @@ def build_simulation(
     chosen = dict(gains if gains is not None else scenario.controllers.get(controller, {}))
     kappa = split_kappa(controller, chosen, scenario.task.kappa)
     measurement = None
-    constraint = task
+    constraint, own = task, "task"  # own: whose the constraint is, in an error
     if constraint is None and scenario.task.constraint is not None:
+        own = f"task.constraint {scenario.task.constraint!r}"
         constraint = load_object(scenario.task.constraint, "task.constraint")
-        constraint = _factory(constraint, dict(scenario.task.constraint_options))
+        constraint = _factory(constraint, dict(scenario.task.constraint_options), own)
     if constraint is not None:  # a task of one's own: from home (or its joint reference)
         if callable(constraint) and not isinstance(constraint, Constraint):
-            constraint = constraint(robot)
-        task, measurement = _own_constraint(constraint, robot, controller)
-        ref = task.joint_reference(0.0)
+            with user_code(own, "calling its factory(robot)"):
+                constraint = constraint(robot)
+            if not isinstance(constraint, Constraint):
+                got = " ".join(filter(None, (type(constraint).__name__, _short(constraint))))
+                raise ScenarioError(
+                    f"{own}: its factory returned {got}, not a cobot_uk.constraints.Constraint"
+                )
+        with user_code(own, f"reading {type(constraint).__name__}'s m, n, frames and "
+                       "joint_reference(0.0)"):  # fmt: skip
+            task, measurement = _own_constraint(constraint, robot, controller)
+            ref = task.joint_reference(0.0)
         offset = _per_joint_deg("task.initial_offset_deg", scenario.task.initial_offset_deg,
                                 robot.n)  # fmt: skip
         q0 = (robot.home if ref is None else np.asarray(ref.q, dtype=float)) + offset
@@ -291,7 +302,13 @@ def build_simulation(
     )
     check_holding_torque(plant, robot, actuator.torque_limit, q0, plant_spec.payload_kg)
     state0 = model.update(q0, np.zeros(robot.n))
-    check_constraint(task, state0, 0.0)  # the task's m, n and shapes, before any run
+    checking = (  # a task of the user's: its code failing is named so
+        user_code(own, f"{type(task).__name__}.evaluate(state, 0.0)")
+        if constraint is not None
+        else contextlib.nullcontext()
+    )
+    with checking:
+        check_constraint(task, state0, 0.0)  # the task's m, n and shapes, before any run
     inertia = np.diag(state0.M).copy()
     limit = np.array([m.torque_limit for m in nominal_modules])
     context = ControllerContext(robot.n, sim.dt, limit, inertia)
@@ -325,17 +342,45 @@ def build_simulation(
     )
 
 
-def _factory(obj, options: dict):
-    """A scenario's ``task.constraint``: a factory ``f(robot, **options)`` (or a class)."""
+def _short(obj) -> str:
+    """``repr(obj)``, cut to 60 characters (empty where the user's ``__repr__`` fails)."""
+    try:
+        text = repr(obj)
+    except Exception:
+        return ""
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _factory(obj, options: dict, own: str):
+    """A scenario's ``task.constraint``: a factory ``f(robot, **options)`` (or a class); the
+    options are checked against its signature before it is called, and an exception it
+    raises is the user's code failing (:func:`~cobot_uk.imports.user_code`)."""
     if not callable(obj):
-        raise ScenarioError("task.constraint must name a callable: f(robot, **options)")
+        raise ScenarioError(
+            f"task.constraint must name a callable: f(robot, **options), got {_short(obj)}"
+        )
+    name = getattr(obj, "__qualname__", type(obj).__name__)
+    if inspect.isclass(obj) and inspect.isabstract(obj):
+        missing = ", ".join(sorted(obj.__abstractmethods__))
+        raise ScenarioError(
+            f"{own}: {name} does not define {missing} (a Constraint implements "
+            "evaluate(state, t), its terms A, b, c)"
+        )
 
     def make(robot):
         try:
+            signature = inspect.signature(obj)
+        except (TypeError, ValueError):  # a callable without one (a builtin): called as is
+            signature = None
+        if signature is not None:
+            try:
+                signature.bind(robot, **options)
+            except TypeError as exc:
+                raise ScenarioError(
+                    f"{own}: {exc} (task.constraint_options: {sorted(options)})"
+                ) from exc
+        with user_code(own, f"calling {name}(robot, **task.constraint_options)"):
             return obj(robot, **options)
-        except TypeError as exc:
-            raise ScenarioError(f"task.constraint: {exc} (task.constraint_options: "
-                                f"{sorted(options)})") from exc  # fmt: skip
 
     return make
 
