@@ -461,8 +461,106 @@ def test_each_bad_csv_exits_2_naming_the_file_column_and_row(case, rows, expecte
     assert not made  # no output folder, no runs/, no lock
 
 
+def _columns(n=40, dt=0.01) -> dict:
+    """A good joint file's columns: time and the seven joints, ``n`` samples ``dt`` apart."""
+    t = np.arange(n) * dt
+    q = truth(t)[0]
+    return {"time": t, **{j: q[:, k] for k, j in enumerate(JOINTS)}}
+
+
+def _npz_columns_of_two_lengths(path):
+    cols = _columns()
+    cols["panda_joint3"] = cols["panda_joint3"][:-1]
+    np.savez(path, **cols)
+
+
+def _npz_q_shorter_than_time(path):
+    cols = _columns()
+    np.savez(path, time=cols["time"], q=np.column_stack([cols[j] for j in JOINTS])[:30])
+
+
+def _npy_renamed(path):
+    cols = _columns()
+    np.save(path.with_suffix(".npy"), np.column_stack(list(cols.values())))
+    path.with_suffix(".npy").rename(path)
+
+
+def _npz_truncated(path):
+    np.savez(path, **_columns())
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+
+
+def _npz_damaged_inside(path):
+    """A compressed .npz with bytes of an array's deflated data overwritten (its directory
+    intact): read, it fails its CRC or its inflation."""
+    np.savez_compressed(path, **_columns(n=4000))
+    data = bytearray(path.read_bytes())
+    mid = len(data) // 3
+    data[mid : mid + 64] = bytes(64)
+    path.write_bytes(bytes(data))
+
+
+def _npz_pickle(path):
+    cols = _columns()
+    cols["panda_joint1"] = np.array([{"q": x} for x in cols["panda_joint1"]], dtype=object)
+    np.savez(path, **cols)  # np.savez pickles an object array; reading it would unpickle
+
+
+def _npz_joint_names_not_strings(path):
+    cols = _columns()
+    np.savez(path, time=cols["time"], q=np.column_stack([cols[j] for j in JOINTS]),
+             joints=np.arange(7))  # fmt: skip
+
+
+# a comment written by a Windows tool in Latin-1, on the file's third line
+_LINES = _csv_text(_good_rows()).splitlines(keepends=True)
+_LATIN1 = "".join([*_LINES[:2], "# op\xe9rateur: A\n", *_LINES[2:]]).encode("latin-1")
+
+
+def _csv_of(rows_text: str):
+    return lambda p: p.with_suffix(".csv").write_text(rows_text)
+
+
 OTHER_BAD = [
     ("empty file", lambda p: p.with_suffix(".csv").write_text(""), ".csv", ("the file is empty",)),
+    # ---- bad .npz files (issue 19, item 5)
+    ("npz columns of two lengths", lambda p: _npz_columns_of_two_lengths(p.with_suffix(".npz")),
+     ".npz", ("'panda_joint3'", "has 39 samples where 'time' has 40")),
+    ("npz q shorter than time", lambda p: _npz_q_shorter_than_time(p.with_suffix(".npz")), ".npz",
+     ("'q'", "has 30 samples (rows) where 'time' has 40")),
+    ("npy renamed to npz", lambda p: _npy_renamed(p.with_suffix(".npz")), ".npz",
+     ("is a .npy file (one array, as np.save writes it), not an .npz", "np.savez(path, time=")),
+    ("npz truncated", lambda p: _npz_truncated(p.with_suffix(".npz")), ".npz",
+     ("cannot read it as .npz, the zip is damaged or cut short",)),
+    ("npz damaged inside", lambda p: _npz_damaged_inside(p.with_suffix(".npz")), ".npz",
+     ("cannot read it as .npz, the zip is damaged or cut short",)),
+    ("npz object array", lambda p: _npz_pickle(p.with_suffix(".npz")), ".npz",
+     ("'panda_joint1'", "holds Python objects", "never is")),
+    ("npz zero bytes", lambda p: p.with_suffix(".npz").write_bytes(b""), ".npz",
+     ("the file is empty",)),
+    ("npz that is text", lambda p: p.with_suffix(".npz").write_text("time,panda_joint1\n"), ".npz",
+     ("is not an .npz file (a zip of .npy arrays",)),
+    ("npz joint names not strings", lambda p: _npz_joint_names_not_strings(p.with_suffix(".npz")),
+     ".npz", ("'joints'", "must be the 7 joints' names (strings, 1-D), got int64")),
+    # ---- the same classes of fault in CSV
+    ("csv not UTF-8", lambda p: p.with_suffix(".csv").write_bytes(_LATIN1), ".csv",
+     (f"not UTF-8 text: byte {_LATIN1.index(0xE9)} (line 3) is 0xe9", "save it as UTF-8")),
+    ("csv a huge number", _csv_of(_csv_text(_with(_good_rows(), 6, 2, "9" * 400))), ".csv",
+     ("'panda_joint2'", "row 7 (line 8)", "inf is not a finite number")),
+    ("csv 1e999", _csv_of(_csv_text(_with(_good_rows(), 3, 5, "1e999"))), ".csv",
+     ("'panda_joint5'", "row 4 (line 5)", "not a finite number")),
+    ("csv a NaN time", _csv_of(_csv_text(_with(_good_rows(), 2, 0, "nan"))), ".csv",
+     ("'time'", "row 3 (line 4)", "nan is not a finite time")),
+    ("csv a long word", _csv_of(_csv_text(_with(_good_rows(), 2, 1, "x" * 5000))), ".csv",
+     ("'panda_joint1'", "row 3 (line 4)", "'xxxxxxxxx", "...' is not a number")),
+    ("csv a column twice", _csv_of(_csv_text(_good_rows(), ["time", *JOINTS[:-1], JOINTS[2]])),
+     ".csv", ("'panda_joint3'", "named more than once (the header's fields 4, 8)")),
+    ("csv an empty column name", _csv_of(_csv_text(_good_rows(), ["time", *JOINTS[:-1], " "])),
+     ".csv", ("the header's field 8 is empty",)),
+    ("csv header only", _csv_of("time," + ",".join(JOINTS) + "\n# nothing logged\n"), ".csv",
+     ("the file has a header and no samples",)),
+    ("csv a folder", lambda p: p.with_suffix(".csv").mkdir(), ".csv", ("is a directory",)),
     ("six columns for seven joints", lambda p: _npz_six(p.with_suffix(".npz")), ".npz",
      ("'q'", "has 6 columns", "7 joints")),
     ("unknown format", lambda p: p.with_suffix(".xlsx").write_text("x"), ".xlsx",
@@ -496,6 +594,203 @@ def test_other_bad_files_exit_2_naming_the_file_and_where(case, make, suffix, ex
     for part in expected:
         assert part in lines[0], (part, lines[0])
     assert not made
+
+
+@pytest.mark.skipif(not _has_pyarrow(), reason="needs pyarrow")
+@pytest.mark.parametrize(
+    ("make", "expected"),
+    [
+        (lambda p: p.write_bytes(b"PAR1 not really"),
+         r"^{p}: cannot read it as Parquet: .*(magic bytes|footer)"),
+        (lambda p: _parquet(p, {"time": [0.0, 0.1], "panda_joint1": ["a", "b"]}),
+         r"^{p}: column 'panda_joint1': must hold real numbers, got string$"),
+        (lambda p: _parquet(p, {"time": [[0.0], [0.1]]}),
+         r"^{p}: column 'time': must hold real numbers, got list<element: double>$"),
+        (lambda p: _parquet(p, {"time": _timestamps()}),
+         r"^{p}: column 'time': must hold real numbers, got timestamp\[ms\] \(a time stamp: "
+         r"give the time in seconds"),
+        (lambda p: _parquet(p, {"time": [0.0, 0.1], "panda_joint1": [0.0, 0.1]},
+                            names=["time", "time"]),
+         r"^{p}: column 'time': named more than once \(columns 1, 2\)$"),
+    ],
+    ids=["not-parquet", "strings", "lists", "time-stamps", "a-column-twice"],
+)  # fmt: skip
+def test_a_bad_parquet_file_names_its_path_and_column_once(make, expected, tmp_path):
+    path = tmp_path / "log.parquet"
+    make(path)
+    with pytest.raises(ReferenceFileError, match=expected.format(p=re.escape(str(path)))) as err:
+        read_table(path)
+    assert str(err.value).count(str(path)) == 1, err.value
+    assert str(err.value).count("column '") <= 1, err.value
+
+
+def _parquet(path, columns, names=None):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    arrays = [pa.array(v) for v in columns.values()]
+    pq.write_table(pa.Table.from_arrays(arrays, names=names or list(columns)), path)
+
+
+def _timestamps():
+    import pyarrow as pa
+
+    return pa.array([0, 100], pa.timestamp("ms"))
+
+
+def test_a_decimal_parquet_column_reads_as_numbers(tmp_path):
+    if not _has_pyarrow():
+        pytest.skip("needs pyarrow")
+    from decimal import Decimal
+
+    import pyarrow as pa
+
+    _parquet(tmp_path / "d.parquet", {"time": pa.array([Decimal("0.00"), Decimal("0.25")],
+                                                       pa.decimal128(5, 2))})  # fmt: skip
+    np.testing.assert_array_equal(read_table(tmp_path / "d.parquet").columns["time"], [0, 0.25])
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".npz", ".parquet"])
+def test_a_file_beyond_the_size_bound_is_refused_with_its_size(suffix, tmp_path, monkeypatch):
+    from cobot_uk.trajectories import reference_file
+
+    if suffix == ".parquet" and not _has_pyarrow():
+        pytest.skip("needs pyarrow")
+    cols = _columns(n=2000)
+    path = tmp_path / f"log{suffix}"
+    if suffix == ".csv":
+        path.write_text(_csv_text([[f"{c[k]:.6f}" for c in cols.values()] for k in range(2000)]))
+    elif suffix == ".npz":
+        np.savez_compressed(path, **cols)  # small on disk: its arrays' size is what counts
+    else:
+        _parquet(path, {k: list(v) for k, v in cols.items()})
+    read_table(path)  # under the bound: read
+    monkeypatch.setattr(reference_file, "MAX_FILE_BYTES", 64 * 2**10)
+    path.touch()  # another stat: read again, not from the cache
+    with pytest.raises(ReferenceFileError, match=rf"^{re.escape(str(path))}: (it|its arrays|its "
+                       r"table) holds? 0\.\d+ MiB; a reference file is read whole into memory, and "
+                       r"holds at most 0\.0625 MiB"):  # fmt: skip
+        read_table(path)
+
+
+def test_the_shipped_bound_holds_a_long_logged_file():
+    from cobot_uk.trajectories.reference_file import MAX_FILE_BYTES
+
+    row = len(",".join(["123.456789"] * 15)) + 1  # time, 7 positions, 7 velocities as text
+    assert MAX_FILE_BYTES / row > 1.5e6  # over an hour at 400 Hz, as the message says
+    assert MAX_FILE_BYTES / (15 * 8) > 2e6
+
+
+# ---- a header of many columns (issue 19, item 6)
+class _Counted(str):
+    """A column name that counts the comparisons and hashes made of it; past ``limit`` it fails
+    the test at once (a quadratic check would make ~N^2)."""
+
+    ops = 0
+    limit = 0
+
+    def _count(self):
+        _Counted.ops += 1
+        if _Counted.ops > _Counted.limit:
+            raise AssertionError(f"more than {_Counted.limit} comparisons: not linear")
+
+    def __eq__(self, other):
+        self._count()
+        return str.__eq__(self, other)
+
+    def __hash__(self):
+        self._count()
+        return str.__hash__(self)
+
+
+@pytest.mark.parametrize("columns", [20_000, 200_000])
+@pytest.mark.parametrize("repeated", [False, True])
+def test_the_header_is_checked_in_linear_time(columns, repeated, monkeypatch):
+    from cobot_uk.trajectories.reference_file import _check_header
+
+    names = ["time", *(f"c{k}" for k in range(columns - 1))] + ["c7"] * repeated
+    header = [_Counted(n) for n in names]
+    monkeypatch.setattr(_Counted, "ops", 0)
+    monkeypatch.setattr(_Counted, "limit", 6 * len(header))  # a few per column
+    if repeated:
+        with pytest.raises(ReferenceFileError, match=rf"column 'c7': named more than once \(the "
+                           rf"header's fields 9, {columns + 1}\)"):  # fmt: skip
+            _check_header("log.csv", header)
+    else:
+        _check_header("log.csv", header)
+    assert _Counted.ops <= 6 * len(header)
+
+
+def test_a_file_of_200k_columns_is_read_and_refused_at_once(tmp_path):
+    path = tmp_path / "wide.csv"
+    names = ["time", *JOINTS, *(f"sensor{k}" for k in range(200_000))]
+    rows = [",".join(["0.01" if k else "0", *["0.5"] * (len(names) - 1)]).replace(
+        "0.01", str(k * 0.01), 1) for k in range(8)]  # fmt: skip
+    path.write_text(",".join(names) + "\n" + "\n".join(rows) + "\n")
+    table = read_table(path)
+    assert len(table.columns) == len(names) and table.rows == 8
+    with pytest.raises(ReferenceFileError, match=r"column 'sensor0': unknown column for the joints "
+                       r"of 'panda' \(199999 more unknown columns after it\)"):  # fmt: skip
+        joint_samples(table, JOINTS, "'panda'")
+    path.write_text(path.read_text().replace("sensor199999", "sensor3"))
+    with pytest.raises(ReferenceFileError, match=r"column 'sensor3': named more than once \(the "
+                       rf"header's fields 12, {len(names)}\)"):  # fmt: skip
+        read_table(path)
+
+
+# ---- the cutoff against the file's sampling (issue 19, item 7)
+@pytest.mark.parametrize(
+    ("flags", "expected"),
+    [
+        (["--cutoff", "1e9"], ("the cutoff (--cutoff, task.cutoff_hz) = 1e+09 Hz is above the "
+                               "samples' Nyquist frequency 50 Hz", "the samples' rate is 100 Hz",
+                               "give at most 50 Hz, or 0")),
+        (["--cutoff", "50.01"], ("50.01 Hz is above the samples' Nyquist frequency 50 Hz",)),
+        (["--cutoff", "1e-9"], ("1e-09 Hz has a period of 1e+09 s, more than 10 times the "
+                                "samples' span", "over 0.39 s", "give at least 0.2565 Hz")),
+        (["--set", "task.resample_hz=1e9"], ("task.resample_hz = 1e+09 Hz puts more than 10 "
+                                             "knots to a sample", "give at most 1000 Hz")),
+    ],
+    ids=["1e9", "just-above-nyquist", "1e-9", "resample-1e9"],
+)  # fmt: skip
+def test_a_cutoff_the_samples_cannot_carry_exits_2_with_their_rate(
+    flags, expected, tmp_path, capsys, monkeypatch
+):
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / "log.csv"
+    path.write_text(_csv_text(_good_rows()))  # 40 samples 10 ms apart: 100 Hz
+    for task in ("file", "ee_file"):
+        if task == "ee_file":
+            path.write_text("time,x,y,z\n" + "".join(f"{k * 0.01:.2f},0.3,0,0.5\n"
+                                                     for k in range(40)))  # fmt: skip
+        code, lines, made = _run(["--task", task, "--reference", str(path), *flags, *FAST,
+                                  "--out", "out"], tmp_path, capsys)  # fmt: skip
+        assert code == 2 and len(lines) == 1 and not made, lines
+        assert lines[0].startswith(f"error: {path}: "), lines[0]
+        for part in expected:
+            assert part in lines[0], (part, lines[0])
+
+
+def test_a_scenarios_cutoff_is_bounded_too_and_the_bound_itself_is_carried(tmp_path):
+    path = tmp_path / "log.csv"
+    path.write_text(_csv_text(_good_rows()))
+    (tmp_path / "s.toml").write_text('[robot]\nname = "panda"\n[task]\nkind = "file"\n'
+                                     'reference = "log.csv"\ncutoff_hz = 1e6\n')  # fmt: skip
+    scenario = load_scenario(tmp_path / "s.toml")
+    with pytest.raises(ReferenceFileError, match=r"1e\+06 Hz is above the samples' Nyquist "
+                       r"frequency 50 Hz \(the samples' rate is 100 Hz"):  # fmt: skip
+        build_simulation(scenario, "pid")
+    from cobot_uk.scenario.recorded import joint_reference
+
+    for cutoff in (50.0, 0.2565):  # at the bounds the message gives: fitted
+        traj = joint_reference(replace(scenario.task, cutoff_hz=cutoff), PANDA)
+        assert traj.span == pytest.approx(0.39)
+
+
+def test_the_library_fit_still_takes_samples_sparser_than_the_cutoff():
+    t = np.linspace(0.0, 30.0, 7)  # 0.2 Hz samples, the default 4 Hz cutoff: the penalty
+    fit = fit_spline(t, np.sin(t)[:, None], cutoff_hz=4.0)  # bridges them (no file, no check)
+    assert np.all(np.isfinite(fit.coef))
 
 
 def test_a_speed_beyond_the_limit_after_the_time_scale_names_the_row(tmp_path, capsys,

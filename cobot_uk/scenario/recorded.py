@@ -23,6 +23,7 @@ import pinocchio as pin
 from cobot_uk.actuators.friction import make_friction
 from cobot_uk.actuators.params import MODELS_DIR
 from cobot_uk.dynamics.model import build_pinocchio, velocity_indices
+from cobot_uk.errors import InvalidParameterError
 from cobot_uk.kinematics import InverseKinematics
 from cobot_uk.kinematics.ik import TOLERANCE
 from cobot_uk.paths.orientation import OrientationTarget
@@ -32,6 +33,7 @@ from cobot_uk.scenario.schema import Scenario, TaskSpec
 from cobot_uk.trajectories.recorded import (
     MIN_SAMPLES,
     RecordedTrajectory,
+    check_smoothing,
     evaluate_piecewise,
     fit_spline,
 )
@@ -41,6 +43,8 @@ from cobot_uk.trajectories.samples import QUAT_ORDERS, Samples, joint_samples, p
 MOTION_LIMITS_FILE = MODELS_DIR / "motion_limits.toml"
 CHECK_STEP_S = 2e-3  # the fitted reference is checked every 2 ms and at every sample
 MOVING_RAD_S = 0.02  # a reference that starts or ends faster than this is reported as moving
+# the fit's smoothing as a recorded task names it: a flag and its scenario key
+SMOOTHING_FLAGS = ("the cutoff (--cutoff, task.cutoff_hz)", "task.resample_hz")
 
 
 class MotionLimits(NamedTuple):
@@ -176,7 +180,7 @@ def joint_reference(task: TaskSpec, robot: RobotDescription) -> RecordedTrajecto
         table = read_table(task.reference)
         samples = joint_samples(table, robot.joint_names, repr(robot.name), task.angle_unit)
         _check_samples_within_limits(table, samples, robot)
-        _check_length(table, samples)
+        _check_length(table, samples, task)
         fit = fit_spline(
             samples.time,
             samples.values,
@@ -195,13 +199,19 @@ def joint_reference(task: TaskSpec, robot: RobotDescription) -> RecordedTrajecto
     return _JOINT_CACHE[key]
 
 
-def _check_length(table: Table, samples: Samples) -> None:
+def _check_length(table: Table, samples: Samples, task: TaskSpec) -> None:
+    """Enough samples for the spline, and a smoothing they carry (the cutoff at most their
+    Nyquist frequency: :func:`~cobot_uk.trajectories.recorded.check_smoothing`)."""
     if len(samples.time) < MIN_SAMPLES:
         raise table.error(
             f"{len(samples.time)} sample(s) are too few to interpolate: the quintic spline "
             f"needs at least {MIN_SAMPLES}",
             TIME,
         )
+    try:
+        check_smoothing(samples.time, task.cutoff_hz, task.resample_hz, SMOOTHING_FLAGS)
+    except InvalidParameterError as exc:
+        raise table.error(str(exc)) from None
 
 
 _EE_CACHE: dict[tuple, tuple] = {}
@@ -214,7 +224,7 @@ def ee_reference(task: TaskSpec) -> tuple[RecordedTrajectory, OrientationTarget 
     if key not in _EE_CACHE:
         table = read_table(task.reference)
         samples = pose_samples(table, task.quat_order)
-        _check_length(table, samples)
+        _check_length(table, samples, task)
         if len(_EE_CACHE) > 16:
             _EE_CACHE.clear()
         _EE_CACHE[key] = recorded_pose(

@@ -48,6 +48,12 @@ DEGREE = 5  # quintic pieces: q, qdot, qddot continuous (and more, for the P-spl
 PENALTY_ORDER = 3
 MIN_SAMPLES = DEGREE + 1
 KNOTS_PER_CUTOFF = 10.0  # default resample_hz = 10 cutoff_hz
+# what a recorded task's samples carry (check_smoothing): knots at most ten times their rate,
+# a cutoff period at most ten times their span
+MAX_KNOTS_PER_SAMPLE = 10
+MAX_PERIOD_SPANS = 10
+SMOOTHING_TOLERANCE = 1e-6  # relative, on those bounds
+SMOOTHING_NAMES = ("cutoff_hz", "resample_hz")
 # the P-spline's end correction (see _padded): a quartic fitted over the last 0.75 cutoff
 # period of samples at each end, extrapolated one cutoff period beyond it
 END_DEGREE = 4
@@ -79,6 +85,61 @@ def _to_piecewise(spline, breaks: np.ndarray) -> Piecewise:
 def default_resample_hz(cutoff_hz: float) -> float:
     """Ten knots to a cutoff period (sparse samples too: the penalty bridges them)."""
     return KNOTS_PER_CUTOFF * cutoff_hz
+
+
+def sampling_rate_hz(times) -> float:
+    """The samples' rate [Hz]: one over their median spacing (irregular samples too)."""
+    return 1.0 / float(np.median(np.diff(np.asarray(times, dtype=float))))
+
+
+def _rounded(x: float, up: bool) -> str:
+    """``x`` to four significant digits, rounded toward the side that is allowed (within the
+    checks' tolerance: 50 Hz, not 49.99, for samples 10 ms apart as written to six decimals)."""
+    if not (math.isfinite(x) and x > 0.0):
+        return f"{x:.4g}"
+    x *= 1.0 - SMOOTHING_TOLERANCE if up else 1.0 + SMOOTHING_TOLERANCE
+    scale = 10.0 ** (math.floor(math.log10(x)) - 3)
+    return f"{(math.ceil(x / scale) if up else math.floor(x / scale)) * scale:.4g}"
+
+
+def check_smoothing(
+    times, cutoff_hz: float, resample_hz: float = 0.0, names: tuple[str, str] = SMOOTHING_NAMES
+) -> None:
+    """Refuse a smoothing that a file's samples at ``times`` [s] cannot carry (what a recorded
+    task checks before its fit; :func:`fit_spline` itself also takes sparse samples): a cutoff
+    above their Nyquist frequency (half their rate: nothing above it is in the samples to
+    smooth away, and the knots, ten to a cutoff period, would outnumber the samples five to
+    one and more), one whose period is more than ``MAX_PERIOD_SPANS`` times the samples' span
+    (it smooths them all into one curve, and pads each end with a period of samples), and
+    knots (``resample_hz``) more than ``MAX_KNOTS_PER_SAMPLE`` to a sample. ``names``: the
+    cutoff's and the knots' rate's names where the caller took them (a flag, a scenario key).
+    ``cutoff_hz = 0`` (through every sample) is always carried."""
+    if cutoff_hz == 0.0:
+        return
+    rate = sampling_rate_hz(times)
+    span = float(times[-1] - times[0])
+    carried = (f"the samples' rate is {rate:.4g} Hz, a median {1e3 / rate:.3g} ms apart, over "
+               f"{span:.4g} s")  # fmt: skip
+    slack = 1.0 + SMOOTHING_TOLERANCE  # times written to a few decimals: 10 ms is 100 Hz
+    if cutoff_hz > rate / 2.0 * slack:
+        raise InvalidParameterError(
+            f"{names[0]} = {cutoff_hz:g} Hz is above the samples' Nyquist frequency "
+            f"{rate / 2.0:.4g} Hz ({carried}): nothing above it is in the samples to smooth "
+            f"away; give at most {_rounded(rate / 2.0, up=False)} Hz, or 0 to pass through "
+            "every sample"
+        )
+    if cutoff_hz * span * MAX_PERIOD_SPANS * slack < 1.0:
+        raise InvalidParameterError(
+            f"{names[0]} = {cutoff_hz:g} Hz has a period of {1.0 / cutoff_hz:.4g} s, more than "
+            f"{MAX_PERIOD_SPANS} times the samples' span ({carried}): it would smooth them all "
+            f"into one curve; give at least {_rounded(1.0 / (MAX_PERIOD_SPANS * span), up=True)} Hz"
+        )
+    if resample_hz > MAX_KNOTS_PER_SAMPLE * rate * slack:
+        raise InvalidParameterError(
+            f"{names[1]} = {resample_hz:g} Hz puts more than {MAX_KNOTS_PER_SAMPLE} knots to a "
+            f"sample ({carried}): give at most {_rounded(MAX_KNOTS_PER_SAMPLE * rate, up=False)} "
+            "Hz, or 0 for ten knots to a cutoff period"
+        )
 
 
 def _end_fit(times, values, derivs, t_end: float, window: float, tau: float) -> np.ndarray:
@@ -202,7 +263,8 @@ def fit_spline(
 
     ``values`` (N, n); ``qdot``, ``qddot`` (N, n) or None: the samples' derivatives where
     recorded. ``cutoff_hz``: the smoothing (0: pass through every sample); ``resample_hz``: the
-    knots' rate when smoothing (0: ten times the cutoff).
+    knots' rate when smoothing (0: ten times the cutoff). A recorded task checks them against
+    its file's samples first (:func:`check_smoothing`).
     """
     times = v.vector("times", times)
     values = np.array(values, dtype=float).reshape(len(times), -1)

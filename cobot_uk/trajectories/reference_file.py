@@ -17,9 +17,13 @@ offending row (rows count the samples from 1; a CSV's also give the line).
 
 from __future__ import annotations
 
+import codecs
 import csv
 import functools
 import math
+import zipfile
+import zlib
+from array import array
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,6 +34,7 @@ from cobot_uk.errors import ScenarioError
 SUFFIXES = (".csv", ".npz", ".parquet")
 TIME = "time"
 MAX_MEDIAN_INTERVAL_S = 5.0  # samples further apart than this (median): time not in seconds
+MAX_FILE_BYTES = 256 * 2**20  # the most data a reference file may hold (it is read whole)
 ARRAYS = {"q": "", "qdot": "_vel", "qddot": "_acc"}  # .npz arrays -> column suffixes
 # .npz arrays of an end-effector path -> their columns (the quaternion's in task.quat_order)
 POSE_ARRAYS = {"position": ("x", "y", "z"), "quat": ("q0", "q1", "q2", "q3")}
@@ -100,80 +105,173 @@ def _read(path: str, suffix: str, mtime_ns: int, size: int) -> Table:
         )
     if size == 0:
         raise ReferenceFileError(path, "the file is empty")
+    if suffix == ".csv":
+        check_size(path, size, "it holds")
     table = {".csv": _csv, ".npz": _npz, ".parquet": _parquet}[suffix](path)
     check_time(table)
+    check_lengths(table)
     return table
 
 
+def check_size(path: str, nbytes: int, what: str) -> None:
+    """Refuse a file whose data (``nbytes``: a CSV's text, the arrays of an .npz or a Parquet
+    table, uncompressed) is beyond :data:`MAX_FILE_BYTES`: it is read whole into memory."""
+    if nbytes > MAX_FILE_BYTES:
+        raise ReferenceFileError(
+            path,
+            f"{what} {_size(nbytes)}; a reference file is read whole into memory, and holds at "
+            f"most {_size(MAX_FILE_BYTES)} (1.5 to 2 million samples of 7 joints' positions "
+            "and velocities: over an hour at 400 Hz): resample it or cut it into parts",
+        )
+
+
+def _size(nbytes: int) -> str:
+    return f"{nbytes / 2**30:.3g} GiB" if nbytes >= 2**30 else f"{nbytes / 2**20:.3g} MiB"
+
+
+def check_lengths(table: Table) -> None:
+    """Every column as long as ``time`` (an .npz's arrays may differ)."""
+    rows = table.rows
+    for name, col in table.columns.items():
+        if len(col) != rows:
+            raise table.error(f"has {len(col)} samples where {TIME!r} has {rows}", name)
+
+
 def _csv(path: str) -> Table:
+    """The header's columns and one float per field, parsed row by row into one flat array
+    (8 bytes a field, whatever the text holds)."""
+    flat, lines, header = array("d"), array("q"), None
     try:
         # utf-8-sig: Excel's "CSV UTF-8" and many Windows tools start the file with a BOM
         with open(path, newline="", encoding="utf-8-sig") as fh:
-            records = [
-                (k, row)
-                for k, row in enumerate(csv.reader(fh), start=1)
-                if row and not row[0].lstrip().startswith("#")
-            ]
-    except UnicodeDecodeError as exc:
-        raise ReferenceFileError(path, f"not UTF-8 text (byte {exc.start})") from exc
+            reader = csv.reader(fh)
+            for row in reader:
+                if not row or row[0].lstrip().startswith("#"):
+                    continue
+                if header is None:
+                    header = [h.strip() for h in row]
+                    _check_header(path, header)
+                    continue
+                if len(row) != len(header):
+                    raise ReferenceFileError(
+                        path, f"{len(row)} fields where the header names {len(header)}",
+                        row=len(lines) + 1, line=reader.line_num)  # fmt: skip
+                try:
+                    flat.extend(map(float, row))
+                except ValueError:
+                    _not_a_number(path, header, row, len(lines) + 1, reader.line_num)
+                lines.append(reader.line_num)
+    except UnicodeDecodeError:
+        raise _not_utf8(path) from None
     except (OSError, csv.Error) as exc:
         raise ReferenceFileError(path, f"cannot read it as CSV: {exc}") from exc
-    if not records:
+    if header is None:
         raise ReferenceFileError(path, "the file is empty (no header, no samples)")
-    header = [h.strip() for h in records[0][1]]
-    _check_header(path, header)
-    data = records[1:]
-    if not data:
+    if not lines:
         raise ReferenceFileError(path, "the file has a header and no samples")
-    values = np.empty((len(data), len(header)))
-    for i, (line, row) in enumerate(data):
-        if len(row) != len(header):
-            raise ReferenceFileError(
-                path,
-                f"{len(row)} fields where the header names {len(header)}",
-                row=i + 1,
-                line=line,
-            )
-        for j, text in enumerate(row):
-            try:
-                values[i, j] = float(text)
-            except ValueError:
-                raise ReferenceFileError(
-                    path, f"{text.strip()!r} is not a number", header[j], i + 1, line
-                ) from None
+    values = np.frombuffer(flat, dtype=float).reshape(len(lines), len(header))
     columns = {name: values[:, j].copy() for j, name in enumerate(header)}
-    return Table(path, columns, tuple(line for line, _ in data))
+    return Table(path, columns, tuple(lines))
 
 
-def _check_header(path: str, header: list[str]) -> None:
-    for j, name in enumerate(header):
-        if not name:
-            raise ReferenceFileError(path, f"the header's field {j + 1} is empty")
+def _not_a_number(path: str, header: list[str], row: list[str], k: int, line: int):
+    """Raise the error of the first field of ``row`` that is not a number."""
+    for j, text in enumerate(row):
+        try:
+            float(text)
+        except ValueError:
+            shown = text.strip() if len(text.strip()) <= 40 else text.strip()[:37] + "..."
+            raise ReferenceFileError(
+                path, f"{shown!r} is not a number", header[j], k, line
+            ) from None
+
+
+def _not_utf8(path: str) -> ReferenceFileError:
+    """Where a file that is not UTF-8 text first breaks it: its line and byte."""
+    data = Path(path).read_bytes()
+    try:
+        data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        start = exc.start + (3 if data.startswith(codecs.BOM_UTF8) else 0)
+        line = data.count(b"\n", 0, start) + 1
+        return ReferenceFileError(
+            path,
+            f"not UTF-8 text: byte {start} (line {line}) is 0x{data[start]:02x}; save it as "
+            "UTF-8 (in a spreadsheet: CSV UTF-8)",
+        )
+    return ReferenceFileError(path, "not UTF-8 text")
+
+
+def repeated_names(names) -> tuple[str, list[int]] | None:
+    """The first name of ``names`` seen a second time, with the positions (from 1) of every
+    time ``names`` hold it; None where each is held once. Linear in the number of names (one
+    hash a name; a header of 200 000 columns is checked at once)."""
+    names = list(names)
+    if len(set(names)) == len(names):  # the common case, at C speed
+        return None
+    first: dict[str, int] = {}
+    for k, name in enumerate(names, start=1):
+        if first.setdefault(name, k) != k:
+            return name, [j for j, other in enumerate(names, start=1) if other == name]
+    return None
+
+
+def _check_names(path: str, names: list[str], what: tuple[str, str]) -> None:
+    """Every column named, and named once; ``what`` says what holds the names, one and more
+    (``("field", "fields")``)."""
+    if not all(names):
+        j = next(j for j, name in enumerate(names) if not name)
+        raise ReferenceFileError(path, f"{what[0]} {j + 1} is empty: every column needs a name")
+    repeated = repeated_names(names)
+    if repeated is not None:
+        name, where = repeated
+        raise ReferenceFileError(
+            path, f"named more than once ({what[1]} {', '.join(map(str, where))})", name
+        )
+
+
+_FLOAT_WORDS = {"nan", "inf", "infinity"}  # what float() reads that starts with a letter
+
+
+def _numbers(names: list[str]) -> list[str]:
+    """The names that read as numbers (a row of samples where a header should be); a name
+    that starts with a letter is one only if it is nan, inf or infinity, so that a header of
+    many columns is read at once (no exception raised and caught for each)."""
+    suspects = [n for n in names if not n[:1].isalpha() or n.lower() in _FLOAT_WORDS]
+    found = []
+    for name in suspects:
         try:
             float(name)
         except ValueError:
             continue
+        found.append(name)
+    return found
+
+
+def _check_header(path: str, header: list[str]) -> None:
+    if _numbers(header):
         raise ReferenceFileError(
             path,
             f"the first row ({', '.join(header[:3])}, ...) is numbers; the first row must "
             "be a header naming the columns (time and the joints)",
         )
-    repeated = sorted({h for h in header if header.count(h) > 1})
-    if repeated:
-        raise ReferenceFileError(path, "the header names it more than once", repeated[0])
+    _check_names(path, header, ("the header's field", "the header's fields"))
 
 
 def _npz(path: str) -> Table:
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            arrays = {k: npz[k] for k in npz.files}
-    except (OSError, ValueError) as exc:
-        raise ReferenceFileError(path, f"cannot read it as .npz: {exc}") from exc
+    arrays = _npz_arrays(path)
     if not arrays:
         raise ReferenceFileError(path, "the file is empty (no arrays)")
     columns: dict[str, np.ndarray] = {}
     names = arrays.pop("joints", None)
     matrices = {k: arrays.pop(k) for k in list(arrays) if k in ARRAYS}
+    time = arrays.get(TIME)
+    samples = len(time) if time is not None and time.ndim == 1 else None
+    for key, arr in [*matrices.items(), *((k, arrays[k]) for k in POSE_ARRAYS if k in arrays)]:
+        if samples is not None and arr.ndim >= 1 and arr.shape[0] != samples:
+            raise ReferenceFileError(
+                path, f"has {arr.shape[0]} samples (rows) where 'time' has {samples}", key
+            )
     for key, parts in POSE_ARRAYS.items():
         if key not in arrays:
             continue
@@ -208,17 +306,75 @@ def _npz(path: str) -> Table:
     if matrices:
         labels = [f"q[{j}]" for j in range(width)]
         if names is not None:
-            labels = [str(x) for x in np.atleast_1d(names)]
+            names = np.atleast_1d(names)
+            if names.dtype.kind not in "US" or names.ndim != 1:
+                raise ReferenceFileError(
+                    path, f"must be the {width} joints' names (strings, 1-D), got "
+                    f"{names.dtype} of shape {names.shape}", "joints")  # fmt: skip
+            labels = [str(x) for x in names]
             if len(labels) != width:
                 raise ReferenceFileError(
                     path, f"names {len(labels)} joints where 'q' has {width} columns", "joints"
                 )
+            _check_names(path, labels, ("the entry of 'joints'", "the entries of 'joints'"))
         for key, arr in matrices.items():
             for j, label in enumerate(labels):
+                if label + ARRAYS[key] in columns:
+                    raise ReferenceFileError(
+                        path, f"is given twice, as an array and in {key!r}", label + ARRAYS[key]
+                    )
                 columns[label + ARRAYS[key]] = _floats(path, key, arr[:, j])
     if TIME in columns:  # time first, as in a CSV
         columns = {TIME: columns.pop(TIME), **columns}
     return Table(path, columns)
+
+
+def _npz_arrays(path: str) -> dict[str, np.ndarray]:
+    """The arrays of an .npz (a zip of .npy files, as ``np.savez`` writes it), by name; never a
+    pickle (``allow_pickle=False``); every fault of the file an error naming it (and the
+    array)."""
+    with open(path, "rb") as fh:
+        magic = fh.read(6)
+    if magic == b"\x93NUMPY":
+        raise ReferenceFileError(
+            path, "is a .npy file (one array, as np.save writes it), not an .npz: save the "
+            "columns by name, np.savez(path, time=..., panda_joint1=...), or the arrays "
+            "time, q (samples, joints) and joints")  # fmt: skip
+    if not magic.startswith(b"PK"):
+        raise ReferenceFileError(
+            path, "is not an .npz file (a zip of .npy arrays, as np.savez writes it)"
+        )
+    try:
+        with zipfile.ZipFile(path) as archive:
+            members = archive.infolist()
+    except (OSError, zipfile.BadZipFile, ValueError) as exc:
+        raise ReferenceFileError(
+            path, f"cannot read it as .npz, the zip is damaged or cut short ({exc})"
+        ) from exc
+    names = [m.filename.removesuffix(".npy") for m in members]
+    _check_names(path, names, ("the zip's member", "the zip's members"))
+    check_size(path, sum(m.file_size for m in members), "its arrays hold")
+    arrays = {}
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            for name in npz.files:
+                try:
+                    arrays[name] = npz[name]
+                except ValueError as exc:
+                    if "allow_pickle" in str(exc):
+                        raise ReferenceFileError(
+                            path, "holds Python objects (an object array, read only by "
+                            "unpickling it, which a reference file never is); save numbers",
+                            name) from None  # fmt: skip
+                    raise ReferenceFileError(path, f"cannot read the array: {exc}", name) from exc
+    except ReferenceFileError:
+        raise
+    except (OSError, ValueError, EOFError, MemoryError, RuntimeError, NotImplementedError,
+            zipfile.BadZipFile, zlib.error) as exc:  # fmt: skip
+        raise ReferenceFileError(
+            path, f"cannot read it as .npz, the zip is damaged or cut short ({exc})"
+        ) from exc
+    return arrays
 
 
 def _floats(path: str, key: str, arr: np.ndarray) -> np.ndarray:
@@ -229,6 +385,7 @@ def _floats(path: str, key: str, arr: np.ndarray) -> np.ndarray:
 
 def _parquet(path: str) -> Table:
     try:
+        import pyarrow as pa
         import pyarrow.parquet as pq
     except ImportError:
         raise ReferenceFileError(
@@ -237,16 +394,33 @@ def _parquet(path: str) -> Table:
             "(or pip install 'cobot_uk[parquet]'), or save the file as CSV or .npz",
         ) from None
     try:
+        meta = pq.ParquetFile(path).metadata
+        names = list(meta.schema.names)
+        _check_names(path, names, ("column", "columns"))
+        check_size(path, sum(meta.row_group(k).total_byte_size for k in range(meta.num_row_groups)),
+                   "its table holds")  # fmt: skip
         data = pq.read_table(path)
+    except ReferenceFileError:
+        raise
     except Exception as exc:  # pyarrow raises its own ArrowInvalid, OSError, ...
-        raise ReferenceFileError(path, f"cannot read it as Parquet: {exc}") from exc
+        # pyarrow's message names the file again: the error's first words already do
+        text = str(exc).replace(f" '{path}'", "").replace(path, "the file")
+        raise ReferenceFileError(path, f"cannot read it as Parquet: {text}") from exc
     columns = {}
     for name in data.column_names:
         col = data.column(name)
-        try:
-            columns[name] = _floats(path, name, col.to_numpy(zero_copy_only=False))
-        except (TypeError, ValueError) as exc:
-            raise ReferenceFileError(path, f"must hold numbers: {exc}", name) from exc
+        kind = col.type
+        if pa.types.is_decimal(kind):
+            col = col.cast(pa.float64())
+        elif not (pa.types.is_integer(kind) or pa.types.is_floating(kind)
+                  or pa.types.is_boolean(kind)):  # fmt: skip
+            hint = (
+                " (a time stamp: give the time in seconds from the first sample, as numbers)"
+                if pa.types.is_temporal(kind)
+                else ""
+            )
+            raise ReferenceFileError(path, f"must hold real numbers, got {kind}{hint}", name)
+        columns[name] = _floats(path, name, col.to_numpy(zero_copy_only=False))
     if data.num_rows == 0:
         raise ReferenceFileError(path, "the file has columns and no samples")
     return Table(path, columns)

@@ -53,10 +53,14 @@ class Samples(NamedTuple):
 
 
 def _allowed(table: Table, allowed: list[str], what: str) -> None:
-    unknown = [c for c in table.columns if c not in allowed]
-    if unknown:
+    known = set(allowed)  # a file of many columns is checked in linear time
+    unknown = next((c for c in table.columns if c not in known), None)
+    if unknown is not None:
+        extra = sum(c not in known for c in table.columns) - 1
+        more = f" ({extra} more unknown column{'s' * (extra > 1)} after it)" if extra else ""
         raise table.error(
-            f"unknown column for {what}; the columns may be: {', '.join(allowed)}", unknown[0]
+            f"unknown column for {what}{more}; the columns may be: {', '.join(allowed)}",
+            unknown,
         )
 
 
