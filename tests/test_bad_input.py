@@ -141,6 +141,43 @@ def _user_modules(case_dir: Path) -> Path:
     return folder
 
 
+def _reference_files(case_dir: Path) -> None:
+    """Bad recorded references of every kind (issue 19, items 5 to 7), beside good ones."""
+    import numpy as np
+
+    from cobot_uk.robots import load_robot
+
+    panda = load_robot("panda")
+    t = np.arange(40) * 0.01  # 100 Hz
+    q = panda.home + 0.05 * np.sin(np.outer(t, np.arange(1, 8)))
+    cols = {"time": t, **{j: q[:, k] for k, j in enumerate(panda.joint_names)}}
+    text = (
+        ",".join(cols)
+        + "\n"
+        + "".join(",".join(f"{c[k]:.6f}" for c in cols.values()) + "\n" for k in range(len(t)))
+    )
+    (case_dir / "good.csv").write_text(text)
+    np.savez(case_dir / "two_lengths.npz", **{**cols, "panda_joint3": q[:-1, 2]})
+    np.save(case_dir / "renamed.npy", q)
+    (case_dir / "renamed.npy").rename(case_dir / "renamed.npz")
+    np.savez(case_dir / "good.npz", **cols)
+    (case_dir / "truncated.npz").write_bytes((case_dir / "good.npz").read_bytes()[:900])
+    np.savez(case_dir / "pickle.npz", **{**cols, "panda_joint1": np.array([{}] * 40, object)})
+    (case_dir / "zero.npz").write_bytes(b"")
+    (case_dir / "latin1.csv").write_bytes(text.replace("panda_joint7", "gelenk_\xfc7").encode(
+        "latin-1"))  # fmt: skip
+    row = ",".join(["1"] * 200_007) + "\n"  # 200 000 columns more than the arm's
+    header = ",".join([*cols, *(f"s{k}" for k in range(200_000))])
+    (case_dir / "wide.csv").write_text(
+        header + "\n" + "".join(f"{k / 100},{row}" for k in range(8))
+    )
+    (case_dir / "nan.csv").write_text(text.replace("\n0.100000,", "\nnan,", 1))
+    (case_dir / "a_folder.csv").mkdir()
+
+
+REFERENCE = ["--task", "file", *FAST, "--reference"]
+
+
 CUSTOM = ["--robot", "joint_module", "--task", "custom", "--no-plots", "--no-animation",
           "--duration", "0.2", "--controller", "uk-arc", "--constraint"]  # fmt: skip
 
@@ -730,6 +767,74 @@ CASES = [
         '[robot]\nname = "joint_module"\n[task]\nkind = "custom"\nduration_s = 0.2\n'
         'constraint = "bad_scenario_raises:f"\n',
         setup=_user_modules,
+    ),
+    # ---- bad recorded references (issue 19, items 5 to 7) ---------------------------------
+    Case(
+        "reference-npz-two-lengths",
+        [*REFERENCE, "{dir}/two_lengths.npz"],
+        ("{dir}/two_lengths.npz", "'panda_joint3'", "has 39 samples where 'time' has 40"),
+        setup=_reference_files,
+    ),
+    Case(
+        "reference-npy-renamed",
+        [*REFERENCE, "{dir}/renamed.npz"],
+        ("{dir}/renamed.npz", "is a .npy file"),
+        setup=_reference_files,
+    ),
+    Case(
+        "reference-npz-truncated",
+        [*REFERENCE, "{dir}/truncated.npz"],
+        ("{dir}/truncated.npz", "the zip is damaged or cut short"),
+        setup=_reference_files,
+    ),
+    Case(
+        "reference-npz-pickle",
+        [*REFERENCE, "{dir}/pickle.npz"],
+        ("{dir}/pickle.npz", "'panda_joint1'", "holds Python objects"),
+        setup=_reference_files,
+    ),
+    Case(
+        "reference-npz-zero-length",
+        [*REFERENCE, "{dir}/zero.npz"],
+        ("{dir}/zero.npz", "the file is empty"),
+        setup=_reference_files,
+    ),
+    Case(
+        "reference-csv-latin1",
+        [*REFERENCE, "{dir}/latin1.csv"],
+        ("{dir}/latin1.csv", "not UTF-8 text", "(line 1) is 0xfc"),
+        setup=_reference_files,
+    ),
+    Case(
+        "reference-csv-200k-columns",
+        [*REFERENCE, "{dir}/wide.csv"],
+        ("{dir}/wide.csv", "'s0'", "unknown column", "199999 more"),
+        setup=_reference_files,
+    ),
+    Case(
+        "reference-csv-nan-time",
+        [*REFERENCE, "{dir}/nan.csv"],
+        ("{dir}/nan.csv", "'time'", "row 11 (line 12)", "nan is not a finite time"),
+        setup=_reference_files,
+    ),
+    Case(
+        "reference-a-folder",
+        [*REFERENCE, "{dir}/a_folder.csv"],
+        ("{dir}/a_folder.csv", "is a directory"),
+        setup=_reference_files,
+    ),
+    Case(
+        "reference-cutoff-above-nyquist",
+        [*REFERENCE, "{dir}/good.csv", "--cutoff", "1e9"],
+        ("{dir}/good.csv", "--cutoff", "Nyquist frequency 50 Hz", "rate is 100 Hz"),
+        setup=_reference_files,
+    ),
+    Case(
+        "scenario-cutoff-above-nyquist",
+        _file(),
+        ("{scenario}", "{dir}/good.csv", "task.cutoff_hz", "= 1e+06 Hz", "Nyquist frequency 50 Hz"),
+        '[robot]\nname = "panda"\n[task]\nkind = "file"\nreference = "good.csv"\ncutoff_hz = 1e6\n',
+        setup=_reference_files,
     ),
     # ---- flags contradicting a file -------------------------------------------------------
     Case("scenario-and-robot-flag", _file("--robot", "panda"), ("--robot", "panda")),

@@ -561,6 +561,8 @@ OTHER_BAD = [
     ("csv header only", _csv_of("time," + ",".join(JOINTS) + "\n# nothing logged\n"), ".csv",
      ("the file has a header and no samples",)),
     ("csv a folder", lambda p: p.with_suffix(".csv").mkdir(), ".csv", ("is a directory",)),
+    ("csv one sample", _csv_of(_csv_text(_good_rows()[:1])), ".csv",
+     ("the recorded samples span less than one control period",)),
     ("six columns for seven joints", lambda p: _npz_six(p.with_suffix(".npz")), ".npz",
      ("'q'", "has 6 columns", "7 joints")),
     ("unknown format", lambda p: p.with_suffix(".xlsx").write_text("x"), ".xlsx",
@@ -670,6 +672,25 @@ def test_a_file_beyond_the_size_bound_is_refused_with_its_size(suffix, tmp_path,
     with pytest.raises(ReferenceFileError, match=rf"^{re.escape(str(path))}: (it|its arrays|its "
                        r"table) holds? 0\.\d+ MiB; a reference file is read whole into memory, and "
                        r"holds at most 0\.0625 MiB"):  # fmt: skip
+        read_table(path)
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".npz"])
+def test_an_unreadable_file_is_bad_input_naming_it_once(suffix, tmp_path, monkeypatch):
+    from cobot_uk.trajectories import reference_file
+
+    path = tmp_path / f"log{suffix}"
+    if suffix == ".csv":
+        path.write_text(_csv_text(_good_rows()))
+    else:
+        np.savez(path, **_columns())
+
+    def refused(file, *args, **kwargs):  # as for a file of another user's, read as root
+        raise PermissionError(13, "Permission denied", str(file))
+
+    monkeypatch.setattr(reference_file, "open", refused, raising=False)
+    with pytest.raises(ReferenceFileError, match=rf"^{re.escape(str(path))}: cannot read it: "
+                       r"Permission denied$"):  # fmt: skip
         read_table(path)
 
 

@@ -434,15 +434,16 @@ class Scenario:
     def _recorded_duration(task: TaskSpec, dt: float) -> TaskSpec:
         """A recorded task's duration: the file's span (times the time scale) in whole control
         periods where none is given; a longer one only with ``hold_last``."""
-        from cobot_uk.trajectories.reference_file import span
+        from cobot_uk.trajectories.reference_file import ReferenceFileError, span
 
         played = span(task.reference) * task.time_scale
         if task.duration_s is None:
             steps = math.floor(played / dt + 1e-9)
-            if steps < 1:
-                raise InvalidParameterError(
-                    f"{task.reference}: the recorded samples span less than one control period "
-                    f"simulation.dt = {dt:g} s"
+            if steps < 1:  # the file's fault: named as its other errors are
+                raise ReferenceFileError(
+                    task.reference,
+                    f"the recorded samples span less than one control period simulation.dt = "
+                    f"{dt:g} s",
                 )
             return replace(task, duration_s=steps * dt)
         if task.duration_s > played + 1e-9 * max(1.0, played) and not task.hold_last:

@@ -107,7 +107,10 @@ def _read(path: str, suffix: str, mtime_ns: int, size: int) -> Table:
         raise ReferenceFileError(path, "the file is empty")
     if suffix == ".csv":
         check_size(path, size, "it holds")
-    table = {".csv": _csv, ".npz": _npz, ".parquet": _parquet}[suffix](path)
+    try:
+        table = {".csv": _csv, ".npz": _npz, ".parquet": _parquet}[suffix](path)
+    except OSError as exc:  # unreadable (permissions, an I/O error): the system's words, once
+        raise ReferenceFileError(path, f"cannot read it: {exc.strerror or exc}") from exc
     check_time(table)
     check_lengths(table)
     return table
@@ -163,7 +166,7 @@ def _csv(path: str) -> Table:
                 lines.append(reader.line_num)
     except UnicodeDecodeError:
         raise _not_utf8(path) from None
-    except (OSError, csv.Error) as exc:
+    except csv.Error as exc:
         raise ReferenceFileError(path, f"cannot read it as CSV: {exc}") from exc
     if header is None:
         raise ReferenceFileError(path, "the file is empty (no header, no samples)")
