@@ -293,22 +293,25 @@ def user_error(what: str, exc: BaseException, doing: str) -> ScenarioError:
 
 
 def _users(exc: BaseException) -> bool:
-    """``exc`` is the user's code failing: any exception but one of the package's own raised
-    by the library alone (its check of what the user gave: no frame of the user's code in
-    its traceback). Ctrl-C is never caught."""
+    """``exc`` is the user's code failing: any exception (``sys.exit()``, a BaseException of
+    the user's own) but Ctrl-C and one of the package's own errors raised by the library alone
+    (its check of what the user gave: no frame of the user's code in its traceback)."""
+    if isinstance(exc, KeyboardInterrupt):
+        return False
     if isinstance(exc, CobotUKError):
         return _user_frame(exc) is not None
-    return isinstance(exc, (Exception, SystemExit))
+    return True
 
 
 @contextlib.contextmanager
 def user_code(what: str, doing: str) -> Iterator[None]:
-    """Within the block, an exception raised by a user's code (``sys.exit()`` and the
-    package's own errors raised through it included, Ctrl-C not) becomes
+    """Within the block, an exception raised by a user's code (``sys.exit()``, a
+    BaseException of the user's own and the package's own errors raised through it included,
+    Ctrl-C not) becomes
     :func:`user_error`'s ScenarioError, naming ``what``, ``doing`` and the user's line."""
     try:
         yield
-    except (Exception, SystemExit) as exc:
+    except BaseException as exc:
         if not _users(exc):
             raise
         raise user_error(what, exc, doing) from exc
@@ -346,7 +349,7 @@ def load_object(path: str, what: str) -> Any:
             f"{named}: cannot import module {module_name!r} ({exc}); is it on the "
             "Python path (PYTHONPATH, or installed)?"
         ) from exc
-    except (Exception, SystemExit) as exc:  # the user's module failing: its line
+    except BaseException as exc:  # the user's module failing: its line (Ctrl-C passes)
         if not _users(exc):
             raise
         raise user_error(named, exc, f"importing module {module_name!r}") from exc

@@ -707,6 +707,11 @@ class EvaluateFails(NoEvaluate):
         return ConstraintTerms(np.ones((1, self.n)), np.zeros(1), {}["rows"])
 
 
+class WrongN(EvaluateFails):
+    def __init__(self, robot):
+        self.m, self.n = 1, robot.n + 1
+
+
 def factory_fails(robot, gain=1.0):
     raise ZeroDivisionError(f"gain {gain} for {robot.n} joints")
 
@@ -754,11 +759,13 @@ def _line_of(folder, module, text):
         ("import numpy as np\nTABLE = np.zeros(3)[5]\n", "TABLE",
          r"importing module '{m}' raised IndexError: index 5 is out of bounds .*\({f}, line {n}, "
          r"in <module>\)$"),
+        ("class Halt(BaseException):\n    pass\n\nraise Halt('stop')\n", "raise Halt",
+         r"importing module '{m}' raised Halt: stop \({f}, line {n}, in <module>\)$"),
         ("def __getattr__(name):\n    raise KeyError(name)\n", "raise KeyError",
          r"reading 'C' of module '{m}' raised KeyError: 'C' \({f}, line {n}, in __getattr__\)$"),
     ],
     ids=["syntax-error", "raises-at-import", "its-import-fails", "exits-at-import",
-         "numpy-raises-at-import", "getattr-raises"],
+         "numpy-raises-at-import", "a-base-exception-of-its-own", "getattr-raises"],
 )  # fmt: skip
 def test_a_module_that_fails_at_import_is_named_with_its_line(source, text, message, tmp_path,
                                                               monkeypatch, request):  # fmt: skip
@@ -773,6 +780,14 @@ def test_a_module_that_fails_at_import_is_named_with_its_line(source, text, mess
     sc = _scenario(JOINT, task={"kind": "custom", "constraint": f"{module}:C"})
     with pytest.raises(ScenarioError, match=rf"^task\.constraint '{module}:C': {expected}"):
         build_simulation(sc, "uk-arc")
+
+
+def test_ctrl_c_while_a_users_module_is_imported_is_not_taken_for_its_failure(
+    tmp_path, monkeypatch
+):
+    _write_modules(tmp_path, monkeypatch, userfail_ctrl_c="raise KeyboardInterrupt\n")
+    with pytest.raises(KeyboardInterrupt):
+        controller_class("userfail_ctrl_c:C")
 
 
 def test_a_module_that_is_not_found_is_still_said_to_be_off_the_python_path(tmp_path, monkeypatch):
@@ -836,13 +851,15 @@ def test_a_users_gains_check_failing_names_the_gains_table_and_its_line(tmp_path
          r"in factory_fails\)$"),
         ("factory_fails", {"gian": 2.0}, r"got an unexpected keyword argument 'gian' \(task\."
                                          r"constraint_options: \['gian'\]\)"),
+        ("WrongN", {}, r": constraint WrongN acts on n = 2 joints, the robot has 1$"),
         ("returns_a_number", {}, r"its factory returned int 42, not a cobot_uk\.constraints\."
                                  r"Constraint$"),
         ("exits", {}, r"raised SystemExit: exit status 3 \({f}, line {n}, in exits\)$"),
         ("unknown_robot", {}, r"raised UnknownNameError: unknown robot 'pandaa'; available: .* "
                               r"\({f}, line {n}, in unknown_robot\)$"),
     ],
-    ids=["abstract", "evaluate-raises", "factory-raises", "wrong-option", "returns-a-number",
+    ids=["abstract", "evaluate-raises", "factory-raises", "wrong-option", "wrong-n",
+         "returns-a-number",
          "exits", "raises-the-librarys-error"],
 )  # fmt: skip
 def test_a_custom_constraint_that_fails_at_build_is_named_with_its_line(name, options, expected,
@@ -855,7 +872,8 @@ def test_a_custom_constraint_that_fails_at_build_is_named_with_its_line(name, op
     n = _line_of(tmp_path, module, marks[name]) if name in marks else 0
     expected = expected.format(f=re.escape(str(tmp_path / f"{module}.py")), n=n)
     task = {"kind": "custom", "constraint": f"{module}:{name}", "constraint_options": options}
-    with pytest.raises(ScenarioError, match=rf"^task\.constraint '{module}:{name}'.*{expected}"):
+    errors = (ScenarioError, InvalidParameterError)  # the user's code's / the library's check's
+    with pytest.raises(errors, match=rf"^task\.constraint '{module}:{name}'.*{expected}"):
         build_simulation(_scenario(JOINT, task=task), "uk-arc")
 
 

@@ -12,11 +12,13 @@ from __future__ import annotations
 import contextlib
 import io
 import math
+import sys
 import tomllib
 import traceback
 from dataclasses import MISSING, fields
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, reject, settings
 from hypothesis import strategies as st
@@ -389,3 +391,309 @@ def test_random_set_lines_exit_0_1_or_2_without_a_traceback(argv, tmp_path_facto
     out = folder / "out"
     code, err = _run([*argv, *TAIL, "--out", str(out), "--duration", "0.05"])
     _check(code, err, out)
+
+
+# ---- random bad reference files (issue 19, items 5 to 7) -----------------------------------
+# A good recorded reference (the shipped logs' first samples) changed by up to three mutations
+# of its table, written as CSV, .npz or Parquet, and maybe damaged as bytes; run as --task file
+# or ee_file, now and then with a random --cutoff or --time-scale.
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _base(name: str, rows: int = 60) -> tuple[list[str], list[list[str]]]:
+    lines = (ROOT / "scenarios" / "recorded" / name).read_text().splitlines()
+    return lines[0].split(","), [line.split(",") for line in lines[1 : rows + 1]]
+
+
+BASES = {"file": _base("panda_logged.csv"), "ee_file": _base("panda_tcp.csv")}
+CELLS = st.one_of(
+    number_texts,
+    text,
+    st.sampled_from(["", " ", "nan", "-inf", "9" * 400, "1e999", "-0", "0x10", "1_000", "١",
+                     "\x00", "1e-320", "2.5e308", "\u00e9", '"', "#"]),
+)  # fmt: skip
+NAMES = st.one_of(
+    text,
+    st.sampled_from(["", "time", "x", "q", "qw", "q0", "joints", "panda_joint1", "time[s]",
+                     "panda_joint1_vel", "position", "quat", "time ", "\ufefftime"]),
+)  # fmt: skip
+TABLE_MUTATIONS = ["cell", "cell", "drop-field", "extra-field", "rename", "duplicate-column",
+                   "drop-column", "many-columns", "swap-rows", "scale-time",
+                   "few-rows"]  # fmt: skip
+BYTE_MUTATIONS = ["none", "none", "none", "truncate", "overwrite", "empty", "npy-magic",
+                  "latin-1", "bom"]  # fmt: skip
+
+
+def _mutate_table(draw, header: list[str], rows: list[list[str]]) -> None:
+    kind = draw(st.sampled_from(TABLE_MUTATIONS))
+    width = len(header)
+    j = draw(st.integers(0, width - 1))
+    if kind == "cell" and rows:
+        row = draw(st.integers(0, len(rows) - 1))
+        if j < len(rows[row]):
+            rows[row][j] = draw(CELLS)
+    elif kind == "drop-field" and rows:
+        rows[draw(st.integers(0, len(rows) - 1))][-1:] = []
+    elif kind == "extra-field" and rows:
+        rows[draw(st.integers(0, len(rows) - 1))].append(draw(CELLS))
+    elif kind == "rename":
+        header[j] = draw(NAMES | st.sampled_from(header))
+    elif kind == "duplicate-column":
+        header.append(header[j])
+        for r in rows:
+            r.append(r[j] if j < len(r) else "0")
+    elif kind == "drop-column" and width > 1:
+        del header[j]
+        for r in rows:
+            del r[j : j + 1]
+    elif kind == "many-columns":
+        extra = draw(st.integers(1, 3000))
+        header.extend(f"c{k}" for k in range(extra))
+        for r in rows:
+            r.extend(["0"] * extra)
+    elif kind == "swap-rows" and len(rows) > 2:
+        a, b = draw(st.integers(0, len(rows) - 1)), draw(st.integers(0, len(rows) - 1))
+        rows[a], rows[b] = rows[b], rows[a]
+    elif kind == "scale-time":
+        factor = draw(st.sampled_from([1e3, 1e6, 1e9, 1e-9, -1.0, 0.0]))
+        for r in rows:
+            with contextlib.suppress(ValueError, IndexError):
+                r[0] = repr(float(r[0]) * factor)
+    elif kind == "few-rows":
+        del rows[draw(st.integers(0, 7)) :]
+
+
+def _csv_bytes(draw, header, rows) -> bytes:
+    lines = [",".join(header)] + [",".join(r) for r in rows]
+    if draw(st.booleans()):  # comments and blank lines here and there
+        for _ in range(draw(st.integers(0, 3))):
+            lines.insert(draw(st.integers(0, len(lines))), draw(st.sampled_from(["", "# note"])))
+    return ("\n".join(lines) + "\n").encode("utf-8", "surrogatepass")
+
+
+def _arrays(draw, header, rows) -> dict:
+    """The table's columns as arrays: numbers where every cell reads as one, else strings."""
+    out = {}
+    for j, name in enumerate(header):
+        cells = [r[j] if j < len(r) else "" for r in rows]
+        try:
+            col = np.array([float(c) for c in cells])
+        except ValueError:
+            col = np.array(cells)
+        out[name] = col
+    if out and draw(st.booleans()):  # the .npz's own faults
+        name = draw(st.sampled_from(sorted(out)))
+        fault = draw(st.sampled_from(["length", "object", "complex", "2-D", "scalar", "matrix"]))
+        col = out[name]
+        if fault == "length":
+            out[name] = col[: draw(st.integers(0, max(len(col) - 1, 0)))]
+        elif fault == "object":
+            out[name] = np.array([{"v": c} for c in col] or [None], dtype=object)
+        elif fault == "complex":
+            out[name] = col.astype(complex) if col.dtype.kind == "f" else col
+        elif fault == "2-D":
+            out[name] = col.reshape(-1, 1)
+        elif fault == "scalar":
+            out[name] = col[:1].reshape(())
+        else:  # the joints as a matrix q, maybe named
+            joints = [h for h in out if h.startswith("panda_joint") and not h.endswith("_vel")]
+            if joints and all(out[h].dtype.kind == "f" for h in joints):
+                q = [out.pop(h) for h in joints]
+                with contextlib.suppress(ValueError):
+                    out["q"] = np.column_stack(q)
+                    if draw(st.booleans()):
+                        out["joints"] = np.array(joints[: draw(st.integers(0, len(joints)))])
+    return out
+
+
+def _npz_bytes(draw, header, rows) -> bytes:
+    buffer = io.BytesIO()
+    arrays = {k: v for k, v in _arrays(draw, header, rows).items() if k and k.isprintable()}
+    np.savez(buffer, **arrays)  # an object array is pickled: the reader must never unpickle
+    return buffer.getvalue()
+
+
+def _parquet_bytes(draw, header, rows) -> bytes | None:
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        return None
+    arrays = {}
+    for j, name in enumerate(header):
+        cells = [r[j] if j < len(r) else "" for r in rows]
+        try:
+            arrays[name] = pa.array([float(c) for c in cells])
+        except ValueError:
+            arrays[name] = pa.array(cells)
+    buffer = io.BytesIO()
+    pq.write_table(pa.Table.from_arrays(list(arrays.values()), names=list(arrays)), buffer)
+    return buffer.getvalue()
+
+
+def _damage(draw, data: bytes) -> bytes:
+    kind = draw(st.sampled_from(BYTE_MUTATIONS))
+    if kind == "truncate" and data:
+        return data[: draw(st.integers(0, len(data) - 1))]
+    if kind == "overwrite" and data:
+        at = draw(st.integers(0, len(data) - 1))
+        return data[:at] + draw(st.binary(min_size=1, max_size=64)) + data[at + 64 :]
+    if kind == "empty":
+        return b""
+    if kind == "npy-magic":
+        return b"\x93NUMPY" + data[6:]
+    if kind == "latin-1" and data:
+        at = draw(st.integers(0, len(data) - 1))
+        return data[:at] + b"\xe9" + data[at:]
+    if kind == "bom":
+        return b"\xef\xbb\xbf" + data
+    return data
+
+
+@st.composite
+def reference_files(draw) -> tuple[str, str, bytes, list[str]]:
+    """(task kind, suffix, the file's bytes, extra flags)."""
+    kind = draw(st.sampled_from(sorted(BASES)))
+    header, rows = list(BASES[kind][0]), [list(r) for r in BASES[kind][1]]
+    for _ in range(draw(st.integers(0, 3))):
+        _mutate_table(draw, header, rows)
+    suffix = draw(st.sampled_from([".csv", ".csv", ".npz", ".npz", ".parquet"]))
+    data = {".csv": _csv_bytes, ".npz": _npz_bytes, ".parquet": _parquet_bytes}[suffix](
+        draw, header, rows
+    )
+    if data is None:  # no pyarrow: a CSV
+        suffix, data = ".csv", _csv_bytes(draw, header, rows)
+    flags = []
+    if draw(st.booleans()):
+        flags += [f"--cutoff={draw(number_texts)}"]
+    if draw(st.integers(0, 4)) == 0:
+        flags += [f"--time-scale={draw(number_texts)}"]
+    return kind, suffix, _damage(draw, data), flags
+
+
+@pytest.mark.filterwarnings("ignore")
+@settings(max_examples=150, **SETTINGS)
+@given(case=reference_files())
+def test_random_bad_reference_files_exit_0_1_or_2_without_a_traceback(case, tmp_path_factory,
+                                                                      in_tmp):  # fmt: skip
+    kind, suffix, data, flags = case
+    folder = tmp_path_factory.mktemp("ref")
+    path = folder / f"reference{suffix}"
+    path.write_bytes(data)
+    out = folder / "out"
+    code, err = _run(["--robot", "panda", "--task", kind, "--reference", str(path), *flags,
+                      *TAIL, "--out", str(out), "--duration", "0.05"])  # fmt: skip
+    _check(code, err, out)
+    if code == 2:  # the error names the file it is about (a flag's own error: the flag)
+        line = next(ln for ln in err.splitlines() if "error:" in ln)
+        assert str(path) in line or "--" in line, line
+
+
+# ---- random failing user modules (issue 19, item 4) ----------------------------------------
+# A user's controller and constraint module with one fault put in where it is imported or
+# built (module level, the gains' check, __init__, the factory, evaluate at the first state),
+# or its source cut short; named by --controller or --constraint.
+
+USER_MODULE = """\
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+from cobot_uk.constraints.base import Constraint, ConstraintTerms
+from cobot_uk.controllers import Controller, Gains
+from cobot_uk.errors import InvalidParameterError, ScenarioError
+#@module
+
+
+@dataclass(frozen=True)
+class G(Gains):
+    kp: float = 1.0
+
+    def __post_init__(self):
+        pass
+        #@gains
+
+
+class C(Controller):
+    name = "fuzzed"
+    Gains = G
+
+    def __init__(self, context, gains=None):
+        super().__init__(context, gains)
+        #@init
+
+    def compute(self, state, t, task):
+        return state.G
+
+
+class Hold(Constraint):
+    def __init__(self, robot):
+        self.m, self.n = robot.n, robot.n
+        #@constraint
+
+    def evaluate(self, state, t):
+        #@evaluate
+        return ConstraintTerms(np.eye(self.n), np.zeros(self.n), np.zeros(self.n))
+
+    def joint_reference(self, t):
+        return None
+
+
+def factory(robot):
+    #@factory
+    return Hold(robot)
+"""
+PLACES = ["module", "gains", "init", "constraint", "evaluate", "factory"]
+FAULTS = st.one_of(
+    st.sampled_from(["ValueError", "TypeError", "KeyError", "RuntimeError", "ZeroDivisionError",
+                     "AttributeError", "ImportError", "ModuleNotFoundError", "NotImplementedError",
+                     "RecursionError", "MemoryError", "OSError", "AssertionError", "Exception",
+                     "StopIteration", "GeneratorExit", "InvalidParameterError", "ScenarioError",
+                     "SystemExit"]).map(lambda e: f"raise {e}('fuzzed')"),
+    st.sampled_from(["1 / 0", "{}['k']", "import fuzz_not_installed_anywhere", "sys.exit(3)",
+                     "sys.exit()", "np.zeros(3)[7]", "None.x", "int('x')", "def f(:",
+                     "return 42", "return None", "del self.m", "self.n = 2.5", "x = (",
+                     "raise", "assert False, 'fuzzed'", "class E(BaseException): pass\n"
+                     "        raise E()"]),
+)  # fmt: skip
+_MODULE_COUNT = iter(range(10**9))
+
+
+@st.composite
+def user_modules(draw) -> tuple[str, str]:
+    """(the module's source, the place of its fault)."""
+    place = draw(st.sampled_from(PLACES))
+    fault = draw(FAULTS)
+    indent = "" if place == "module" else "        "
+    source = USER_MODULE.replace(f"#@{place}", fault.replace("\n        ", "\n" + indent))
+    if draw(st.integers(0, 5)) == 0:  # cut short anywhere
+        source = source[: draw(st.integers(0, len(source)))]
+    return source, place
+
+
+@pytest.mark.filterwarnings("ignore")
+@settings(max_examples=80, **SETTINGS)
+@given(module=user_modules())
+def test_random_failing_user_modules_exit_0_1_or_2_without_a_traceback(module, tmp_path_factory,
+                                                                       in_tmp):  # fmt: skip
+    source, place = module
+    folder = tmp_path_factory.mktemp("mods")
+    name = f"fuzzed_user_{next(_MODULE_COUNT)}"  # a module once imported stays imported
+    (folder / f"{name}.py").write_text(source)
+    controller = ["--controller", f"{name}:C"]
+    if place in ("constraint", "evaluate", "factory"):
+        controller = ["--task", "custom", "--constraint", f"{name}:factory", "--controller",
+                      "uk-arc"]  # fmt: skip
+    out = folder / "out"
+    sys.path.insert(0, str(folder))
+    try:
+        code, err = _run(["--robot", "joint_module", *TAIL, *controller, "--out", str(out),
+                          "--duration", "0.05"])  # fmt: skip
+    finally:
+        sys.path.remove(str(folder))
+    _check(code, err, out)
+    if code == 2:
+        line = next(ln for ln in err.splitlines() if "error:" in ln)
+        assert name in line, line  # the error names the user's module

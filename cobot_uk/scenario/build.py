@@ -278,7 +278,7 @@ def build_simulation(
                 raise ScenarioError(
                     f"{own}: its factory returned {got}, not a cobot_uk.constraints.Constraint"
                 )
-        with user_code(own, f"reading {type(constraint).__name__}'s m, n, frames and "
+        with _checking(own, f"reading {type(constraint).__name__}'s m, n, frames and "
                        "joint_reference(0.0)"):  # fmt: skip
             task, measurement = _own_constraint(constraint, robot, controller)
             ref = task.joint_reference(0.0)
@@ -303,7 +303,7 @@ def build_simulation(
     check_holding_torque(plant, robot, actuator.torque_limit, q0, plant_spec.payload_kg)
     state0 = model.update(q0, np.zeros(robot.n))
     checking = (  # a task of the user's: its code failing is named so
-        user_code(own, f"{type(task).__name__}.evaluate(state, 0.0)")
+        _checking(own, f"{type(task).__name__}.evaluate(state, 0.0)")
         if constraint is not None
         else contextlib.nullcontext()
     )
@@ -340,6 +340,20 @@ def build_simulation(
         max_task_error=sim.max_task_error_mm / 1000.0,  # an end-effector task's position
         max_log_bytes=sim.max_log_gb * 1e9,
     )
+
+
+@contextlib.contextmanager
+def _checking(own: str, doing: str):
+    """A user's constraint checked: its code failing is named with its line
+    (:func:`~cobot_uk.imports.user_code`), and the library's own finding (a shape, ``m``,
+    ``n``) is named by the import path that gave the constraint, where one did."""
+    try:
+        with user_code(own, doing):
+            yield
+    except InvalidParameterError as exc:
+        if own == "task" or str(exc).startswith(own):
+            raise
+        raise InvalidParameterError(f"{own}: {exc}") from exc
 
 
 def _short(obj) -> str:
