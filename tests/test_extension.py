@@ -707,6 +707,14 @@ class EvaluateFails(NoEvaluate):
         return ConstraintTerms(np.ones((1, self.n)), np.zeros(1), {}["rows"])
 
 
+class BadReference(NoEvaluate):
+    def evaluate(self, state, t):
+        return ConstraintTerms(np.ones((1, self.n)), np.zeros(1), np.zeros(1))
+
+    def joint_reference(self, t):
+        return "home"
+
+
 class WrongN(EvaluateFails):
     def __init__(self, robot):
         self.m, self.n = 1, robot.n + 1
@@ -852,6 +860,9 @@ def test_a_users_gains_check_failing_names_the_gains_table_and_its_line(tmp_path
         ("factory_fails", {"gian": 2.0}, r"got an unexpected keyword argument 'gian' \(task\."
                                          r"constraint_options: \['gian'\]\)"),
         ("WrongN", {}, r": constraint WrongN acts on n = 2 joints, the robot has 1$"),
+        ("BadReference", {}, r": constraint BadReference: joint_reference\(0\.0\) must return "
+                             r"None \(no joint reference\) or a TrajectoryPoint whose q holds 1 "
+                             r"finite joint positions, got 'home'$"),
         ("returns_a_number", {}, r"its factory returned int 42, not a cobot_uk\.constraints\."
                                  r"Constraint$"),
         ("exits", {}, r"raised SystemExit: exit status 3 \({f}, line {n}, in exits\)$"),
@@ -859,8 +870,7 @@ def test_a_users_gains_check_failing_names_the_gains_table_and_its_line(tmp_path
                               r"\({f}, line {n}, in unknown_robot\)$"),
     ],
     ids=["abstract", "evaluate-raises", "factory-raises", "wrong-option", "wrong-n",
-         "returns-a-number",
-         "exits", "raises-the-librarys-error"],
+         "bad-reference", "returns-a-number", "exits", "raises-the-librarys-error"],
 )  # fmt: skip
 def test_a_custom_constraint_that_fails_at_build_is_named_with_its_line(name, options, expected,
                                                                         tmp_path, monkeypatch,

@@ -1034,6 +1034,18 @@ def test_the_report_gives_peaks_against_the_limits_and_scales_with_time(logged_s
     assert two.joints[1].torque < one.joints[1].torque < 4 * two.joints[1].torque
 
 
+def test_the_report_of_a_huge_time_scale_is_sampled_in_the_files_time(logged_scenario):
+    # 4 s played 1e9 times slower: sampled every 2 ms of the run it would be 2e12 points
+    robot = resolve_robot(logged_scenario)
+    one = reference_report(logged_scenario, robot)
+    task = replace(logged_scenario.task, time_scale=1e9, duration_s=0.05, hold_last=False)
+    slow = reference_report(replace(logged_scenario, task=task), robot)
+    assert slow.duration_s == pytest.approx(1e9 * one.duration_s)
+    for a, b in zip(one.joints, slow.joints, strict=True):
+        assert b.speed == pytest.approx(a.speed / 1e9, rel=1e-6)
+        assert b.acceleration == pytest.approx(a.acceleration / 1e18, rel=1e-6)
+
+
 def test_a_run_from_a_file_on_the_command_line(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     t, q, qd = logged(duration=2.0)

@@ -281,10 +281,10 @@ def build_simulation(
         with _checking(own, f"reading {type(constraint).__name__}'s m, n, frames and "
                        "joint_reference(0.0)"):  # fmt: skip
             task, measurement = _own_constraint(constraint, robot, controller)
-            ref = task.joint_reference(0.0)
+            start = _reference_start(task, robot.n)
         offset = _per_joint_deg("task.initial_offset_deg", scenario.task.initial_offset_deg,
                                 robot.n)  # fmt: skip
-        q0 = (robot.home if ref is None else np.asarray(ref.q, dtype=float)) + offset
+        q0 = (robot.home if start is None else start) + offset
         check_within_limits(robot, q0, "initial (home or the reference at t=0, + offset)")
     elif scenario.task.task_space:
         task, q0, measurement = _end_effector_task(scenario, robot, controller, kappa)
@@ -340,6 +340,26 @@ def build_simulation(
         max_task_error=sim.max_task_error_mm / 1000.0,  # an end-effector task's position
         max_log_bytes=sim.max_log_gb * 1e9,
     )
+
+
+def _reference_start(task: Constraint, n: int) -> np.ndarray | None:
+    """The joint positions (n,) of a user's constraint's joint reference at t = 0, or None
+    where it has none; anything else it returns is refused, saying what was expected."""
+    ref = task.joint_reference(0.0)
+    if ref is None:
+        return None
+    q = getattr(ref, "q", None)
+    try:
+        q = np.asarray(q, dtype=float)
+    except (TypeError, ValueError):
+        q = None
+    if q is None or q.shape != (n,) or not np.all(np.isfinite(q)):
+        raise InvalidParameterError(
+            f"constraint {type(task).__name__}: joint_reference(0.0) must return None (no joint "
+            f"reference) or a TrajectoryPoint whose q holds {n} finite joint positions, got "
+            f"{_short(ref) or type(ref).__name__}"
+        )
+    return q
 
 
 @contextlib.contextmanager

@@ -373,10 +373,12 @@ def reference_report(
         if isinstance(traj, RecordedTrajectory)
         else ((traj.samples[0].shape[0] - 1) * traj.dt)
     )
-    times = np.linspace(0.0, duration, max(2, math.ceil(duration / CHECK_STEP_S) + 1))
-    if isinstance(traj, RecordedTrajectory):
+    if isinstance(traj, RecordedTrajectory):  # every CHECK_STEP_S of the file's own time,
+        span = traj.span  # whatever the time scale (1e9 would be 10^12 points of the run's)
+        times = np.linspace(0.0, span, max(2, math.ceil(span / CHECK_STEP_S) + 1)) * traj.time_scale
         q, qd, qdd = evaluate_piecewise(traj.spline, times, traj.time_scale)
-    else:
+    else:  # the inverse kinematics' samples: as many as the run's steps
+        times = np.linspace(0.0, duration, max(2, math.ceil(duration / CHECK_STEP_S) + 1))
         q, qd, qdd = traj.sample(times)
     _, model_modules = module_data(scenario, robot)
     armature = np.array([m.reflected_inertia for m in model_modules])
