@@ -289,14 +289,18 @@ def user_error(what: str, exc: BaseException, doing: str) -> ScenarioError:
         where = f"{frame.filename}, line {frame.lineno}, in {frame.name}" if frame else None
         message = str(exc) if not isinstance(exc, SystemExit) else f"exit status {exc.code}"
     text = f"{name}: {_one_line(message)}" if message else name
-    return ScenarioError(f"{what}: {doing} raised {text}" + (f" ({where})" if where else ""))
+    error = ScenarioError(f"{what}: {doing} raised {text}" + (f" ({where})" if where else ""))
+    error.users_code = True  # named already: an enclosing user_code leaves it as it is
+    return error
 
 
 def _users(exc: BaseException) -> bool:
     """``exc`` is the user's code failing: any exception (``sys.exit()``, a BaseException of
-    the user's own) but Ctrl-C and one of the package's own errors raised by the library alone
-    (its check of what the user gave: no frame of the user's code in its traceback)."""
-    if isinstance(exc, KeyboardInterrupt):
+    the user's own) but Ctrl-C, an error :func:`user_error` made already (a user's gains
+    failing within the user's ``__init__``: named once, innermost) and one of the package's
+    own errors raised by the library alone (its check of what the user gave: no frame of the
+    user's code in its traceback)."""
+    if isinstance(exc, KeyboardInterrupt) or getattr(exc, "users_code", False):
         return False
     if isinstance(exc, CobotUKError):
         return _user_frame(exc) is not None

@@ -842,6 +842,11 @@ def test_a_users_gains_check_failing_names_the_gains_table_and_its_line(tmp_path
                        rf"ValueError: kp must be >= 0, got -1\.0 \({path}, line {line}, in "
                        r"__post_init__\)"):  # fmt: skip
         _scenario(JOINT, controllers={"usergains:Good": {"kp": -1.0}})
+    # the gains built by the library within the user's own __init__: named once, innermost
+    with pytest.raises(ScenarioError, match=rf"^controllers\.good: G\(\*\*gains\) raised "
+                       rf"ValueError: kp must be >= 0, got -1\.0 \({path}, line {line}, in "
+                       r"__post_init__\)$"):  # fmt: skip
+        build_simulation(_scenario(JOINT), "usergains:Good", gains={"kp": -1.0})
     sim = build_simulation(_scenario(JOINT, controllers={"usergains:Good": {"kp": 2.0}}),
                            "usergains:Good")  # fmt: skip
     assert sim.controller.gains.kp == 2.0  # a good one is built
