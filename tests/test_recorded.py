@@ -328,7 +328,8 @@ def test_csv_npz_and_parquet_give_the_same_samples(tmp_path):
     np.savez(tmp_path / "b.npz", **cols)
     np.savez(tmp_path / "c.npz", time=t, q=q, qdot=qd, joints=np.array(JOINTS))
     np.savez(tmp_path / "d.npz", time=t, q=q, qdot=qd)  # columns in the arm's order
-    others = ["b.npz", "c.npz", "d.npz"]
+    np.savez(tmp_path / "f.npz", time=t, q=q, qdot=qd, joints=np.array(JOINTS, dtype="S"))
+    others = ["b.npz", "c.npz", "d.npz", "f.npz"]  # f: the names as bytes (h5py, MATLAB)
     if _has_pyarrow():
         import pyarrow as pa
         import pyarrow.parquet as pq

@@ -12,7 +12,11 @@ A file holds a ``time`` column [s] and named columns of samples, one row per sam
 - Parquet (``.parquet``): a table of the same columns as the CSV; reading it needs pyarrow.
 
 Every error is a :class:`ReferenceFileError` naming the file, the column and the first
-offending row (rows count the samples from 1; a CSV's also give the line).
+offending row (rows count the samples from 1; a CSV's also give the line), the file's path and
+the column each said once. An ``.npz`` is read as the zip of ``.npy`` arrays it is, never as a
+pickle; a CSV is parsed row by row into one array of floats, its header checked in linear time
+(200 000 columns at once); a file holding more than :data:`MAX_FILE_BYTES` of data is refused
+before it is read (it is read whole into memory).
 """
 
 from __future__ import annotations
@@ -314,7 +318,8 @@ def _npz(path: str) -> Table:
                 raise ReferenceFileError(
                     path, f"must be the {width} joints' names (strings, 1-D), got "
                     f"{names.dtype} of shape {names.shape}", "joints")  # fmt: skip
-            labels = [str(x) for x in names]
+            labels = [x.decode("utf-8", "replace") if isinstance(x, bytes) else str(x)
+                      for x in names.tolist()]  # fmt: skip
             if len(labels) != width:
                 raise ReferenceFileError(
                     path, f"names {len(labels)} joints where 'q' has {width} columns", "joints"
