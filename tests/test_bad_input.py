@@ -94,6 +94,94 @@ def _bad_modules_files(case_dir: Path) -> None:
     (case_dir / "a_folder.toml").mkdir()
 
 
+# a user's modules that fail where they are imported or built, one per case (a module once
+# imported stays imported); written beside the case's folder, on the Python path
+USER_MODULES = {
+    "bad_syntax": "x = 1\ndef f(:\n    pass\n",
+    "bad_raises": "VALUE = 1\nraise RuntimeError('no licence server')\n",
+    "bad_scenario_raises": "raise RuntimeError('no licence server')\n",
+    "bad_imports": "import os\nimport bad_not_installed_anywhere\n",
+    "bad_controllers": (
+        "from dataclasses import dataclass\n"
+        "from cobot_uk.controllers import Controller, Gains\n"
+        "@dataclass(frozen=True)\n"
+        "class G(Gains):\n"
+        "    kp: float = 1.0\n"
+        "    def __post_init__(self):\n"
+        "        if self.kp < 0:\n"
+        "            raise ValueError('kp < 0')\n"
+        "class Abstract(Controller):\n"
+        "    name, Gains = 'abstract', G\n"
+        "class Fails(Abstract):\n"
+        "    def __init__(self, context, gains=None):\n"
+        "        raise ValueError('no torque table')\n"
+        "    def compute(self, state, t, task):\n"
+        "        return state.G\n"
+    ),
+    "bad_constraints": (
+        "from cobot_uk.constraints.base import Constraint\n"
+        "class EvaluateFails(Constraint):\n"
+        "    def __init__(self, robot):\n"
+        "        self.m, self.n = 1, robot.n\n"
+        "    def evaluate(self, state, t):\n"
+        "        return 1 / 0\n"
+        "def factory_fails(robot):\n"
+        "    raise ValueError('no such tool')\n"
+        "def returns_none(robot):\n"
+        "    pass\n"
+    ),
+}
+
+
+def _user_modules(case_dir: Path) -> Path:
+    folder = case_dir.parent / "modules"
+    folder.mkdir(exist_ok=True)
+    for name, text in USER_MODULES.items():
+        (folder / f"{name}.py").write_text(text)
+    return folder
+
+
+def _reference_files(case_dir: Path) -> None:
+    """Bad recorded references of every kind (issue 19, items 5 to 7), beside good ones."""
+    import numpy as np
+
+    from cobot_uk.robots import load_robot
+
+    panda = load_robot("panda")
+    t = np.arange(40) * 0.01  # 100 Hz
+    q = panda.home + 0.05 * np.sin(np.outer(t, np.arange(1, 8)))
+    cols = {"time": t, **{j: q[:, k] for k, j in enumerate(panda.joint_names)}}
+    text = (
+        ",".join(cols)
+        + "\n"
+        + "".join(",".join(f"{c[k]:.6f}" for c in cols.values()) + "\n" for k in range(len(t)))
+    )
+    (case_dir / "good.csv").write_text(text)
+    np.savez(case_dir / "two_lengths.npz", **{**cols, "panda_joint3": q[:-1, 2]})
+    np.save(case_dir / "renamed.npy", q)
+    (case_dir / "renamed.npy").rename(case_dir / "renamed.npz")
+    np.savez(case_dir / "good.npz", **cols)
+    (case_dir / "truncated.npz").write_bytes((case_dir / "good.npz").read_bytes()[:900])
+    np.savez(case_dir / "pickle.npz", **{**cols, "panda_joint1": np.array([{}] * 40, object)})
+    (case_dir / "zero.npz").write_bytes(b"")
+    (case_dir / "latin1.csv").write_bytes(text.replace("panda_joint7", "gelenk_\xfc7").encode(
+        "latin-1"))  # fmt: skip
+    row = ",".join(["1"] * 200_007) + "\n"  # 200 000 columns more than the arm's
+    header = ",".join([*cols, *(f"s{k}" for k in range(200_000))])
+    (case_dir / "wide.csv").write_text(
+        header + "\n" + "".join(f"{k / 100},{row}" for k in range(8))
+    )
+    (case_dir / "nan.csv").write_text(text.replace("\n0.100000,", "\nnan,", 1))
+    (case_dir / "a_folder.csv").mkdir()
+
+
+REFERENCE = ["--task", "file", *FAST, "--reference"]
+
+
+CUSTOM = ["--robot", "joint_module", "--task", "custom", "--no-plots", "--no-animation",
+          "--duration", "0.2", "--controller", "uk-arc", "--constraint"]  # fmt: skip
+
+
 def _modules_file_scenario(name: str) -> str:
     return (
         f'[robot]\nname = "panda"\noptions = {{modules_file = "{{dir}}/{name}"}}\n\n'
@@ -587,6 +675,167 @@ CASES = [
         ("{scenario}", "joint module", "'nope'"),
         '[robot]\nname = "joint_module"\noptions = {module = "nope"}\n[task]\nduration_s = 0.2\n',
     ),
+    # ---- a user's code that fails where it is imported or built (issue 19, item 4) --------
+    Case(
+        "import-path-syntax-error",
+        [*JM, "--controller", "bad_syntax:C"],
+        ("controller 'bad_syntax:C'", "SyntaxError", "bad_syntax.py, line 2"),
+        setup=_user_modules,
+    ),
+    Case(
+        "import-path-raises-at-import",
+        [*JM, "--controller", "bad_raises:C"],
+        ("controller 'bad_raises:C'", "RuntimeError: no licence server", "bad_raises.py, line 2"),
+        setup=_user_modules,
+    ),
+    Case(
+        "import-path-its-import-fails",
+        [*JM, "--controller", "bad_imports:C"],
+        (
+            "controller 'bad_imports:C'",
+            "No module named 'bad_not_installed_anywhere'",
+            "bad_imports.py, line 2",
+        ),
+        setup=_user_modules,
+    ),
+    Case(
+        "import-path-abstract-controller",
+        [*JM, "--controller", "bad_controllers:Abstract"],
+        ("controller 'bad_controllers:Abstract'", "does not define compute"),
+        setup=_user_modules,
+    ),
+    Case(
+        "import-path-init-raises",
+        [*JM, "--controller", "bad_controllers:Fails"],
+        (
+            "controller 'bad_controllers:Fails'",
+            "ValueError: no torque table",
+            "bad_controllers.py, line 13, in __init__",
+        ),
+        setup=_user_modules,
+    ),
+    Case(
+        "import-path-gains-check-raises",
+        _file("--controller", "bad_controllers:Fails"),
+        (
+            "{scenario}",
+            "controllers.bad_controllers:Fails",
+            "ValueError: kp < 0",
+            "bad_controllers.py, line 8, in __post_init__",
+        ),
+        GOOD_FILE + '[controllers."bad_controllers:Fails"]\nkp = -1.0\n',
+        setup=_user_modules,
+    ),
+    Case(
+        "import-path-constraint-factory-raises",
+        [*CUSTOM, "bad_constraints:factory_fails"],
+        (
+            "task.constraint 'bad_constraints:factory_fails'",
+            "ValueError: no such tool",
+            "bad_constraints.py, line 8, in factory_fails",
+        ),
+        setup=_user_modules,
+    ),
+    Case(
+        "import-path-constraint-returns-none",
+        [*CUSTOM, "bad_constraints:returns_none"],
+        (
+            "task.constraint 'bad_constraints:returns_none'",
+            "returned NoneType",
+            "not a cobot_uk.constraints.Constraint",
+        ),
+        setup=_user_modules,
+    ),
+    Case(
+        "import-path-constraint-evaluate-raises",
+        [*CUSTOM, "bad_constraints:EvaluateFails"],
+        (
+            "EvaluateFails.evaluate(state, 0.0) raised ZeroDivisionError",
+            "bad_constraints.py, line 6, in evaluate",
+        ),
+        setup=_user_modules,
+    ),
+    Case(
+        "import-path-scenario-constraint-raises-at-import",
+        _file(),
+        (
+            "{scenario}",
+            "task.constraint 'bad_scenario_raises:f'",
+            "RuntimeError: no licence",
+            "bad_scenario_raises.py, line 1",
+        ),
+        '[robot]\nname = "joint_module"\n[task]\nkind = "custom"\nduration_s = 0.2\n'
+        'constraint = "bad_scenario_raises:f"\n',
+        setup=_user_modules,
+    ),
+    # ---- bad recorded references (issue 19, items 5 to 7) ---------------------------------
+    Case(
+        "reference-npz-two-lengths",
+        [*REFERENCE, "{dir}/two_lengths.npz"],
+        ("{dir}/two_lengths.npz", "'panda_joint3'", "has 39 samples where 'time' has 40"),
+        setup=_reference_files,
+    ),
+    Case(
+        "reference-npy-renamed",
+        [*REFERENCE, "{dir}/renamed.npz"],
+        ("{dir}/renamed.npz", "is a .npy file"),
+        setup=_reference_files,
+    ),
+    Case(
+        "reference-npz-truncated",
+        [*REFERENCE, "{dir}/truncated.npz"],
+        ("{dir}/truncated.npz", "the zip is damaged or cut short"),
+        setup=_reference_files,
+    ),
+    Case(
+        "reference-npz-pickle",
+        [*REFERENCE, "{dir}/pickle.npz"],
+        ("{dir}/pickle.npz", "'panda_joint1'", "holds Python objects"),
+        setup=_reference_files,
+    ),
+    Case(
+        "reference-npz-zero-length",
+        [*REFERENCE, "{dir}/zero.npz"],
+        ("{dir}/zero.npz", "the file is empty"),
+        setup=_reference_files,
+    ),
+    Case(
+        "reference-csv-latin1",
+        [*REFERENCE, "{dir}/latin1.csv"],
+        ("{dir}/latin1.csv", "not UTF-8 text", "(line 1) is 0xfc"),
+        setup=_reference_files,
+    ),
+    Case(
+        "reference-csv-200k-columns",
+        [*REFERENCE, "{dir}/wide.csv"],
+        ("{dir}/wide.csv", "'s0'", "unknown column", "199999 more"),
+        setup=_reference_files,
+    ),
+    Case(
+        "reference-csv-nan-time",
+        [*REFERENCE, "{dir}/nan.csv"],
+        ("{dir}/nan.csv", "'time'", "row 11 (line 12)", "nan is not a finite time"),
+        setup=_reference_files,
+    ),
+    Case(
+        "reference-a-folder",
+        [*REFERENCE, "{dir}/a_folder.csv"],
+        ("{dir}/a_folder.csv", "is a directory"),
+        setup=_reference_files,
+    ),
+    Case(
+        "reference-cutoff-above-nyquist",
+        [*REFERENCE, "{dir}/good.csv", "--cutoff", "1e9"],
+        ("{dir}/good.csv", "--cutoff", "Nyquist frequency 50 Hz", "rate is 100 Hz"),
+        setup=_reference_files,
+    ),
+    Case(
+        "scenario-cutoff-above-nyquist",
+        _file(),
+        ("{scenario}", "{dir}/good.csv", "task.cutoff_hz", "= 1e+06 Hz", "Nyquist frequency 50 Hz"),
+        '[robot]\nname = "panda"\n[task]\nkind = "file"\nreference = "good.csv"\ncutoff_hz = 1e6\n',
+        setup=_reference_files,
+    ),
     # ---- flags contradicting a file -------------------------------------------------------
     Case("scenario-and-robot-flag", _file("--robot", "panda"), ("--robot", "panda")),
     Case("scenario-and-task-flag", _file("--task", "step"), ("--task", "step")),
@@ -619,7 +868,10 @@ def test_bad_input_exits_2_with_one_error_and_writes_nothing(case, tmp_path, mon
         else:
             path.write_text(_fill(case.scenario, case_dir))
     if case.setup is not None:
-        case.setup(case_dir)
+        modules = case.setup(case_dir)
+        if modules is not None:  # a folder of the user's modules, beside the case's own
+            monkeypatch.syspath_prepend(str(modules))
+            monkeypatch.setattr("sys.dont_write_bytecode", True)
     argv = [_fill(a, case_dir) for a in case.argv]
     if "--out" not in argv:
         argv += ["--out", str(case_dir / "out")]
