@@ -338,3 +338,25 @@ def test_fixed_joints_flag_errors_exit_2_before_any_output(args, message, tmp_pa
     err = capsys.readouterr().err
     assert message in err and err.count("error:") == 1
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("out", "message"),
+    [("full", "the folder is not empty; choose another, or add --overwrite"),
+     ("", "--out: the folder name is empty"),
+     ("a_file", "exists and is not a folder")],
+    ids=["not-empty", "empty-name", "a-file"],
+)  # fmt: skip
+def test_a_bad_out_is_refused_before_the_setup_is_printed(out, message, tmp_path, monkeypatch,
+                                                          capsys):  # fmt: skip
+    """--out is checked before the arm is built and its set-up printed: nothing on stdout."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "old.txt").write_text("kept")
+    (tmp_path / "a_file").write_text("kept")
+    args = ["--robot", PANDA_URL, "--controller", "pid", "--duration", "0.05", "--out", out]
+    assert main(args) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""  # no set-up, no report: the error comes first
+    assert message in captured.err and captured.err.count("error:") == 1
+    assert (tmp_path / "full" / "old.txt").read_text() == "kept"

@@ -792,6 +792,11 @@ def main(argv: list[str] | None = None) -> int:
     resolved = resolve(args)
     scenario = resolved.scenario
     names = controller_names(args, scenario, resolved.controllers)
+    # --out is checked (not made) now, before the builds and the set-up printed: an empty name,
+    # a file, a folder not empty without --overwrite (checked again when it is made)
+    target = args.out if args.out is not None else fresh_folder(
+        Path("runs"), f"{safe_name(scenario.robot.name)}-{scenario.task.kind}")  # fmt: skip
+    folder = OutputFolder(target, overwrite=args.overwrite)
     source = str(args.scenario) if args.scenario is not None else f"scenario {scenario.name!r}"
     try:  # errors found only now still name the file they come from
         robot = resolve_robot(scenario)
@@ -819,11 +824,6 @@ def main(argv: list[str] | None = None) -> int:
     print("\n".join(setup.lines()), flush=True)
     if report is not None:
         print(format_report(report), flush=True)
-    if args.out is not None and not args.out.strip():
-        raise ScenarioError("--out: the folder name is empty")
-    out = Path(args.out) if args.out is not None else fresh_folder(
-        Path("runs"), f"{safe_name(scenario.robot.name)}-{scenario.task.kind}")  # fmt: skip
-    folder = OutputFolder(out, overwrite=args.overwrite)
     try:
         with ExitStack() as stack:
             live = None
