@@ -189,6 +189,38 @@ def test_set_works_on_a_urdf_arm(tmp_path):
     assert scenario.robot.urdf == str(tmp_path / "arm.urdf")
 
 
+@pytest.mark.parametrize(
+    "sets",
+    [["--set", "robot.urdf=arm.urdf"], ["--set", 'robot={ urdf = "arm.urdf" }'],
+     ["--scenario", "jm.toml", "--set", "robot.urdf=arm.urdf"]],
+    ids=["shipped-panda", "robot-table", "scenario-file"],
+)  # fmt: skip
+def test_a_urdf_set_on_a_registered_robots_scenario_is_refused(sets, tmp_path, monkeypatch,
+                                                               capsys):  # fmt: skip
+    """Not an arm of one's own run as 'panda' with the Panda's gains and task."""
+    from tests.conftest import three_link_urdf
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "arm.urdf").write_text(three_link_urdf())
+    (tmp_path / "jm.toml").write_text('[robot]\nname = "joint_module"\n[task]\nkind = "sine"\n')
+    code, lines, made = _run([*sets, "--out", "o"], tmp_path, capsys)
+    assert code == 2 and not made
+    name = "joint_module" if "jm.toml" in sets else "panda"
+    assert f"is the scenario of the registered robot {name!r}" in lines[0], lines
+    assert lines[0].startswith("error: --set robot") and "--robot PATH.urdf" in lines[0]
+
+
+def test_a_urdf_set_on_a_urdf_arms_scenario_replaces_its_arm(tmp_path, monkeypatch):
+    from tests.conftest import three_link_urdf
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "arm.urdf").write_text(three_link_urdf())
+    scenario, _ = _resolve(["--scenario", str(ROOT / "scenarios" / "xarm7_sine.toml"), "--set",
+                            "robot.urdf=arm.urdf", "--set", "robot.modules=auto",
+                            "--set", "robot.home=[0, 0, 0]"])  # fmt: skip
+    assert scenario.robot.urdf == "arm.urdf" and scenario.robot.name == "arm"
+
+
 def test_a_gain_set_adds_its_controller_and_keeps_the_others(tmp_path):
     text = '[robot]\nname = "joint_module"\n[task]\nkind = "sine"\n'
     (tmp_path / "bare.toml").write_text(text)  # no [controllers.NAME] table: the six defaults

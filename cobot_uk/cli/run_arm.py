@@ -405,7 +405,9 @@ def resolve(args: argparse.Namespace) -> Resolved:
     data, where = _raw_scenario(args)
     tables = data.get("controllers")
     file_has_controllers = isinstance(tables, dict) and bool(tables)
+    robot_before = data.get("robot")
     data = apply_overrides(data, overrides)
+    _refuse_urdf_on_a_registered_robot(robot_before, data.get("robot"), overrides, where)
     data = _raw_recorded_flags(args, data)
     scenario = _parse(data, where, overrides, args)
     if args.scenario is not None:
@@ -434,6 +436,22 @@ def resolve(args: argparse.Namespace) -> Resolved:
     else:  # the six defaults, and any controller a --set gives gains to
         default = tuple(dict.fromkeys([*DEFAULT_CONTROLLERS.split(","), *scenario.controllers]))
     return Resolved(scenario, default)
+
+
+def _refuse_urdf_on_a_registered_robot(before, after, overrides: list, where: str) -> None:
+    """A --set of robot.urdf on a registered robot's scenario would run that URDF under the
+    registered robot's name, with its gains and task: refused, naming the way that fits."""
+    had = isinstance(before, dict) and "urdf" in before
+    if had or not (isinstance(after, dict) and "urdf" in after):
+        return
+    name = before.get("name", "joint_module") if isinstance(before, dict) else "joint_module"
+    key = next(o.key for o in overrides if o.within(("robot", "urdf")))
+    raise ScenarioError(
+        f"--set {key}: {where} is the scenario of the registered robot {name!r}, whose name, "
+        "gains and task a URDF set into it would run under; run an arm of your own with "
+        "--robot PATH.urdf (the tasks of scenarios/urdf/), or with a --scenario file whose "
+        "[robot] table gives urdf"
+    )
 
 
 def _raw_scenario(args: argparse.Namespace) -> tuple[dict, str]:
