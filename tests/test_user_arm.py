@@ -4,6 +4,7 @@ module catalogue a ``modules_file`` extends, COLLADA-only meshes, and the set-up
 import json
 import re
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,9 +17,10 @@ from cobot_uk.robots.arms import robots_dir
 from cobot_uk.robots.custom import urdf_robot
 from cobot_uk.scenario import build_simulation, scenario_from_mapping
 from cobot_uk.scenario.build import resolve_robot, with_fixed_joints
-from cobot_uk.scenario.setup import QUATERNION_ORDER, run_setup
+from cobot_uk.scenario.setup import QUATERNION_ORDER, frame_pose, run_setup
 from cobot_uk.simulation.plant import build_mujoco
 
+ROOT = Path(__file__).resolve().parents[1]
 PANDA_URL = "package://example-robot-data/robots/panda_description/urdf/panda.urdf"
 PANDA_PATH = robots_dir() / "panda_description/urdf/panda.urdf"
 XARM_URL = "package://example-robot-data/robots/xarm_description/urdf/xarm7.urdf"
@@ -266,6 +268,24 @@ def test_the_setup_states_the_tracked_frame_and_its_start_pose():
     assert line.startswith("  tracked frame 'panda_link7' at the start: position (")
     assert f"quaternion ({QUATERNION_ORDER})" in line and "roll-pitch-yaw (" in line
     assert setup.document()["frame"]["quaternion_order"] == "w, x, y, z"
+
+
+def test_the_setup_states_a_constraints_own_frame_not_the_end_effectors(monkeypatch):
+    """A constraint of one's own on another frame (the elbow's panda_link4): that frame is the
+    one stated as tracked, with its pose, not the arm's end-effector frame."""
+    monkeypatch.syspath_prepend(str(ROOT / "examples"))
+    from custom_constraint import HeightSine
+
+    sc = _scenario({"name": "panda"}, {"kind": "custom", "constraint": "custom_constraint:height"})
+    robot = resolve_robot(sc)
+    row = HeightSine("panda_link4", robot.n, 0.3, amplitude=0.01)
+    sim = build_simulation(sc, "uk-arc", robot=robot, task=row)
+    setup = run_setup(robot, sim)
+    assert robot.ee_frame != "panda_link4"  # the premise
+    assert setup.frame.name == "panda_link4" and setup.frame.tracked
+    elbow = frame_pose(robot, "panda_link4", sim.q0)
+    assert setup.frame.position_m == elbow.position_m
+    assert "  tracked frame 'panda_link4' at the start" in "\n".join(setup.lines())
 
 
 def test_a_joint_tasks_setup_gives_the_end_effector_frame_untracked():
