@@ -127,3 +127,14 @@ def test_nominal_friction_kind_and_smoothing_reach_the_model():
     assert fr.f_c[0] == 0.0 and fr.f_v[0] > 0.0 and fr.smoothing[0] == 0.02
     default = build_simulation(scenario_from_mapping({}), "ctc").model.friction
     assert default.f_c[0] > 0.0 and default.smoothing[0] == pytest.approx(1e-3)
+
+
+@pytest.mark.parametrize("spread", [0.0, -0.0])
+def test_a_mass_spread_of_zero_either_sign_leaves_every_link_as_scaled(spread):
+    """-0.0 passes the check (>= 0) and was a traceback in the draw, numpy's U(0, -0)."""
+    from cobot_uk.scenario.build import link_mass_scales, resolve_robot
+
+    sc = scenario_from_mapping({"robot": {"name": "panda"},
+                                "plant": {"mass_spread": spread, "mass_scale": 1.1}})  # fmt: skip
+    scales = link_mass_scales(sc, resolve_robot(sc))
+    assert scales and all(s == 1.1 for s in scales.values())

@@ -193,7 +193,8 @@ def link_mass_scales(scenario: Scenario, robot: RobotDescription) -> dict[str, f
     plant = scenario.plant
     rng = plant_streams(plant.seed)["links"]
     links = urdf_tools.inertial_links(robot.urdf)
-    draws = rng.uniform(-plant.mass_spread, plant.mass_spread, len(links))
+    spread = abs(plant.mass_spread)  # a spread of -0.0 (>= 0, as checked) is none: U(0, -0) fails
+    draws = rng.uniform(-spread, spread, len(links))
     return {link: plant.mass_scale * (1.0 + d) for link, d in zip(links, draws, strict=True)}
 
 
