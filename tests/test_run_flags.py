@@ -145,6 +145,8 @@ def test_a_set_that_is_not_key_value_is_an_argument_error(text, expected, capsys
          "--duration and --set task both set task.duration_s"),
         (["--seed", "1", "--set", "plant.seed=2"], "--seed and --set plant.seed both set"),
         (["--task", "step", "--set", "task.kind=sine"], "--task and --set task.kind both set"),
+        (["--fixed-joints", "none", "--set", "robot.fixed_joints=[]"],
+         "--fixed-joints and --set robot.fixed_joints both set robot.fixed_joints"),
     ],
 )  # fmt: skip
 def test_a_flag_and_a_set_of_the_same_key_are_refused(argv, expected, tmp_path, capsys):
