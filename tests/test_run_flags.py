@@ -71,7 +71,8 @@ def test_the_help_documents_controller_only(capsys):
 # ---------------------------------------------------------------- --set KEY=VALUE
 def _resolve(argv):
     """The scenario the flags ask for and the controllers it runs (nothing is built or run)."""
-    from cobot_uk.cli.run_arm import build_parser, controller_names, resolve
+    from cobot_uk.cli.run_arm import build_parser
+    from cobot_uk.cli.run_scenario import controller_names, resolve
 
     args = build_parser().parse_args(argv)
     resolved = resolve(args)
