@@ -81,22 +81,33 @@ def test_the_finger_rule(name, kind, frozen):
 def test_fixed_joints_empty_drives_the_fingers_too():
     robot = urdf_robot(PANDA_URL, fixed_joints=[])
     assert robot.joint_names == ARM + FINGERS
-    assert robot.fixed_joints == () and robot.notes == ()
+    assert robot.fixed_joints == ()
+    (note,) = robot.notes  # what a rotary module on a sliding joint means
+    assert note.startswith("panda_finger_joint1, panda_finger_joint2: prismatic, each driven by a "
+                           "rotary joint module as if its metres were radians")  # fmt: skip
+    assert "task.amplitude_deg" in note and "--fixed-joints" in note
 
 
 def test_fixed_joints_named_freeze_those_and_only_those():
     robot = urdf_robot(PANDA_URL, fixed_joints=["panda_joint7", "panda_finger_joint2"])
     assert robot.joint_names == (*ARM[:-1], "panda_finger_joint1")
     assert robot.fixed_joints == ("panda_joint7", "panda_finger_joint2")
-    assert robot.notes == ()  # named by the user: nothing to explain
+    (note,) = robot.notes  # the frozen joints named by the user: nothing to explain of them
+    assert note.startswith("panda_finger_joint1: prismatic, each driven by a rotary joint module")
 
 
 def test_the_joints_listed_are_driven_and_the_others_frozen():
     robot = urdf_robot(PANDA_URL, joints=[*ARM, "panda_finger_joint1"])
     assert robot.joint_names == (*ARM, "panda_finger_joint1")
     assert robot.fixed_joints == ("panda_finger_joint2",)
-    (note,) = robot.notes
-    assert note.startswith("panda_finger_joint2: not in robot.joints, frozen at zero")
+    frozen, sliding = robot.notes
+    assert frozen.startswith("panda_finger_joint2: not in robot.joints, frozen at zero")
+    assert sliding.startswith("panda_finger_joint1: prismatic, each driven by a rotary")
+
+
+def test_an_arm_without_a_driven_prismatic_joint_has_no_sliding_note():
+    assert not any("prismatic, each driven" in n for n in urdf_robot(XARM_URL).notes)
+    assert not any("prismatic, each driven" in n for n in urdf_robot(PANDA_URL).notes)
 
 
 @pytest.mark.parametrize(

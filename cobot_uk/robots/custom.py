@@ -132,7 +132,22 @@ def urdf_robot(
         flange_link=flange,
         mesh_dirs=(str(path.parent),),
         fixed_joints=tuple(frozen),
-        notes=(*notes, *library_notes),
+        notes=(*notes, *_sliding_notes(text, joints), *library_notes),
+    )
+
+
+def _sliding_notes(urdf: str, joints: Sequence[str]) -> tuple[str, ...]:
+    """A note where a prismatic joint is driven: a joint module is a rotary motor and gear, and
+    the library's joint quantities are angles, so the joint is run as if metres were radians."""
+    sliding = [j for j in urdf_tools.prismatic_joints(urdf) if j in joints]
+    if not sliding:
+        return ()
+    return (
+        f"{', '.join(sliding)}: prismatic, each driven by a rotary joint module as if its metres "
+        "were radians (its force limit [N] taken as the module's torque limit [N m], its error "
+        "shown in deg); a joint task moves it by task.amplitude_deg in those units, so give "
+        "such a joint its own amplitude (one value per joint), or freeze it "
+        "(robot.fixed_joints, --fixed-joints)",
     )
 
 

@@ -54,14 +54,18 @@ FINGER_WORDS = ("finger", "gripper", "jaw", "claw")
 FINGER_RULE = "prismatic joints whose name holds finger, gripper, jaw or claw"
 
 
+def prismatic_joints(urdf: str) -> list[str]:
+    """The prismatic (sliding) joints, in document order."""
+    return [j.get("name") for j in _parse(urdf).findall("joint") if j.get("type") == "prismatic"]
+
+
 def finger_joints(urdf: str) -> list[str]:
     """The prismatic joints whose name contains one of :data:`FINGER_WORDS` (any case), in
     document order: a gripper's fingers."""
     return [
-        j.get("name")
-        for j in _parse(urdf).findall("joint")
-        if j.get("type") == "prismatic"
-        and any(word in j.get("name", "").lower() for word in FINGER_WORDS)
+        name
+        for name in prismatic_joints(urdf)
+        if any(word in (name or "").lower() for word in FINGER_WORDS)
     ]
 
 
