@@ -312,7 +312,7 @@ def test_a_joint_tasks_setup_gives_the_end_effector_frame_untracked():
 # ---------------------------------------------------------------- the command line
 
 
-def test_fixed_joints_none_drives_the_fingers_from_the_command_line(capsys):
+def test_fingers_driven_from_the_command_line_leave_their_stroke_under_the_default_sine(capsys):
     """Driven, the fingers' sine about home leaves their 4 cm stroke: refused, naming them."""
     code = main(["--robot", PANDA_URL, "--fixed-joints", "none", "--duration", "0.05"])
     assert code == 2
