@@ -1,4 +1,5 @@
-"""Shared fixtures: the reference joint module, the single-joint bench, tiny inline arms."""
+"""Shared fixtures: the reference joint module, the single-joint bench, tiny inline arms; a
+command run as a user runs it."""
 
 from __future__ import annotations
 
@@ -66,3 +67,17 @@ def arm():
     mod = load_module("tbm6025_csf17")
     fr = make_friction("coulomb_viscous", [mod.friction] * 3)
     return NominalModel(three_link_urdf(), ("j1", "j2", "j3"), [0.3, 0.2, 0.1], [0.1] * 3, fr)
+
+
+def run_cli(main, argv, folder, capsys):
+    """A command's ``main(argv)`` as a user runs it: (exit status, its ``error:`` lines, all of
+    stderr, the names it made under ``folder``); no traceback may reach stderr."""
+    before = {p.name for p in folder.iterdir()}
+    try:
+        code = main(argv)
+    except SystemExit as exc:
+        code = exc.code
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    lines = [ln for ln in err.splitlines() if ln.startswith("error:")]
+    return code, lines, err, {p.name for p in folder.iterdir()} - before

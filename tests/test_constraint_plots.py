@@ -10,28 +10,9 @@ import pytest
 
 from cobot_uk.analysis import plots
 from cobot_uk.cli.run_arm import main
-from cobot_uk.constraints import Constraint, ConstraintTerms
+from tests.test_extension import hold_posture
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
-
-
-class HoldPosture(Constraint):
-    """``n`` rows, no error coordinates: ``A = W`` (weighted), ``b = -kappa W (q - target)``."""
-
-    def __init__(self, target, kappa=10.0):
-        self.target = np.asarray(target, dtype=float)
-        self.n = self.m = len(self.target)
-        self.kappa = kappa
-        self.W = np.diag(np.linspace(0.5, 2.0, self.n))
-
-    def evaluate(self, state, t):
-        W, k = self.W, self.kappa
-        return ConstraintTerms(W, -k * W @ (state.q - self.target), -k * W @ state.qdot)
-
-
-def hold(robot, offset_deg=2.0):
-    """The scenario's factory: hold home + ``offset_deg`` on every joint."""
-    return HoldPosture(robot.home + np.deg2rad(offset_deg))
 
 
 @pytest.fixture
@@ -103,7 +84,8 @@ def test_a_one_row_task_space_constraint_plots_its_rows_error(
 def test_a_multi_row_constraint_plots_each_rows_residual(tmp_path, figures):
     text = (
         '[robot]\nname = "panda"\n[task]\nkind = "custom"\n'
-        f'constraint = "{__name__}:hold"\nconstraint_options = {{ offset_deg = 2.0 }}\n'
+        'constraint = "tests.test_extension:hold_posture"\n'
+        "constraint_options = { offset_deg = 2.0 }\n"
         "[plant]\npayload_kg = 0.0\n"
     )
     out = _run(tmp_path, text, "uk-arc,uk-arc-bl")
@@ -127,7 +109,7 @@ def test_each_row_of_a_constraints_residual_is_logged():
     from cobot_uk.scenario import build_simulation, scenario_from_mapping
 
     sc = scenario_from_mapping({"robot": {"name": "panda"}, "task": {"amplitude_deg": 5.0}})
-    sim = build_simulation(sc, "uk-arc", task=lambda robot: hold(robot, 3.0))
+    sim = build_simulation(sc, "uk-arc", task=lambda robot: hold_posture(robot, 3.0))
     con = sim.task
     r = sim.run(0.05)
     rho = (con.W @ (r.qdot + con.kappa * (r.q - con.target)).T).T  # A qdot - b, row by row

@@ -31,6 +31,7 @@ from cobot_uk.trajectories.recorded import (
 )
 from cobot_uk.trajectories.reference_file import ReferenceFileError, Table, read_table
 from cobot_uk.trajectories.samples import joint_samples, pose_samples
+from tests.conftest import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 PANDA = load_robot("panda")
@@ -433,16 +434,9 @@ HEADERS = {"unknown column": ["time", *JOINTS, "gripper"], "missing joint": ["ti
 
 
 def _run(argv, tmp_path, capsys):
-    before = {p.name for p in tmp_path.iterdir()}
-    try:
-        code = main(argv)
-    except SystemExit as exc:
-        code = exc.code
-    err = capsys.readouterr().err
-    assert "Traceback" not in err
-    lines = [ln for ln in err.splitlines() if ln.startswith("error:")]
-    after = {p.name for p in tmp_path.iterdir()}
-    return code, lines or [err], after - before
+    """(exit status, the error lines or else all of stderr, the names made under tmp_path)."""
+    code, lines, err, made = run_cli(main, argv, tmp_path, capsys)
+    return code, lines or [err], made
 
 
 @pytest.mark.parametrize(("case", "rows", "expected"), BAD, ids=[b[0] for b in BAD])

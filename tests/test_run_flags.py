@@ -12,22 +12,15 @@ import numpy as np
 import pytest
 
 from cobot_uk.cli.run_arm import main
+from tests.conftest import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 JM = ["--robot", "joint_module", "--no-plots", "--no-animation"]
 
 
 def _run(argv, tmp_path, capsys):
-    """(exit status, the error lines, whether anything was written under tmp_path)."""
-    before = {p.name for p in tmp_path.iterdir()}
-    try:
-        code = main(argv)
-    except SystemExit as exc:
-        code = exc.code
-    err = capsys.readouterr().err
-    assert "Traceback" not in err
-    lines = [ln for ln in err.splitlines() if ln.startswith("error:")]
-    made = {p.name for p in tmp_path.iterdir()} - before
+    """(exit status, the error lines, the names made under tmp_path)."""
+    code, lines, _, made = run_cli(main, argv, tmp_path, capsys)
     return code, lines, made
 
 
