@@ -124,3 +124,16 @@ def test_bench_runs_as_a_subcommand(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert re.search(r"^pid +\d+\.\d+ +\d+\.\d+ +compiled", proc.stdout, re.M), proc.stdout
     assert "naive (eq. 22 as written" in proc.stdout
+
+
+def test_reproduce_help_names_the_stored_fronts_it_reads(capsys):
+    """The default --fronts is the package's stored file (an installed copy's own), not a path
+    relative to the folder the command runs in."""
+    from cobot_uk import data
+
+    with pytest.raises(SystemExit) as info:
+        main(["reproduce", "--help"], prog="cobot-uk")
+    assert info.value.code == 0
+    out = "".join(capsys.readouterr().out.split())  # argparse wraps the help (at hyphens too)
+    assert "".join(f"(default: the stored ones, {data.fronts_file()};".split()) in out
+    assert "default:docs/fronts/fronts.json" not in out

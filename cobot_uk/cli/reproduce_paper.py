@@ -14,6 +14,7 @@ import sys
 import time
 from pathlib import Path
 
+from cobot_uk import data
 from cobot_uk.cli.common import EXIT_STATUS_HELP, guarded, positive_int
 from cobot_uk.errors import ScenarioError
 from cobot_uk.experiments.campaign import ENGINES, default_workers
@@ -30,7 +31,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=positive_int("--workers"), default=default_workers())
     p.add_argument("--seeds", type=positive_int("--seeds"), default=5,
                    help="plant seeds 0..N-1 (default 5)")  # fmt: skip
-    p.add_argument("--fronts", type=Path, default=None, help="default: docs/fronts/fronts.json")
+    p.add_argument("--fronts", type=Path, default=None,
+                   help="the fronts the claims are judged on (default: the stored ones, "
+                   f"{data.fronts_file()}; the fronts command makes others)")  # fmt: skip
     a = p.parse_args(argv)
     from cobot_uk.analysis.metrics import json_default, tracking_metrics
     from cobot_uk.paper.fronts import FRONTS_FILE
@@ -39,7 +42,8 @@ def main(argv: list[str] | None = None) -> int:
 
     fronts = a.fronts or FRONTS_FILE
     if not Path(fronts).is_file():
-        raise ScenarioError(f"--fronts {fronts}: no such file (make it with scripts/fronts.py)")
+        raise ScenarioError(f"--fronts {fronts}: no such file (the fronts command makes it: "
+                            "cobot-uk fronts, or scripts/fronts.py in a clone)")  # fmt: skip
     folder = OutputFolder(a.out, overwrite=a.overwrite)  # checked before any run
     t0 = time.perf_counter()
     with folder as tmp:
