@@ -137,3 +137,14 @@ def test_reproduce_help_names_the_stored_fronts_it_reads(capsys):
     out = "".join(capsys.readouterr().out.split())  # argparse wraps the help (at hyphens too)
     assert "".join(f"(default: the stored ones, {data.fronts_file()};".split()) in out
     assert "default:docs/fronts/fronts.json" not in out
+
+
+@pytest.mark.parametrize("name", list(COMMANDS))
+def test_a_commands_help_describes_it_without_a_scripts_name(name, capsys):
+    """``cobot-uk campaign --help`` opens with what the command does, not ``campaign.py``:."""
+    with pytest.raises(SystemExit) as info:
+        main([name, "--help"], prog="cobot-uk")
+    assert info.value.code == 0
+    out = capsys.readouterr().out
+    first = out.split("\n\n")[1]  # the description, after the usage
+    assert "``" not in first and ".py" not in first and first[0].isupper(), first

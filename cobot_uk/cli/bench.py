@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cobot_uk.cli.common import EXIT_STATUS_HELP, guarded, positive_int
+from cobot_uk.cli.common import EXIT_STATUS_HELP, description, guarded, positive_int
 from cobot_uk.controllers import CONTROLLERS, controller_class
 from cobot_uk.errors import UnknownNameError
 from cobot_uk.robots import ROBOTS
@@ -240,7 +240,7 @@ def bench_task_space(robot: str, steps: int) -> None:
 
 @guarded
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0], epilog=EXIT_STATUS_HELP)
+    p = argparse.ArgumentParser(description=description(__doc__), epilog=EXIT_STATUS_HELP)
     p.add_argument("--robot", default="joint_module", help=f"comma list of {', '.join(ROBOTS)}")
     p.add_argument("--controller", default=",".join(CONTROLLERS))
     p.add_argument("--steps", type=positive_int("--steps"), default=2000)

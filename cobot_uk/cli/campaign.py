@@ -24,7 +24,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from cobot_uk.cli.common import guarded, positive_int
+from cobot_uk.cli.common import description, guarded, positive_int
 from cobot_uk.errors import ScenarioError
 from cobot_uk.outputs import FolderLock, check_target, write_text_atomic
 
@@ -39,7 +39,7 @@ CAMPAIGN_EXIT_HELP = (
 def build_parser() -> argparse.ArgumentParser:
     from cobot_uk.experiments.campaign import default_workers
 
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0],
+    p = argparse.ArgumentParser(description=description(__doc__),
                                 epilog=CAMPAIGN_EXIT_HELP)  # fmt: skip
     p.add_argument("--campaign", type=Path, help="campaign TOML file ([campaign], "
                    "[distributions]); the flags below override it")  # fmt: skip

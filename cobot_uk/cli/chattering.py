@@ -11,7 +11,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from cobot_uk.cli.common import EXIT_STATUS_HELP, guarded, positive_int
+from cobot_uk.cli.common import EXIT_STATUS_HELP, description, guarded, positive_int
 from cobot_uk.data import scenarios_dir
 from cobot_uk.outputs import check_file_target, write_text_atomic
 
@@ -25,7 +25,7 @@ CASES = (  # (shipped scenario, title, at the library default gains)
 def main(argv: list[str] | None = None) -> int:
     from cobot_uk.experiments.campaign import default_workers
 
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0],
+    p = argparse.ArgumentParser(description=description(__doc__),
                                 epilog=EXIT_STATUS_HELP)  # fmt: skip
     p.add_argument("--out", type=Path, default=Path("docs/chattering_runs.md"))
     p.add_argument("--workers", type=positive_int("--workers"), default=default_workers())

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import re
 import sys
 from collections.abc import Callable
 from concurrent.futures.process import BrokenProcessPool
@@ -22,7 +23,8 @@ from cobot_uk.errors import CobotUKError
 from cobot_uk.outputs.folder import deferred_interrupt
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_STATUS_HELP",
-           "RunFailedError", "deferred_interrupt", "error", "guarded", "positive_int"]  # fmt: skip
+           "RunFailedError", "deferred_interrupt", "description", "error", "guarded",
+           "positive_int"]  # fmt: skip
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -87,3 +89,11 @@ def positive_int(flag: str, *, minimum: int = 1):
         return value
 
     return parse
+
+
+def description(doc: str) -> str:
+    """A command's ``--help`` description, from its module's docstring: the first line, without
+    the script's name it starts with (``campaign.py``: ...), as ``cobot-uk COMMAND --help`` and
+    the script's own ``--help`` both show it."""
+    first = re.sub(r"^``[\w.-]+``:\s*", "", doc.strip().split("\n")[0])
+    return first[:1].upper() + first[1:]

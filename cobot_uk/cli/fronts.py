@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from cobot_uk.cli.common import EXIT_STATUS_HELP, guarded, positive_int
+from cobot_uk.cli.common import EXIT_STATUS_HELP, description, guarded, positive_int
 from cobot_uk.data import scenarios_dir
 from cobot_uk.outputs import OutputFolder
 
@@ -34,7 +34,7 @@ def _write_reports(fs, out: Path, names: list[str]) -> None:
 def main(argv: list[str] | None = None) -> int:
     from cobot_uk.experiments.campaign import default_workers
 
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0],
+    p = argparse.ArgumentParser(description=description(__doc__),
                                 epilog=EXIT_STATUS_HELP)  # fmt: skip
     p.add_argument("--tune-on", type=Path, default=scenarios_dir() / "paper_step.toml",
                    help="the tuning scenario (default: the shipped paper_step.toml)")  # fmt: skip

@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 from cobot_uk import data
-from cobot_uk.cli.common import EXIT_STATUS_HELP, guarded, positive_int
+from cobot_uk.cli.common import EXIT_STATUS_HELP, description, guarded, positive_int
 from cobot_uk.errors import ScenarioError
 from cobot_uk.experiments.campaign import ENGINES, default_workers
 from cobot_uk.outputs import OutputFolder
@@ -23,7 +23,7 @@ from cobot_uk.outputs import OutputFolder
 
 @guarded
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0],
+    p = argparse.ArgumentParser(description=description(__doc__),
                                 epilog=EXIT_STATUS_HELP)  # fmt: skip
     p.add_argument("--out", type=Path, default=Path("runs/paper"), help="output folder")
     p.add_argument("--overwrite", action="store_true", help="replace a non-empty --out whole")

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cobot_uk.cli.common import EXIT_STATUS_HELP, guarded, positive_int
+from cobot_uk.cli.common import EXIT_STATUS_HELP, description, guarded, positive_int
 from cobot_uk.outputs import check_file_target, write_text_atomic
 
 CASES = (("panda", "circle"), ("panda", "line"), ("panda", "eight"), ("panda", "plane"),
@@ -36,7 +36,7 @@ def _cell(m) -> str:
 def main(argv: list[str] | None = None) -> int:
     from cobot_uk.experiments.campaign import default_workers
 
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0],
+    p = argparse.ArgumentParser(description=description(__doc__),
                                 epilog=EXIT_STATUS_HELP)  # fmt: skip
     p.add_argument("--out", type=Path, default=Path("docs/task_space_results.md"))
     p.add_argument("--workers", type=positive_int("--workers"), default=default_workers())

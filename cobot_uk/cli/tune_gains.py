@@ -36,7 +36,7 @@ from tomlkit.exceptions import TOMLKitError
 from tomlkit.items import InlineTable, Table
 
 from cobot_uk import data
-from cobot_uk.cli.common import EXIT_STATUS_HELP, RunFailedError, guarded, positive_int
+from cobot_uk.cli.common import EXIT_STATUS_HELP, RunFailedError, description, guarded, positive_int
 from cobot_uk.controllers import CONTROLLERS
 from cobot_uk.errors import CobotUKError, ScenarioError
 from cobot_uk.experiments.campaign import default_workers
@@ -474,7 +474,7 @@ def write_all(texts: list[tuple[Target, str]]) -> None:
 
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        description=__doc__.split("\n")[0].strip("`").replace("``", ""),
+        description=description(__doc__),
         epilog=EXIT_STATUS_HELP + ". Nothing is written unless every controller was tuned and "
         "every --write file checked.",
     )
