@@ -124,3 +124,27 @@ def test_bench_runs_as_a_subcommand(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert re.search(r"^pid +\d+\.\d+ +\d+\.\d+ +compiled", proc.stdout, re.M), proc.stdout
     assert "naive (eq. 22 as written" in proc.stdout
+
+
+def test_reproduce_help_names_the_stored_fronts_it_reads(capsys):
+    """The default --fronts is the package's stored file (an installed copy's own), not a path
+    relative to the folder the command runs in."""
+    from cobot_uk import data
+
+    with pytest.raises(SystemExit) as info:
+        main(["reproduce", "--help"], prog="cobot-uk")
+    assert info.value.code == 0
+    out = "".join(capsys.readouterr().out.split())  # argparse wraps the help (at hyphens too)
+    assert "".join(f"(default: the stored ones, {data.fronts_file()};".split()) in out
+    assert "default:docs/fronts/fronts.json" not in out
+
+
+@pytest.mark.parametrize("name", list(COMMANDS))
+def test_a_commands_help_describes_it_without_a_scripts_name(name, capsys):
+    """``cobot-uk campaign --help`` opens with what the command does, not ``campaign.py``:."""
+    with pytest.raises(SystemExit) as info:
+        main([name, "--help"], prog="cobot-uk")
+    assert info.value.code == 0
+    out = capsys.readouterr().out
+    first = out.split("\n\n")[1]  # the description, after the usage
+    assert "``" not in first and ".py" not in first and first[0].isupper(), first

@@ -12,22 +12,15 @@ import numpy as np
 import pytest
 
 from cobot_uk.cli.run_arm import main
+from tests.conftest import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 JM = ["--robot", "joint_module", "--no-plots", "--no-animation"]
 
 
 def _run(argv, tmp_path, capsys):
-    """(exit status, the error lines, whether anything was written under tmp_path)."""
-    before = {p.name for p in tmp_path.iterdir()}
-    try:
-        code = main(argv)
-    except SystemExit as exc:
-        code = exc.code
-    err = capsys.readouterr().err
-    assert "Traceback" not in err
-    lines = [ln for ln in err.splitlines() if ln.startswith("error:")]
-    made = {p.name for p in tmp_path.iterdir()} - before
+    """(exit status, the error lines, the names made under tmp_path)."""
+    code, lines, _, made = run_cli(main, argv, tmp_path, capsys)
     return code, lines, made
 
 
@@ -71,7 +64,8 @@ def test_the_help_documents_controller_only(capsys):
 # ---------------------------------------------------------------- --set KEY=VALUE
 def _resolve(argv):
     """The scenario the flags ask for and the controllers it runs (nothing is built or run)."""
-    from cobot_uk.cli.run_arm import build_parser, controller_names, resolve
+    from cobot_uk.cli.run_arm import build_parser
+    from cobot_uk.cli.run_scenario import controller_names, resolve
 
     args = build_parser().parse_args(argv)
     resolved = resolve(args)
@@ -145,6 +139,8 @@ def test_a_set_that_is_not_key_value_is_an_argument_error(text, expected, capsys
          "--duration and --set task both set task.duration_s"),
         (["--seed", "1", "--set", "plant.seed=2"], "--seed and --set plant.seed both set"),
         (["--task", "step", "--set", "task.kind=sine"], "--task and --set task.kind both set"),
+        (["--fixed-joints", "none", "--set", "robot.fixed_joints=[]"],
+         "--fixed-joints and --set robot.fixed_joints both set robot.fixed_joints"),
     ],
 )  # fmt: skip
 def test_a_flag_and_a_set_of_the_same_key_are_refused(argv, expected, tmp_path, capsys):
@@ -187,6 +183,38 @@ def test_set_works_on_a_urdf_arm(tmp_path):
                             "0.5]", "--set", "plant.payload_kg=0.2"])  # fmt: skip
     assert scenario.robot.home == (0.0, 0.5, 0.5) and scenario.plant.payload_kg == 0.2
     assert scenario.robot.urdf == str(tmp_path / "arm.urdf")
+
+
+@pytest.mark.parametrize(
+    "sets",
+    [["--set", "robot.urdf=arm.urdf"], ["--set", 'robot={ urdf = "arm.urdf" }'],
+     ["--scenario", "jm.toml", "--set", "robot.urdf=arm.urdf"]],
+    ids=["shipped-panda", "robot-table", "scenario-file"],
+)  # fmt: skip
+def test_a_urdf_set_on_a_registered_robots_scenario_is_refused(sets, tmp_path, monkeypatch,
+                                                               capsys):  # fmt: skip
+    """Not an arm of one's own run as 'panda' with the Panda's gains and task."""
+    from tests.conftest import three_link_urdf
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "arm.urdf").write_text(three_link_urdf())
+    (tmp_path / "jm.toml").write_text('[robot]\nname = "joint_module"\n[task]\nkind = "sine"\n')
+    code, lines, made = _run([*sets, "--out", "o"], tmp_path, capsys)
+    assert code == 2 and not made
+    name = "joint_module" if "jm.toml" in sets else "panda"
+    assert f"is the scenario of the registered robot {name!r}" in lines[0], lines
+    assert lines[0].startswith("error: --set robot") and "--robot PATH.urdf" in lines[0]
+
+
+def test_a_urdf_set_on_a_urdf_arms_scenario_replaces_its_arm(tmp_path, monkeypatch):
+    from tests.conftest import three_link_urdf
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "arm.urdf").write_text(three_link_urdf())
+    scenario, _ = _resolve(["--scenario", str(ROOT / "scenarios" / "xarm7_sine.toml"), "--set",
+                            "robot.urdf=arm.urdf", "--set", "robot.modules=auto",
+                            "--set", "robot.home=[0, 0, 0]"])  # fmt: skip
+    assert scenario.robot.urdf == "arm.urdf" and scenario.robot.name == "arm"
 
 
 def test_a_gain_set_adds_its_controller_and_keeps_the_others(tmp_path):

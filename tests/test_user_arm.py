@@ -4,6 +4,7 @@ module catalogue a ``modules_file`` extends, COLLADA-only meshes, and the set-up
 import json
 import re
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,9 +17,10 @@ from cobot_uk.robots.arms import robots_dir
 from cobot_uk.robots.custom import urdf_robot
 from cobot_uk.scenario import build_simulation, scenario_from_mapping
 from cobot_uk.scenario.build import resolve_robot, with_fixed_joints
-from cobot_uk.scenario.setup import QUATERNION_ORDER, run_setup
+from cobot_uk.scenario.setup import QUATERNION_ORDER, frame_pose, run_setup
 from cobot_uk.simulation.plant import build_mujoco
 
+ROOT = Path(__file__).resolve().parents[1]
 PANDA_URL = "package://example-robot-data/robots/panda_description/urdf/panda.urdf"
 PANDA_PATH = robots_dir() / "panda_description/urdf/panda.urdf"
 XARM_URL = "package://example-robot-data/robots/xarm_description/urdf/xarm7.urdf"
@@ -79,22 +81,33 @@ def test_the_finger_rule(name, kind, frozen):
 def test_fixed_joints_empty_drives_the_fingers_too():
     robot = urdf_robot(PANDA_URL, fixed_joints=[])
     assert robot.joint_names == ARM + FINGERS
-    assert robot.fixed_joints == () and robot.notes == ()
+    assert robot.fixed_joints == ()
+    (note,) = robot.notes  # what a rotary module on a sliding joint means
+    assert note.startswith("panda_finger_joint1, panda_finger_joint2: prismatic, each driven by a "
+                           "rotary joint module as if its metres were radians")  # fmt: skip
+    assert "task.amplitude_deg" in note and "--fixed-joints" in note
 
 
 def test_fixed_joints_named_freeze_those_and_only_those():
     robot = urdf_robot(PANDA_URL, fixed_joints=["panda_joint7", "panda_finger_joint2"])
     assert robot.joint_names == (*ARM[:-1], "panda_finger_joint1")
     assert robot.fixed_joints == ("panda_joint7", "panda_finger_joint2")
-    assert robot.notes == ()  # named by the user: nothing to explain
+    (note,) = robot.notes  # the frozen joints named by the user: nothing to explain of them
+    assert note.startswith("panda_finger_joint1: prismatic, each driven by a rotary joint module")
 
 
 def test_the_joints_listed_are_driven_and_the_others_frozen():
     robot = urdf_robot(PANDA_URL, joints=[*ARM, "panda_finger_joint1"])
     assert robot.joint_names == (*ARM, "panda_finger_joint1")
     assert robot.fixed_joints == ("panda_finger_joint2",)
-    (note,) = robot.notes
-    assert note.startswith("panda_finger_joint2: not in robot.joints, frozen at zero")
+    frozen, sliding = robot.notes
+    assert frozen.startswith("panda_finger_joint2: not in robot.joints, frozen at zero")
+    assert sliding.startswith("panda_finger_joint1: prismatic, each driven by a rotary")
+
+
+def test_an_arm_without_a_driven_prismatic_joint_has_no_sliding_note():
+    assert not any("prismatic, each driven" in n for n in urdf_robot(XARM_URL).notes)
+    assert not any("prismatic, each driven" in n for n in urdf_robot(PANDA_URL).notes)
 
 
 @pytest.mark.parametrize(
@@ -268,6 +281,24 @@ def test_the_setup_states_the_tracked_frame_and_its_start_pose():
     assert setup.document()["frame"]["quaternion_order"] == "w, x, y, z"
 
 
+def test_the_setup_states_a_constraints_own_frame_not_the_end_effectors(monkeypatch):
+    """A constraint of one's own on another frame (the elbow's panda_link4): that frame is the
+    one stated as tracked, with its pose, not the arm's end-effector frame."""
+    monkeypatch.syspath_prepend(str(ROOT / "examples"))
+    from custom_constraint import HeightSine
+
+    sc = _scenario({"name": "panda"}, {"kind": "custom", "constraint": "custom_constraint:height"})
+    robot = resolve_robot(sc)
+    row = HeightSine("panda_link4", robot.n, 0.3, amplitude=0.01)
+    sim = build_simulation(sc, "uk-arc", robot=robot, task=row)
+    setup = run_setup(robot, sim)
+    assert robot.ee_frame != "panda_link4"  # the premise
+    assert setup.frame.name == "panda_link4" and setup.frame.tracked
+    elbow = frame_pose(robot, "panda_link4", sim.q0)
+    assert setup.frame.position_m == elbow.position_m
+    assert "  tracked frame 'panda_link4' at the start" in "\n".join(setup.lines())
+
+
 def test_a_joint_tasks_setup_gives_the_end_effector_frame_untracked():
     sc = _scenario({"name": "panda"})
     robot = resolve_robot(sc)
@@ -281,7 +312,7 @@ def test_a_joint_tasks_setup_gives_the_end_effector_frame_untracked():
 # ---------------------------------------------------------------- the command line
 
 
-def test_fixed_joints_none_drives_the_fingers_from_the_command_line(capsys):
+def test_fingers_driven_from_the_command_line_leave_their_stroke_under_the_default_sine(capsys):
     """Driven, the fingers' sine about home leaves their 4 cm stroke: refused, naming them."""
     code = main(["--robot", PANDA_URL, "--fixed-joints", "none", "--duration", "0.05"])
     assert code == 2
@@ -338,3 +369,25 @@ def test_fixed_joints_flag_errors_exit_2_before_any_output(args, message, tmp_pa
     err = capsys.readouterr().err
     assert message in err and err.count("error:") == 1
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("out", "message"),
+    [("full", "the folder is not empty; choose another, or add --overwrite"),
+     ("", "--out: the folder name is empty"),
+     ("a_file", "exists and is not a folder")],
+    ids=["not-empty", "empty-name", "a-file"],
+)  # fmt: skip
+def test_a_bad_out_is_refused_before_the_setup_is_printed(out, message, tmp_path, monkeypatch,
+                                                          capsys):  # fmt: skip
+    """--out is checked before the arm is built and its set-up printed: nothing on stdout."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "old.txt").write_text("kept")
+    (tmp_path / "a_file").write_text("kept")
+    args = ["--robot", PANDA_URL, "--controller", "pid", "--duration", "0.05", "--out", out]
+    assert main(args) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""  # no set-up, no report: the error comes first
+    assert message in captured.err and captured.err.count("error:") == 1
+    assert (tmp_path / "full" / "old.txt").read_text() == "kept"
