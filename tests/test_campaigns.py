@@ -890,3 +890,72 @@ def test_a_run_written_twice_into_the_store_is_counted_once(tmp_path, capsys):
     doc = json.loads((out / "summary.json").read_text())
     assert doc["controllers"]["pid"]["runs"] == 2
     assert len((out / "runs.csv").read_text().splitlines()) == 1 + 2
+
+
+FAILING_LAWS = '''"""Controllers of the user's own that fail (written by the test)."""
+from cobot_uk.controllers.pid import PIDController as PID
+
+
+class Raises(PID):
+    name = "raises"
+
+    def compute(self, state, t, task):
+        if t > 0.05:
+            raise ValueError("the user's law broke")
+        return super().compute(state, t, task)
+
+
+class Exits(PID):
+    name = "exits"
+
+    def compute(self, state, t, task):
+        raise SystemExit(0)
+'''
+
+
+def _failing_laws(root: Path) -> tuple[str, str]:
+    (root / "userlab_failing.py").write_text(FAILING_LAWS)
+    return "userlab_failing:Raises", "userlab_failing:Exits"
+
+
+@pytest.mark.parametrize("engine", ["serial", "process"])
+def test_a_controller_that_raises_is_a_failed_run_counted_and_listed(engine, tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(tmp_path))
+    raises, exits = _failing_laws(tmp_path)
+    spec = _spec(controllers=(raises, exits, "pid"), samples=2, duration_s=0.2)
+    run = run_robustness(spec, tmp_path / "c", engine=engine, workers=2)
+    assert run.complete and run.ran_now == 6  # the campaign went on past every failure
+    by = {(r["plant"], r["controller"]): r for r in run.records}
+    for plant in (0, 1):
+        assert by[(plant, "pid")]["completed"] and "raised" not in by[(plant, "pid")]
+        broke, left = by[(plant, raises)], by[(plant, exits)]
+        assert not broke["completed"] and broke["raised"] == "ValueError"
+        assert f"controller {raises!r} failed: ValueError: the user's law broke" in (
+            broke["message"])  # fmt: skip
+        assert "userlab_failing.py:10 in compute" in broke["message"]
+        assert broke["steps"] < 200  # stopped where it raised (its finished steps: the runner's)
+        assert not left["completed"] and left["raised"] == "SystemExit"
+    stats = summary(run)
+    assert stats[raises]["failed"] == stats[exits]["failed"] == 2 and stats["pid"]["failed"] == 0
+    write_report(run, tmp_path / "c", plots=False)
+    rows = (tmp_path / "c" / "runs.csv").read_text()
+    assert rows.count("the user's law broke") == 2  # listed with their message
+
+
+def test_the_command_exits_0_past_a_controller_that_raises_or_exits(tmp_path, monkeypatch, capsys):
+    from cobot_uk.cli.campaign import main
+
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.chdir(tmp_path)
+    raises, exits = _failing_laws(tmp_path)
+    out = tmp_path / "c"
+    code = main(["--robot", "joint_module", "--controller", f"{raises},{exits},pid", "--samples",
+                 "2", "--duration", "0.2", "--backend", "serial", "--no-plots", "--out",
+                 str(out)])  # fmt: skip
+    assert code == 0
+    err = capsys.readouterr().err
+    assert err.count("(failed: controller 'userlab_failing:Raises' failed: ValueError") == 2
+    assert err.count("(failed: controller 'userlab_failing:Exits' failed: SystemExit") == 2
+    stats = json.loads((out / "summary.json").read_text())
+    assert {c: stats["controllers"][c]["failed"] for c in (raises, exits, "pid")} == {
+        raises: 2, exits: 2, "pid": 0}  # fmt: skip

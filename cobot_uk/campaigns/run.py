@@ -56,9 +56,12 @@ def summarise(jr: JobResult) -> dict:
     for k, value in m.extra.items():
         if isinstance(value, (int, float)):
             out[k] = _clean(float(value))
-    return {"scenario": jr.job.scenario.name, "controller": jr.job.controller,
-            "completed": bool(jr.result.completed), "steps": int(jr.result.steps),
-            "message": jr.error, "metrics": out}  # fmt: skip
+    summary = {"scenario": jr.job.scenario.name, "controller": jr.job.controller,
+               "completed": bool(jr.result.completed) and not jr.raised,
+               "steps": int(jr.result.steps), "message": jr.error, "metrics": out}  # fmt: skip
+    if jr.raised:  # the run's own code failed (a failed run, listed as a diverged one is)
+        summary["raised"] = jr.raised
+    return summary
 
 
 @dataclass(frozen=True)
@@ -236,6 +239,8 @@ def run_robustness(
         if p.user_code:
             record["user_code"] = p.user_code
         record.update({k: summary[k] for k in ("completed", "steps", "message", "metrics")})
+        if "raised" in summary:
+            record["raised"] = summary["raised"]
         store.append(record)
         count[0] += 1
         if progress is not None:

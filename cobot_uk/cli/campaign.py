@@ -31,9 +31,10 @@ from cobot_uk.outputs import FolderLock, check_target, resolved, write_text_atom
 
 BACKENDS = ("process", "ray", "serial")
 CAMPAIGN_EXIT_HELP = (
-    "exit status: 0 done (a plant-run that diverges or leaves the error bound is a result, "
-    "counted and listed in summary.json), 2 bad input (one error naming the field), 130 "
-    "interrupted (the finished runs are kept; run the same command to resume)"
+    "exit status: 0 done (a plant-run that diverges, leaves the error bound or whose "
+    "controller raises is a result, counted and listed in summary.json), 1 the campaign "
+    "failed (a full disk: where its finished runs are is said), 2 bad input (one error naming "
+    "the field), 130 interrupted (the finished runs are kept; run the same command to resume)"
 )
 
 
@@ -196,7 +197,9 @@ def main(argv: list[str] | None = None) -> int:
             left = elapsed / k * (n - k)
             value = record["metrics"].get(judged)
             value = float("nan") if value is None else value
-            if not record["completed"]:
+            if record.get("raised"):
+                flag = f"  (failed: {record['message']})"
+            elif not record["completed"]:
                 flag = "  (diverged)"
             else:
                 flag = "  (failed)" if failed(record, spec.error_bound, judged) else ""

@@ -3,11 +3,16 @@
 A :class:`Job` is data (a scenario, a controller, optional gains); :func:`run_campaign` returns
 one :class:`JobResult` per job, in the order given, whichever engine ran them.
 
-A job that raises (an unknown controller, a bad gain, a controller's own bug) stops the
-campaign, whichever engine ran it: the exception reaches the caller with its own type, message
-and attributes (not as a ``BrokenProcessPool`` or a ``RayTaskError``), with a note naming the
-job (scenario and controller), and the jobs still running or queued are stopped. A diverged run
-is not an error: its :class:`JobResult` keeps the partial log and the message.
+A job refused as bad input (the package's own errors: an unknown controller, a bad gain) stops
+the campaign, whichever engine ran it: the exception reaches the caller with its own type,
+message and attributes (not as a ``BrokenProcessPool`` or a ``RayTaskError``), with a note
+naming the job (scenario and controller), and the jobs still running or queued are stopped.
+A diverged run is not an error: its :class:`JobResult` keeps the partial log and the message.
+Nor is a run whose own code failed (a user's controller or module that raises anything but
+Ctrl-C, a ``SystemExit`` included, while it is built or run): it is a failed run, on every
+engine, its :class:`JobResult` holding the steps that finished (none where the exception
+carries no log), ``raised`` the exception's type and ``error`` one line naming the
+controller, the exception and where it was raised.
 """
 
 from __future__ import annotations
@@ -25,7 +30,12 @@ from typing import Any
 
 import numpy as np
 
-from cobot_uk.errors import InvalidParameterError, SimulationDivergedError, WorkerError
+from cobot_uk.errors import (
+    CobotUKError,
+    InvalidParameterError,
+    SimulationDivergedError,
+    WorkerError,
+)
 from cobot_uk.scenario import Scenario, build_simulation
 from cobot_uk.simulation.result import RunResult
 
@@ -61,26 +71,76 @@ class JobResult:
     q_final_ref: np.ndarray
     error: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
+    raised: str = ""  # the exception's type where the run's own code failed (a failed run)
 
 
 def run_job(job: Job) -> JobResult:
-    """Build and run one job; a diverged run comes back with its partial log and the error."""
-    sim = build_simulation(job.scenario, job.controller, job.gains)
+    """Build and run one job; a diverged run, and one whose own code failed (see the module
+    docstring), comes back with its partial log and the error."""
+    sim = None
     duration = job.duration_s or job.scenario.task.duration_s
+    raised = ""
     try:
+        sim = build_simulation(job.scenario, job.controller, job.gains)
         result, error = sim.run(duration), ""
     except SimulationDivergedError as exc:
         result, error = exc.result, str(exc)
-    ref_end = sim.task.joint_reference(duration)
+    except BaseException as exc:
+        if not is_run_failure(exc):
+            raise
+        result, error, raised = _failed_result(job, sim, exc), failure_message(job, exc), (
+            type(exc).__name__)  # fmt: skip
+    ref_end = None
+    if sim is not None:
+        with contextlib.suppress(Exception):  # a user's constraint failing again: no reference
+            ref_end = sim.task.joint_reference(duration)
     jr = JobResult(
         job=job,
         result=result,
-        gains=sim.effective_gains(),
-        q0=sim.q0.copy(),
+        gains=sim.effective_gains() if sim is not None else dict(job.gains or {}),
+        q0=sim.q0.copy() if sim is not None else np.zeros(0),
         q_final_ref=None if ref_end is None else ref_end.q.copy(),
         error=error,
+        raised=raised,
     )
     return jr if job.reduce is None else job.reduce(jr)
+
+
+def is_run_failure(exc: BaseException) -> bool:
+    """Whether ``exc``, raised while a job was built or run, is the run failing (a user's code:
+    anything but Ctrl-C and the package's own refusals of bad input; an error that carries the
+    run's log, as a controller's failure does) rather than something that stops the campaign."""
+    if isinstance(exc, KeyboardInterrupt):
+        return False
+    return not isinstance(exc, CobotUKError) or getattr(exc, "result", None) is not None
+
+
+def failure_message(job: Job, exc: BaseException) -> str:
+    """One line: the controller, the exception and where it was raised."""
+    if isinstance(exc, CobotUKError):  # the package's message names the controller and time
+        return str(exc)
+    frames = traceback.extract_tb(exc.__traceback__)
+    where = (
+        f" (at {frames[-1].filename}:{frames[-1].lineno} in {frames[-1].name})" if frames else ""
+    )
+    text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    return (
+        f"controller {job.name!r} failed: {type(exc).__name__}{': ' + text if text else ''}{where}"
+    )
+
+
+def _failed_result(job: Job, sim, exc: BaseException) -> RunResult:
+    """The log a failed run leaves: the exception's own (the steps that finished), else none."""
+    carried = getattr(exc, "result", None)
+    if isinstance(carried, RunResult):
+        carried.completed = False
+        return carried
+    names = tuple(sim.joint_names) if sim is not None else ()
+    dt = float(sim.dt) if sim is not None else 0.0
+    empty = RunResult.allocate(job.controller, job.scenario.robot.name, names, dt, 0, {})
+    empty.completed = False
+    empty.message = failure_message(job, exc)
+    return empty
 
 
 def _run_job_in_worker(job: Job) -> JobResult:
