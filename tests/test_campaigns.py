@@ -1,6 +1,7 @@
 """Robustness campaigns: the same plants for every controller, failures counted, resumable,
 the same numbers on every backend."""
 
+import contextlib
 import itertools
 import json
 import os
@@ -959,3 +960,27 @@ def test_the_command_exits_0_past_a_controller_that_raises_or_exits(tmp_path, mo
     stats = json.loads((out / "summary.json").read_text())
     assert {c: stats["controllers"][c]["failed"] for c in (raises, exits, "pid")} == {
         raises: 2, exits: 2, "pid": 0}  # fmt: skip
+
+
+@pytest.mark.slow
+def test_a_campaign_killed_with_sigkill_leaves_no_worker_running(tmp_path):
+    psutil = pytest.importorskip("psutil")
+    cmd = [sys.executable, str(ROOT / "scripts" / "campaign.py"), "--robot", "joint_module",
+           "--controller", "pid,ctc", "--samples", "8", "--duration", "2", "--backend",
+           "process", "--workers", "2", "--no-plots", "--out", str(tmp_path / "c")]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,
+                            env=env, start_new_session=True)  # fmt: skip
+    try:
+        for line in proc.stderr:  # the first finished run: the workers are up and working
+            if line.startswith("[1/"):
+                break
+        children = psutil.Process(proc.pid).children(recursive=True)
+        assert len(children) >= 2  # the workers (and multiprocessing's resource tracker)
+        proc.kill()
+        proc.wait()
+        _, alive = psutil.wait_procs(children, timeout=5.0)
+        assert not alive, f"left running 5 s after the campaign was killed: {alive}"
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)  # (whatever is left of its group)

@@ -21,6 +21,8 @@ import contextlib
 import multiprocessing
 import os
 import pickle
+import threading
+import time
 import traceback
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -143,10 +145,36 @@ def _failed_result(job: Job, sim, exc: BaseException) -> RunResult:
     return empty
 
 
+def watch_parent(period_s: float = 0.5) -> None:
+    """In a worker process: end it (``os._exit``) within ``period_s`` of the process that
+    started it being gone, however that died (``kill -9`` included: no worker goes on running
+    the campaign's queue, and the resource tracker the workers hold ends with them). Started
+    once per process, by its first job; a worker whose parent is already gone ends at once.
+    Only in a process that :mod:`multiprocessing` started (a Ray worker's life is Ray's; a
+    job run in the caller's own process is left alone)."""
+    global _WATCHING
+    if _WATCHING or multiprocessing.parent_process() is None:
+        return
+    _WATCHING = True
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:  # an orphan is given another parent (init, a subreaper)
+            time.sleep(period_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="cobot-uk-parent-watch", daemon=True).start()
+
+
+_WATCHING = False
+
+
 def _run_job_in_worker(job: Job) -> JobResult:
     """:func:`run_job` in a worker process: an exception that would not come back as itself
     (one that does not pickle, or does not unpickle) is sent back as a :class:`WorkerError`
-    with its type, message and traceback, so the pool is not broken by it."""
+    with its type, message and traceback, so the pool is not broken by it. The worker ends
+    when its parent is gone (:func:`watch_parent`)."""
+    watch_parent()
     try:
         return run_job(job)
     except Exception as exc:
