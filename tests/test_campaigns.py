@@ -984,3 +984,32 @@ def test_a_campaign_killed_with_sigkill_leaves_no_worker_running(tmp_path):
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)  # (whatever is left of its group)
+
+
+def test_a_full_disk_fails_the_campaign_saying_where_its_finished_runs_are(
+    tmp_path, monkeypatch, capsys
+):
+    import errno
+
+    from cobot_uk.cli.campaign import main
+
+    append, calls = RunStore.append, []
+
+    def full(self, record):  # the disk fills after two runs
+        calls.append(record["key"])
+        if len(calls) > 2:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self.path))
+        append(self, record)
+
+    monkeypatch.setattr(RunStore, "append", full)
+    out = tmp_path / "c"
+    flags = ["--robot", "joint_module", "--controller", "pid", "--samples", "4", "--duration",
+             "0.2", "--backend", "serial", "--no-plots", "--out", str(out)]  # fmt: skip
+    assert main(flags) == 1
+    (line,) = [x for x in capsys.readouterr().err.splitlines() if x.startswith("error:")]
+    assert "No space left on device" in line and f"the 2 finished runs are kept in {out}" in line
+    assert "run the same command to resume" in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c"]  # no lock left
+    monkeypatch.undo()  # room again: the same command resumes, redoing nothing that finished
+    assert main(flags) == 0
+    assert "resuming: 2 already done" in capsys.readouterr().out

@@ -15,6 +15,7 @@ The process tests run ``scripts/run_arm.py`` with this interpreter (MPLBACKEND=A
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
@@ -591,3 +592,54 @@ def test_a_loop_of_links_is_refused_naming_the_flag(tmp_path, capsys):
     (line,) = error_lines(capsys.readouterr().err)
     assert "--out" in line and "loop" in line
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b"]
+
+
+# ---- (g) a full disk: what finished is found, no lock is left -------------------------------
+
+
+def _no_space(*args, **kwargs):
+    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+
+def test_a_full_disk_as_the_lock_is_written_leaves_no_lock(tmp_path, monkeypatch):
+    from cobot_uk.errors import ScenarioError
+    from cobot_uk.outputs import FolderLock, OutputFolder
+
+    monkeypatch.setattr(os, "pwrite", _no_space)  # 0 bytes free: the pid cannot be written
+    for take in (lambda: FolderLock(tmp_path / "c").__enter__(),
+                 lambda: OutputFolder(tmp_path / "out").__enter__()):  # fmt: skip
+        with pytest.raises(ScenarioError, match="No space left on device"):
+            take()
+    assert list(tmp_path.iterdir()) == []  # no .c.lock, no .out.lock, no temporary folder
+
+
+def test_a_full_disk_while_results_are_written_says_where_they_are_and_leaves_no_lock(
+    tmp_path, monkeypatch
+):
+    from cobot_uk.outputs import INCOMPLETE_FILE, OutputFolder
+
+    out = tmp_path / "out"
+    folder = OutputFolder(out)
+    write_text = Path.write_text
+
+    def full(self, *args, **kwargs):  # the disk fills as the results are written
+        if self.name in ("metrics.json", INCOMPLETE_FILE):
+            _no_space()
+        return write_text(self, *args, **kwargs)
+
+    with pytest.raises(OSError, match="No space left") as err, folder as tmp:
+        (tmp / "logs").mkdir()
+        (tmp / "logs" / "pid.csv").write_text("t,q\n0,0\n")  # a finished log
+        monkeypatch.setattr(Path, "write_text", full)
+        (tmp / "metrics.json").write_text("{}")
+    monkeypatch.undo()
+    placed = folder.placed
+    assert placed.name.startswith("out.incomplete-") and not out.exists()  # marked by its name
+    assert (placed / "logs" / "pid.csv").read_text() == "t,q\n0,0\n"
+    assert err.value.__notes__ == [f"what finished is in {placed}, marked incomplete"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [placed.name]  # no lock, no temp
+    # with room for INCOMPLETE, the results go into place marked by it
+    with pytest.raises(OSError), OutputFolder(out) as tmp:
+        (tmp / "a.txt").write_text("x")
+        _no_space()
+    assert (out / "a.txt").exists() and "No space left" in (out / INCOMPLETE_FILE).read_text()

@@ -18,6 +18,7 @@ unless ``--overwrite``).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import shutil
 import sys
@@ -151,6 +152,28 @@ def _plan_folder(out: Path, asked, grown):
         ) from exc
 
 
+@contextlib.contextmanager
+def _runs_kept(out: Path):
+    """A write that fails while the campaign runs (a full disk) is the campaign failing (exit
+    1), with one line that says where its finished runs are and how to go on; the lock is
+    released all the same (it is taken outside this block)."""
+    try:
+        yield
+    except OSError as exc:
+        from cobot_uk.campaigns.store import STORE_FILE, RunStore
+        from cobot_uk.cli.common import RunFailedError
+
+        try:
+            kept = f"the {len(RunStore(out).records())} finished runs are kept"
+        except OSError:
+            kept = "the finished runs are kept"
+        what = f" writing {exc.filename}" if exc.filename else ""
+        raise RunFailedError(
+            f"--out {out}: {exc.strerror or exc}{what}; {kept} in {out / STORE_FILE}: make room "
+            "and run the same command to resume (nothing finished is redone)"
+        ) from exc
+
+
 @guarded
 def main(argv: list[str] | None = None) -> int:
     a = build_parser().parse_args(argv)
@@ -167,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
     size = campaign_size(planned, len(plants), a.out, workers=a.workers, engine=a.backend,
                          address=a.address)  # fmt: skip
     check_size(size, a.out)  # the memory and the disk it needs fit, before anything is written
-    with FolderLock(a.out):
+    with FolderLock(a.out), _runs_kept(a.out):
         mode, grown_spec, notes = prepare_folder(a.out, spec, a.overwrite)
         # the runs this call asks for, by plant and controller: only those are run
         asked = {(p.plant.index, p.controller) for p in planned}

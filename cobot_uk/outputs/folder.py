@@ -9,7 +9,9 @@ link and the folder, ``a/../b`` and ``b``) share one lock. A target
 that exists and is not empty is refused unless ``overwrite``, which replaces it whole (the old
 folder is removed only once the new one is in place). A run that failed or was interrupted is
 renamed into place too, with the file ``INCOMPLETE`` saying what did not finish, so that
-nothing that finished is lost.
+nothing that finished is lost; where even ``INCOMPLETE`` cannot be written (a full disk) it is
+renamed to ``<name>.incomplete-<time>`` beside the target instead, and the error says where.
+No failure leaves the lock behind.
 
     folder = OutputFolder(path, overwrite=False)   # checks only: nothing is created
     with folder as tmp:                             # the lock, the temporary folder
@@ -141,8 +143,14 @@ class FolderLock:
             if not ours:  # removed by the run that held it, after we opened it: try again
                 os.close(fd)
                 continue
-            os.ftruncate(fd, 0)
-            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+            try:
+                os.ftruncate(fd, 0)
+                os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+            except BaseException:  # a full disk: the lock is not left behind
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(self.lock)  # still held: nobody can take it in between
+                os.close(fd)
+                raise
             self._fd = fd
             return self
         raise ScenarioError(f"{self.flag} {self.path}: cannot take the lock {self.lock}")
@@ -196,7 +204,13 @@ class OutputFolder:
                 why = "interrupted (Ctrl-C)" if issubclass(exc_type, KeyboardInterrupt) else (
                     f"stopped by {exc_type.__name__}: {exc}")  # fmt: skip
                 self._incomplete.append(why)
-            self._commit()
+            try:
+                self._commit()
+            except OSError as failed:  # the rename itself failed: say where everything is
+                failed.add_note(f"what finished is left in {self.tmp}")
+                raise
+            if isinstance(exc, OSError) and self.tmp is not None:  # a full disk, say: where
+                exc.add_note(f"what finished is in {self.placed}, marked incomplete")
         finally:
             self._lock.__exit__(None, None, None)
 
@@ -209,13 +223,19 @@ class OutputFolder:
         if tmp is None or not tmp.exists():
             return
         if self._incomplete:
-            (tmp / INCOMPLETE_FILE).write_text(
-                "This run did not finish. What is here is what finished:\n"
-                + "".join(f"- {r}\n" for r in self._incomplete)
-            )
-            if self.target.exists() and any(self.target.iterdir()):
+            try:
+                (tmp / INCOMPLETE_FILE).write_text(
+                    "This run did not finish. What is here is what finished:\n"
+                    + "".join(f"- {r}\n" for r in self._incomplete)
+                )
+                marked = True
+            except OSError:  # a full disk: its name says it instead (a rename needs no space)
+                (tmp / INCOMPLETE_FILE).unlink(missing_ok=True)
+                marked = False
+            if not marked or (self.target.exists() and any(self.target.iterdir())):
                 # --overwrite asked to replace finished results with finished ones: an
-                # unfinished run goes beside them instead of over them
+                # unfinished run goes beside them instead of over them (and beside the target
+                # too where INCOMPLETE could not be written: the name marks it)
                 stamp = time.strftime("%Y%m%d-%H%M%S")
                 target = self.target
                 self.placed = target.parent / f"{target.name}.incomplete-{stamp}"
