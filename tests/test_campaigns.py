@@ -1013,3 +1013,60 @@ def test_a_full_disk_fails_the_campaign_saying_where_its_finished_runs_are(
     monkeypatch.undo()  # room again: the same command resumes, redoing nothing that finished
     assert main(flags) == 0
     assert "resuming: 2 already done" in capsys.readouterr().out
+
+
+ODD_GAINS = '''"""Controllers of the user's whose gains JSON cannot hold (written by the test)."""
+import enum
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from cobot_uk.controllers.pid import PIDController, PIDGains
+
+
+class Mode(enum.Enum):
+    FAST = "fast"
+
+
+@dataclass(frozen=True)
+class EnumGains(PIDGains):
+    mode: Mode = Mode.FAST
+
+
+@dataclass(frozen=True)
+class PathGains(PIDGains):
+    table: Path = Path("/tmp/table.csv")
+
+
+@dataclass(frozen=True)
+class CallableGains(PIDGains):
+    schedule: dict = field(default_factory=lambda: {"kp": [1.0, abs]})
+
+
+class WithEnum(PIDController):
+    Gains = EnumGains
+
+
+class WithPath(PIDController):
+    Gains = PathGains
+
+
+class WithCallable(PIDController):
+    Gains = CallableGains
+'''
+
+
+@pytest.mark.parametrize(("name", "expected"), [
+    ("WithEnum", "its gain mode is a Mode (<Mode.FAST: 'fast'>)"),
+    ("WithPath", "its gain table is a PosixPath (PosixPath('/tmp/table.csv'))"),
+    ("WithCallable", "its gain schedule.kp[1] is a builtin_function_or_method (<built-in"),
+])  # fmt: skip
+def test_gains_json_cannot_hold_are_refused_naming_the_gain_before_any_run(
+    name, expected, tmp_path, monkeypatch
+):
+    monkeypatch.syspath_prepend(str(tmp_path))
+    (tmp_path / "userlab_odd.py").write_text(ODD_GAINS)
+    spec = _spec(controllers=("pid", f"userlab_odd:{name}"), samples=2, duration_s=0.2)
+    with pytest.raises(ScenarioError, match="a campaign records the gains") as err:
+        run_robustness(spec, tmp_path / "c", engine="serial")
+    assert str(err.value).startswith(f"controller 'userlab_odd:{name}': {expected}")
+    assert not (tmp_path / "c").exists()  # refused before the folder, not after the runs

@@ -123,6 +123,8 @@ def plan(spec: CampaignSpec) -> tuple[CampaignSpec, list[PlantSample], list[Plan
     given = {c: dict(base.controllers.get(c, {})) for c in spec.controllers}
     sims = {c: build_simulation(first.scenario, c, given[c]) for c in spec.controllers}
     effective = {c: plain(sims[c].effective_gains()) for c in spec.controllers}
+    for c in spec.controllers:  # each record holds them: refused now, not after the runs
+        check_recordable(c, effective[c])
     cost = {c: _cost(sims[c], duration, _duration_field(spec, base), effective[c])
             for c in spec.controllers}  # fmt: skip
     check_plan(spec.samples, len(spec.controllers))
@@ -142,6 +144,35 @@ def plan(spec: CampaignSpec) -> tuple[CampaignSpec, list[PlantSample], list[Plan
             key = run_key(sc, c, effective[c], duration, code[c])
             runs.append(PlannedRun(key, p, c, given[c], duration, effective[c], code[c], cost[c]))
     return spec, plants, runs
+
+
+def check_recordable(controller: str, gains: dict) -> None:
+    """Refuse ``gains`` (a controller's effective gains, :func:`plain`) that a run's record
+    cannot hold as JSON (an Enum, a path, a callable, NaN, infinity), naming the gain: every
+    record of a campaign stores the gains its run ran with."""
+    problem = _not_json(gains, "")
+    if problem is not None:
+        path, what = problem
+        raise ScenarioError(
+            f"controller {controller!r}: its gain {path} {what}; a campaign records the gains "
+            "each run ran with as JSON: give it as a finite number, a string, a boolean, a "
+            "list or a table of those"
+        )
+
+
+def _not_json(x: Any, path: str) -> tuple[str, str] | None:
+    """The first part of ``x`` JSON does not hold faithfully, as (its path, what it is)."""
+    if x is None or isinstance(x, (bool, int, str)):
+        return None
+    if isinstance(x, float):
+        return None if math.isfinite(x) else (path, f"is {x!r}, not a finite number")
+    if isinstance(x, list):
+        return next((p for i, y in enumerate(x) if (p := _not_json(y, f"{path}[{i}]"))), None)
+    if isinstance(x, dict):
+        return next((p for k, y in x.items()
+                     if (p := _not_json(y, f"{path}.{k}" if path else k))), None)  # fmt: skip
+    text = repr(x)
+    return path, f"is a {type(x).__qualname__} ({text[:60]}{'...' if len(text) > 60 else ''})"
 
 
 def _duration_field(spec: CampaignSpec, base: Scenario) -> str:
