@@ -21,6 +21,7 @@ import math
 import os
 import queue
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -258,7 +259,7 @@ def test_a_run_holding_the_lock_refuses_a_second_one(tmp_path, runs):
     lock = tmp_path / ".out.lock"
     first = runs([*JM, "--controller", "pid,ctc", "--duration", "30", "--out", str(out)])
     first.wait_for("pid: started")  # its folder and lock are made before its first run
-    assert lock.read_text().strip() == str(first.proc.pid)
+    assert lock.read_text().split() == [str(first.proc.pid), socket.gethostname()]
     second = runs([*JM, "--controller", "smc", "--duration", "0.2", "--out", str(out)])
     code, err = second.finish()
     assert first.proc.poll() is None, "the first run ended too soon for this test"
@@ -643,3 +644,36 @@ def test_a_full_disk_while_results_are_written_says_where_they_are_and_leaves_no
         (tmp / "a.txt").write_text("x")
         _no_space()
     assert (out / "a.txt").exists() and "No space left" in (out / INCOMPLETE_FILE).read_text()
+
+
+# ---- (h) what a writer killed outright left: cleaned on the next run into the folder ------
+
+
+def test_temporary_folders_a_killed_writer_left_are_cleaned_by_the_next_run(tmp_path):
+    from cobot_uk.outputs import FolderLock, OutputFolder
+
+    dead, here = _dead_pid(), socket.gethostname()
+    out = tmp_path / "out"
+    out.mkdir()
+    left = [tmp_path / f".out.tmp-{dead}-a1b2c3", tmp_path / f".out.old-{dead}-d4e5f6"]
+    for p in left:
+        p.mkdir()
+        (p / "pid.csv").write_text("t\n")
+    (out / f".campaign.json.tmp-{dead}-0a0b0c").write_text("{")  # an atomic write cut short
+    other = tmp_path / ".out.tmp-424242-ffffff"  # another pid's: not the lock's writer
+    other.mkdir()
+    (tmp_path / ".out.lock").write_text(f"{dead}\n{here}\n")  # as kill -9 left it
+    with OutputFolder(out, overwrite=True) as tmp:
+        (tmp / "a.txt").write_text("x")
+    assert sorted(p.name for p in tmp_path.iterdir()) == [other.name, "out"]
+    assert sorted(p.name for p in out.iterdir()) == ["a.txt"]
+    # left alone: a writer on another host sharing the folder, one that still runs (this
+    # test's parent, started before its lock), and a lock that names no host
+    for owner in (f"{dead}\nother-host\n", f"{os.getppid()}\n{here}\n", f"{dead}\n"):
+        pid = owner.split()[0]
+        kept = tmp_path / f".out.tmp-{pid}-123456"
+        kept.mkdir()
+        (tmp_path / ".out.lock").write_text(owner)
+        with FolderLock(out) as lock:
+            assert lock.cleaned == [] and kept.is_dir()
+        kept.rmdir()

@@ -11,7 +11,9 @@ folder is removed only once the new one is in place). A run that failed or was i
 renamed into place too, with the file ``INCOMPLETE`` saying what did not finish, so that
 nothing that finished is lost; where even ``INCOMPLETE`` cannot be written (a full disk) it is
 renamed to ``<name>.incomplete-<time>`` beside the target instead, and the error says where.
-No failure leaves the lock behind.
+No failure leaves the lock behind. What a writer killed outright (``kill -9``) left (its
+temporary folder, the lock naming its pid and host) is removed by the next run into that
+folder, where it is sure the writer is gone (:meth:`FolderLock._clean_left_by`).
 
     folder = OutputFolder(path, overwrite=False)   # checks only: nothing is created
     with folder as tmp:                             # the lock, the temporary folder
@@ -24,10 +26,12 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import glob
 import os
 import secrets
 import shutil
 import signal
+import socket
 import threading
 import time
 from collections.abc import Iterator
@@ -110,6 +114,7 @@ class FolderLock:
         self.target = resolved(self.path, flag)
         self.lock = self.target.parent / f".{self.target.name}.lock"
         self._fd: int | None = None
+        self.cleaned: list[Path] = []  # what a killed writer left, removed (_clean_left_by)
 
     def __enter__(self) -> FolderLock:
         try:
@@ -126,10 +131,7 @@ class FolderLock:
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
-                try:
-                    pid = int(os.pread(fd, 32, 0).decode().strip() or 0)
-                except (OSError, ValueError):
-                    pid = 0
+                pid = _writer(os.pread(fd, 256, 0))[0]
                 os.close(fd)
                 who = f"process {pid}" if pid else "another process"
                 raise ScenarioError(
@@ -144,16 +146,41 @@ class FolderLock:
                 os.close(fd)
                 continue
             try:
+                previous, written = os.pread(fd, 256, 0), os.fstat(fd).st_mtime
                 os.ftruncate(fd, 0)
-                os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+                os.pwrite(fd, f"{os.getpid()}\n{socket.gethostname()}\n".encode(), 0)
             except BaseException:  # a full disk: the lock is not left behind
                 with contextlib.suppress(FileNotFoundError):
                     os.unlink(self.lock)  # still held: nobody can take it in between
                 os.close(fd)
                 raise
             self._fd = fd
+            self.cleaned = self._clean_left_by(*_writer(previous), written)
             return self
         raise ScenarioError(f"{self.flag} {self.path}: cannot take the lock {self.lock}")
+
+    def _clean_left_by(self, pid: int, host: str, written: float) -> list[Path]:
+        """Remove what a writer killed outright (``kill -9``) left beside the folder and in it:
+        its temporary folders and files (``.<name>.tmp-<pid>-*``, ``.<name>.old-<pid>-*``,
+        ``.<file>.tmp-<pid>-*`` inside). Only where the lock it left names it, on this host,
+        and its process is gone (no process of that pid, or one started after the lock was
+        written: the pid reused); a writer on another host sharing the folder is left alone
+        (its lock may not reach here), and so is anything of another pid. What was removed."""
+        if not pid or pid == os.getpid() or host != socket.gethostname() or _alive(pid, written):
+            return []
+        name, removed = self.target.name, []
+        found = [*self.target.parent.glob(f".{glob.escape(name)}.tmp-{pid}-*"),
+                 *self.target.parent.glob(f".{glob.escape(name)}.old-{pid}-*")]  # fmt: skip
+        if self.target.is_dir():
+            found += [p for p in self.target.glob(f".*.tmp-{pid}-*") if p.is_file()]
+        for path in found:
+            with contextlib.suppress(OSError):
+                if path.is_dir() and not path.is_symlink():
+                    shutil.rmtree(path)
+                else:
+                    path.unlink()
+                removed.append(path)
+        return removed
 
     def __exit__(self, *exc) -> None:
         if self._fd is not None:
@@ -161,6 +188,34 @@ class FolderLock:
                 os.unlink(self.lock)  # still held: nobody can take it in between
             os.close(self._fd)
             self._fd = None
+
+
+def _writer(text: bytes) -> tuple[int, str]:
+    """The process id and the host a lock file names (``pid`` and ``host`` lines; 0 and ""
+    where it does not say)."""
+    lines = text.decode(errors="replace").split("\n")
+    try:
+        pid = int(lines[0].strip() or 0)
+    except ValueError:
+        pid = 0
+    return pid, lines[1].strip() if len(lines) > 1 else ""
+
+
+def _alive(pid: int, since: float) -> bool:
+    """Whether process ``pid`` may still be the one that wrote a lock at time ``since``: it
+    runs and did not start after then (where its start is not known: it may be)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        pass  # it runs (another user's)
+    try:
+        import psutil
+
+        return psutil.Process(pid).create_time() <= since + 1.0
+    except Exception:  # no psutil, or gone meanwhile: be conservative
+        return True
 
 
 class OutputFolder:
