@@ -32,11 +32,14 @@ def test_unknown_engine():
 
 @pytest.mark.slow
 def test_ray_engine_matches_serial():
-    pytest.importorskip(
+    """Ray started by the engine (when none runs) and left as it was found."""
+    ray = pytest.importorskip(
         "ray", reason="Ray is the optional engine: pip install 'cobot_uk[distributed]'"
     )
+    running = ray.is_initialized()
     serial = run_campaign(_jobs(), engine="serial")
     remote = run_campaign(_jobs(), engine="ray", workers=2)
+    assert ray.is_initialized() == running
     assert [r.job.controller for r in remote] == ["pid", "uk-arc", "ctc"]
     for a, b in zip(serial, remote, strict=True):
         np.testing.assert_array_equal(a.result.q, b.result.q)

@@ -78,8 +78,8 @@ def test_a_server_that_never_starts_is_ended(monkeypatch, no_new_children):
     silent = [sys.executable, "-c", "import time; time.sleep(60)"]
     monkeypatch.setattr(live, "_server_command", lambda: silent)
     start = time.monotonic()
-    with pytest.raises(ViewerUnavailableError, match="printed no address in time"):
-        open_viewer(timeout_s=1.0)
+    with pytest.raises(ViewerUnavailableError, match=r"printed no address within 1 s"):
+        open_viewer(timeout_s=30.0, start_timeout_s=1.0)
     assert time.monotonic() - start < 1.0 + 2.0
 
 

@@ -8,8 +8,10 @@ Which server:
   server started by hand with ``python -m meshcat.servers.zmqserver``, which prints its
   ``zmq_url``).
 
-Nothing blocks for ever and nothing is left behind: the server must start and answer within
-``timeout_s`` (and each later command too), else :class:`~cobot_uk.errors.ViewerUnavailableError`
+Nothing blocks for ever and nothing is left behind: a server of our own must start within
+``start_timeout_s`` (a fresh Python process importing meshcat and tornado: seconds on an idle
+machine, more on a busy one), and the server must answer within ``timeout_s`` (and each later
+command too), else :class:`~cobot_uk.errors.ViewerUnavailableError`
 is raised; a server of our own is ended when the viewer is closed (:func:`close_viewer`, or
 leaving :func:`live_viewer`), when it fails to start or to answer, and at interpreter exit.
 :func:`stream` stops on Ctrl-C (``KeyboardInterrupt`` goes on to the caller) or when its
@@ -37,6 +39,7 @@ from cobot_uk.viewer.scene import RobotScene
 
 MESHCAT_URL_ENV = "COBOT_UK_MESHCAT_URL"
 DEFAULT_TIMEOUT_S = 15.0
+DEFAULT_START_TIMEOUT_S = 60.0
 
 _OPEN: set = set()  # windows not yet closed: closed at interpreter exit
 _OPEN_LOCK = threading.Lock()
@@ -85,13 +88,15 @@ def _read(f) -> str:
     return f.read().decode("utf-8", "replace")
 
 
-def _start_server(deadline: float) -> tuple[subprocess.Popen, str, str]:
+def _start_server(start_timeout_s: float) -> tuple[subprocess.Popen, str, str]:
     """Start a meshcat server; return (process, zmq_url, web_url) once it has printed both
-    addresses, or end it and raise if it exits first or is still silent at ``deadline``.
+    addresses, or end it and raise if it exits first or is still silent after
+    ``start_timeout_s`` [s].
 
     Its output goes to unlinked temporary files (not pipes, which it could fill and block on)."""
     import meshcat
 
+    deadline = time.monotonic() + start_timeout_s
     env = dict(os.environ)
     # as meshcat does: robust to a meshcat that is on sys.path but not installed
     root = os.path.dirname(os.path.dirname(os.path.abspath(meshcat.__file__)))
@@ -120,7 +125,7 @@ def _start_server(deadline: float) -> tuple[subprocess.Popen, str, str]:
                 if proc.poll() is not None:
                     why = f"exited before it was ready (exit status {proc.returncode})"
                 elif time.monotonic() > deadline:
-                    why = "printed no address in time"
+                    why = f"printed no address within {start_timeout_s:g} s (start_timeout_s)"
                 else:
                     time.sleep(0.02)
         finally:
@@ -230,29 +235,36 @@ def _window_type():
     return _WINDOW
 
 
-def open_viewer(zmq_url: str | None = None, *, timeout_s: float = DEFAULT_TIMEOUT_S):
+def open_viewer(
+    zmq_url: str | None = None,
+    *,
+    timeout_s: float = DEFAULT_TIMEOUT_S,
+    start_timeout_s: float = DEFAULT_START_TIMEOUT_S,
+):
     """A meshcat visualizer on a live server; prints nothing (its address is ``vis.url()``).
 
     ``zmq_url`` (default: ``$COBOT_UK_MESHCAT_URL``, else a server of our own started here) is an
-    existing server's ZeroMQ address, e.g. ``tcp://127.0.0.1:6000``. Within ``timeout_s`` the
-    server must start and answer, else :class:`~cobot_uk.errors.ViewerUnavailableError` (and no
+    existing server's ZeroMQ address, e.g. ``tcp://127.0.0.1:6000``. A server of our own must
+    print its address within ``start_timeout_s``, and the server must answer within
+    ``timeout_s``, else :class:`~cobot_uk.errors.ViewerUnavailableError` (and no
     server is left running). Close it with :func:`close_viewer` (or use :func:`live_viewer`);
     a server of our own is ended at interpreter exit in any case.
     """
     import meshcat
 
-    if not timeout_s > 0:
-        raise InvalidParameterError(f"timeout_s must be > 0, got {timeout_s}")
+    for name, value in (("timeout_s", timeout_s), ("start_timeout_s", start_timeout_s)):
+        if not value > 0:
+            raise InvalidParameterError(f"{name} must be > 0, got {value}")
     source = "given"
     if zmq_url is None and os.environ.get(MESHCAT_URL_ENV, "").strip():
         zmq_url, source = os.environ[MESHCAT_URL_ENV].strip(), f"${MESHCAT_URL_ENV}"
-    deadline = time.monotonic() + timeout_s
     Window = _window_type()
     if zmq_url is None:
-        proc, url, web_url = _start_server(deadline)
+        proc, url, web_url = _start_server(start_timeout_s)
         window = Window(url, web_url, proc, timeout_s)
     else:
         window = Window(zmq_url, None, None, timeout_s)
+    deadline = time.monotonic() + timeout_s  # to answer, from when it is there
     with _OPEN_LOCK:
         _OPEN.add(window)
     window.timeout_s = max(0.05, deadline - time.monotonic())  # what is left of the budget
@@ -303,10 +315,15 @@ def close_viewer(vis) -> None:
 
 
 @contextlib.contextmanager
-def live_viewer(zmq_url: str | None = None, *, timeout_s: float = DEFAULT_TIMEOUT_S) -> Iterator:
+def live_viewer(
+    zmq_url: str | None = None,
+    *,
+    timeout_s: float = DEFAULT_TIMEOUT_S,
+    start_timeout_s: float = DEFAULT_START_TIMEOUT_S,
+) -> Iterator:
     """:func:`open_viewer` as a context manager: the viewer is closed on leaving (Ctrl-C and
     errors included)."""
-    vis = open_viewer(zmq_url, timeout_s=timeout_s)
+    vis = open_viewer(zmq_url, timeout_s=timeout_s, start_timeout_s=start_timeout_s)
     try:
         yield vis
     finally:
