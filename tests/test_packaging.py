@@ -166,6 +166,7 @@ def test_a_built_wheel_runs_the_main_job_from_another_folder(tmp_path):
     expected = {f"cobot_uk/data/{p.relative_to(ROOT).as_posix()}" for p in _data_files()}
     expected = {e.replace("cobot_uk/data/docs/fronts/", "cobot_uk/data/fronts/") for e in expected}
     assert expected <= inside, sorted(expected - inside)
+    assert any(n.endswith(".dist-info/licenses/LICENSE") for n in inside)  # the licence travels
     target = tmp_path / "site"
     proc = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--quiet",
                            "--target", str(target), str(wheel)],
