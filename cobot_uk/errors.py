@@ -12,6 +12,10 @@ own type, message and attributes; a subclass of one's own gets this without doin
 
 from __future__ import annotations
 
+import contextlib
+import inspect
+import os
+import traceback
 from typing import Any
 
 
@@ -67,6 +71,22 @@ class SimulationDivergedError(CobotUKError, RuntimeError):
         self.result = result
 
 
+class ControllerError(CobotUKError, RuntimeError):
+    """A controller's own code failed during a run: its ``reset``, ``compute`` or
+    ``diagnostics`` raised, or ``compute`` returned something that is not a joint torque
+    command. A failed run, reported as a divergence is (:class:`SimulationDivergedError`):
+    ``result`` holds the log of the steps that finished, ``where`` the line that raised
+    ("file:line in function"; empty for a wrong command) and ``traceback`` the exception's
+    traceback as text.
+    """
+
+    def __init__(self, message: str, result: Any = None, where: str = "", traceback: str = ""):
+        super().__init__(message)
+        self.result = result
+        self.where = where
+        self.traceback = traceback
+
+
 class ViewerUnavailableError(CobotUKError, RuntimeError):
     """The live meshcat viewer could not be started or reached in time, or stopped answering.
 
@@ -93,3 +113,19 @@ class WorkerError(CobotUKError, RuntimeError):
 class SingularityWarning(UserWarning):
     """A task's constraint rows lost rank (a singular configuration); the controller damps
     the weak directions and goes on."""
+
+
+def raised_at(exc: BaseException, owner: type | None = None) -> str:
+    """Where ``exc`` was raised, "file:line in function": the innermost frame in the file
+    that defines ``owner`` (a controller's class) where it passed through one, else the
+    innermost frame; empty without a traceback."""
+    frames = traceback.extract_tb(exc.__traceback__)
+    if not frames:
+        return ""
+    source = None
+    if owner is not None:
+        with contextlib.suppress(TypeError, OSError):
+            source = os.path.realpath(inspect.getfile(owner))
+    mine = [f for f in frames if source and os.path.realpath(f.filename) == source]
+    frame = (mine or frames)[-1]
+    return f"{frame.filename}:{frame.lineno} in {frame.name}"

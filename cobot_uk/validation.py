@@ -53,6 +53,23 @@ def positive_int(name: str, value: Any) -> int:
     return int(value)
 
 
+# the largest seed: a TOML integer is 64-bit signed (TOML v1.0.0, "Integer",
+# https://toml.io/en/v1.0.0#integer), so that a scenario file can hold any seed a run used
+MAX_SEED = 2**63 - 1
+
+
+def seed(name: str, value: Any) -> int:
+    """A random seed: an integer in [0, :data:`MAX_SEED`], else an error naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise InvalidParameterError(f"{name} must be an integer, got {value!r}")
+    if not 0 <= value <= MAX_SEED:
+        raise InvalidParameterError(
+            f"{name} must be in [0, 2**63 - 1] (a TOML integer, 64-bit signed, so that a "
+            f"scenario file can hold it), got {value}"
+        )
+    return int(value)
+
+
 def vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
     """Return ``value`` as a finite 1-D float array (of length ``size`` if given)."""
     if isinstance(value, (str, bytes, bool, np.bool_)) or (
@@ -72,10 +89,21 @@ def vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
     return arr
 
 
+# the most control steps a run may have: a log of more (97 bytes a step at the least, one
+# joint) would be beyond the largest simulation.max_log_gb, 10^6 GB
+MAX_CONTROL_STEPS = 10**13
+
+
 def control_steps(duration: float, dt: float, name: str = "duration", dt_name: str = "dt") -> int:
-    """The number of control periods ``dt`` in ``duration`` [s]: at least one, and a whole
-    number of them (else an error naming both fields)."""
-    steps = round(duration / dt)
+    """The number of control periods ``dt`` in ``duration`` [s]: at least one, at most
+    :data:`MAX_CONTROL_STEPS`, and a whole number of them (else an error naming both fields)."""
+    ratio = duration / dt
+    if not ratio <= MAX_CONTROL_STEPS:  # an infinite ratio (1e308 / 1e-3) too
+        raise InvalidParameterError(
+            f"{name} = {duration:g} s is {ratio:.3g} control periods {dt_name} = {dt:g} s, more "
+            f"than any run can log (at most {MAX_CONTROL_STEPS:.0e}); shorten it"
+        )
+    steps = round(ratio)
     if steps < 1:
         raise InvalidParameterError(
             f"{name} = {duration:g} s is shorter than one control period {dt_name} = {dt:g} s"

@@ -1,6 +1,9 @@
-"""Shared fixtures: the reference joint module, the single-joint bench, tiny inline arms."""
+"""Shared fixtures: the reference joint module, the single-joint bench, tiny inline arms; Ctrl-C
+for the tests that send it."""
 
 from __future__ import annotations
+
+import signal
 
 import numpy as np
 import pytest
@@ -24,6 +27,24 @@ def joint_robot():
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+def sigint_default() -> None:
+    """``preexec_fn`` of a process a test sends Ctrl-C (SIGINT) to: SIGINT at its default,
+    so that the process's Python turns it into KeyboardInterrupt even where the suite itself
+    runs with SIGINT ignored (a background job: ``pytest ... &``, ``nohup``), which a process
+    would inherit. (The commands themselves keep what their launcher chose: a run started
+    with SIGINT ignored is meant not to stop on the terminal's Ctrl-C.)"""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+@pytest.fixture
+def sigint_raises():
+    """Ctrl-C (SIGINT) raises KeyboardInterrupt in this process during the test, as in a
+    terminal, even where the suite runs with SIGINT ignored; put back after it."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
 
 
 def three_link_urdf() -> str:

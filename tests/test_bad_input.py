@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import os
 import re
+import tomllib
+from dataclasses import fields
 from pathlib import Path
 
 import pytest
@@ -143,6 +145,68 @@ CASES = [
         "duration-not-multiple-of-dt",
         [*JM, "--duration", "0.2005"],
         ("duration_s", "whole number of control periods"),
+    ),
+    # issue 19: an end-effector task's duration is checked before its inverse kinematics
+    # allocates (52 GiB for 1e6 s), and no duration overflows the count of its steps
+    Case(
+        "duration-1e6-circle",
+        ["--robot", "panda", "--task", "circle", *FAST, "--duration", "1e6"],
+        ("panda_circle", "1e+06 s", "679.00 GB", "4.00 GB allowed"),
+    ),
+    Case(
+        "duration-1e308",
+        [*JM, "--duration", "1e308"],
+        ("task.duration_s = 1e+308 s", "inf control periods", "at most 1e+13"),
+    ),
+    Case(
+        "duration-1e308-circle",
+        ["--robot", "panda", "--task", "circle", *FAST, "--duration", "1e308"],
+        ("task.duration_s = 1e+308 s", "control periods", "at most 1e+13"),
+    ),
+    # issue 19: a key given for a task kind it does not apply to
+    Case(
+        "plane-on-a-step-task",
+        [
+            "--robot",
+            "panda",
+            "--task",
+            "step",
+            *FAST,
+            "--duration",
+            "0.2",
+            "--set",
+            "task.plane=../../etc/passwd",
+        ],
+        (
+            "--set task.plane",
+            "task.plane applies to the task kind(s) circle, line, eight, plane, "
+            "pose, not to 'step'",
+        ),
+    ),
+    Case(
+        "amplitude-key-on-a-step-file",
+        ["--scenario", "{scenario}", *FAST],
+        ("{scenario}", "task.amplitude_deg applies to the task kind(s) sine, not to 'step'"),
+        '[robot]\nname = "joint_module"\n[task]\nkind = "step"\nduration_s = 0.2\n'
+        "amplitude_deg = 10\n",
+    ),
+    # issue 19: a nominal payload no joint module holds (the rating raised to study overloads)
+    Case(
+        "nominal-payload-1e308",
+        [*JM, "--set", "robot.rated_payload_kg=1e308", "--set", "nominal.payload_kg=1e308"],
+        (
+            "--set nominal.payload_kg",
+            "nominal.payload_kg = 1e+308 kg",
+            "beyond its torque limit",
+            "cannot hold",
+            "nominal.payload_kg may be at most",
+            "(0 to ",
+        ),
+    ),
+    Case(
+        "plant-payload-1e308",
+        [*JM, "--set", "robot.rated_payload_kg=1e308", "--payload", "1e308"],
+        ("plant.payload_kg = 1e+308 kg", "plant.payload_kg may be at most"),
     ),
     Case("size-on-joint-task", [*JM, "--size", "0.1"], ("--size", "end-effector")),
     Case("speed-on-joint-task", [*JM, "--speed", "0.1"], ("--speed", "end-effector")),
@@ -671,6 +735,8 @@ FLAG_CASES = [
     (["--initial-offset", "1,2"], "--initial-offset"),
     (["--seed", "1.5"], "--seed"),
     (["--seed", "-3"], "--seed"),
+    (["--seed", str(2**70)], "--seed must be in [0, 2**63 - 1]"),
+    (["--seed", str(2**63)], "--seed must be in [0, 2**63 - 1]"),
     (["--size", "0"], "--size"),
     (["--speed", "-0.1"], "--speed"),
     (["--centre", "0,0"], "--centre"),
@@ -740,6 +806,29 @@ MAPPING_CASES = [
     pytest.param({"task": {"period_s": 0.002}}, ("task.period_s", "2 dt"), id="period-2dt"),
     pytest.param({"plant": {"seed": 1.5}}, ("plant.seed",), id="seed-float"),
     pytest.param({"plant": {"seed": True}}, ("plant.seed",), id="seed-bool"),
+    pytest.param(
+        {"plant": {"seed": 2**70}}, ("plant.seed must be in [0, 2**63 - 1]",), id="seed-2**70"
+    ),
+    pytest.param(
+        {"task": {"kind": "step", "duration_s": 0.2, "plane": "../../etc/passwd"}},
+        ("task.plane applies to the task kind(s) circle, line, eight, plane, pose",),
+        id="plane-on-step",
+    ),
+    pytest.param(
+        {"task": {"kind": "sine", "duration_s": 0.2, "hold_last": False}},
+        ("task.hold_last applies to the task kind(s) file, ee_file, not to 'sine'",),
+        id="hold-last-default-on-sine",
+    ),
+    pytest.param(
+        {"task": {"kind": "sine", "duration_s": 0.2, "posture_kp": 5.0}},
+        ("task.posture_kp applies", "ee_file, not to 'sine'"),
+        id="posture-on-sine",
+    ),
+    pytest.param(
+        {"task": {"duration_s": 1e308}},
+        ("task.duration_s = 1e+308 s", "more than any run can log"),
+        id="duration-1e308",
+    ),
     pytest.param({"plant": {"modules": {"R": "x"}}}, ("plant.modules.R",), id="modules-string"),
     pytest.param(
         {"plant": {"modules": {"bogus": 1}}}, ("plant.modules", "'bogus'"), id="modules-key"
@@ -885,6 +974,42 @@ def test_a_long_duration_is_refused_before_its_log_is_allocated():
         sim.run(0.2005)
 
 
+def test_every_task_key_applies_to_some_kinds_and_the_shipped_scenarios_keep_to_them():
+    from cobot_uk.data import scenarios_dir
+    from cobot_uk.scenario import load_scenario
+    from cobot_uk.scenario.schema import TASK_KEY_KINDS, TASK_KINDS, TaskSpec
+
+    keys = {f.name for f in fields(TaskSpec)}
+    assert set(TASK_KEY_KINDS) <= keys
+    assert keys - set(TASK_KEY_KINDS) == {"kind", "duration_s", "initial_offset_deg"}
+    assert all(set(kinds) <= set(TASK_KINDS) for kinds in TASK_KEY_KINDS.values())
+    tasks = {p: tomllib.loads(p.read_text()).get("task") for p in scenarios_dir().rglob("*.toml")}
+    tasks = {p: t for p, t in tasks.items() if t is not None}
+    assert len(tasks) > 20
+    for path, task in tasks.items():  # none gives a key its kind does not take
+        kind = task.get("kind", "sine")
+        assert all(kind in TASK_KEY_KINDS.get(key, TASK_KINDS) for key in task), path
+    load_scenario(scenarios_dir() / "panda_pose.toml")  # and a shipped one still loads
+
+
+def test_nominal_payload_range_is_what_the_joints_hold():
+    from cobot_uk.errors import InvalidParameterError
+
+    base = {**BASE, "robot": {"name": "joint_module", "rated_payload_kg": 1e308}}
+    with pytest.raises(InvalidParameterError) as info:
+        build_simulation(scenario_from_mapping({**base, "nominal": {"payload_kg": 1e308}}), "pid")
+    most = float(str(info.value).split("at most ")[1].split(" kg")[0])
+    assert 1.0 < most < 1e3
+    sim = build_simulation(scenario_from_mapping({**base, "nominal": {"payload_kg": 0.98 * most}}),
+                           "pid")  # fmt: skip
+    held = sim.model.gravity(sim.q0)
+    assert abs(held[0]) <= sim.controller.context.torque_limit[0]
+    with pytest.raises(InvalidParameterError, match=r"nominal\.payload_kg = "):
+        build_simulation(
+            scenario_from_mapping({**base, "nominal": {"payload_kg": 1.02 * most}}), "pid"
+        )
+
+
 def test_scenario_dataclass_refuses_a_name_given_as_a_table():
     with pytest.raises(CobotUKError, match="name must be a string"):
         Scenario(name={"a": 1})
@@ -899,5 +1024,6 @@ def test_the_table_has_a_case_for_every_class_of_the_issue():
                    "scenario-is-a-folder", "scenario-binary", "scenario-latin1",
                    "duration-below-dt", "scenario-robot-options-unknown-key",
                    "scenario-unknown-robot", "modules-bad-key", "modules-wrong-length",
-                   "modules-negative", "modules-file-missing-table"):  # fmt: skip
+                   "modules-negative", "modules-file-missing-table", "duration-1e6-circle",
+                   "duration-1e308", "plane-on-a-step-task", "nominal-payload-1e308"):  # fmt: skip
         assert needed in ids

@@ -23,6 +23,7 @@ from cobot_uk.errors import CobotUKError, ScenarioError
 from cobot_uk.robots import ROBOTS
 from cobot_uk.scenario.build import build_simulation, resolve_robot
 from cobot_uk.scenario.defaults import default_scenario
+from tests.conftest import sigint_default
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -183,7 +184,8 @@ def test_an_interrupted_campaign_keeps_its_finished_runs_and_resumes(tmp_path):
     args = ["--robot", "panda", "--samples", "6", "--duration", "2", "--controllers",
             "uk-arc,pid", "--out", str(out), "--no-plots", "--workers", "1"]  # fmt: skip
     proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "campaign.py"), *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=sigint_default)  # fmt: skip
     seen = 0
     for line in proc.stderr:  # wait for three finished runs
         seen += line.startswith("[")

@@ -136,10 +136,12 @@ def test_main_job_defaults_to_the_panda_with_uk_and_baselines(tmp_path, capsys):
                                 if "[" in c}  # fmt: skip
 
 
-def test_seed_must_be_a_nonnegative_integer(capsys):
+@pytest.mark.parametrize("seed", ["-1", str(2**70)])
+def test_seed_must_be_an_integer_a_scenario_file_can_hold(seed, capsys):
     with pytest.raises(SystemExit):
-        main(["--seed", "-1"])
-    assert "--seed must be >= 0" in capsys.readouterr().err
+        main(["--seed", seed])
+    assert f"--seed must be in [0, 2**63 - 1] (a TOML integer, 64-bit signed, so that a " \
+           f"scenario file can hold it), got {seed}" in capsys.readouterr().err  # fmt: skip
 
 
 def test_an_end_effector_task_reports_millimetres_degrees_and_limits(tmp_path, capsys):

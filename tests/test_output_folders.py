@@ -34,8 +34,12 @@ from cobot_uk.analysis.metrics import tracking_metrics
 from cobot_uk.cli.run_arm import main
 from cobot_uk.controllers.computed_torque import ComputedTorqueController
 from cobot_uk.errors import SimulationDivergedError
+from cobot_uk.outputs import INCOMPLETE_FILE as INCOMPLETE
+from cobot_uk.outputs import OutputFolder
+from cobot_uk.outputs.folder import replaced_atomically
 from cobot_uk.scenario import build_simulation, scenario_from_mapping
 from cobot_uk.scenario.defaults import default_scenario
+from tests.conftest import sigint_default
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "scripts" / "run_arm.py"
@@ -68,6 +72,7 @@ class Run:
             text=True,
             env=env(*extra_path),
             cwd=ROOT,
+            preexec_fn=sigint_default,  # the test's Ctrl-C stops it, whatever the suite's SIGINT
         )
         self.lines: list[str] = []
         self._queue: queue.Queue[str | None] = queue.Queue()
@@ -346,6 +351,97 @@ def test_sigint_keeps_the_finished_runs_and_the_running_ones_partial_log(tmp_pat
     assert no_nan((out / "scenario.json").read_text())["robot"]["name"] == "panda"
 
 
+def test_a_process_the_tests_interrupt_takes_ctrl_c_where_the_suite_ignores_it():
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # the suite as a background job
+    try:
+        proc = subprocess.Popen(
+            [sys.executable, "-c", "import signal; print(signal.getsignal(signal.SIGINT) is "
+             "signal.default_int_handler)"],
+            stdout=subprocess.PIPE, text=True, preexec_fn=sigint_default,
+        )  # fmt: skip
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert proc.communicate(timeout=60)[0].strip() == "True"
+
+
+def _in_a_finalizer():
+    class Finalized:
+        def __del__(self):
+            signal.raise_signal(signal.SIGINT)  # Ctrl-C while a finalizer runs
+            sum(range(1000))  # its KeyboardInterrupt is raised here, and ignored by Python
+
+    Finalized()
+
+
+def _in_a_ctypes_callback():
+    import ctypes
+
+    def callback():
+        signal.raise_signal(signal.SIGINT)  # Ctrl-C in a ctypes callback (numba compiling)
+        sum(range(1000))
+
+    ctypes.CFUNCTYPE(None)(callback)()
+
+
+@pytest.mark.parametrize("where", [_in_a_finalizer, _in_a_ctypes_callback],
+                         ids=["finalizer", "ctypes-callback"])  # fmt: skip
+def test_a_ctrl_c_python_would_ignore_still_stops_a_command(where, sigint_raises, capsys):
+    from cobot_uk.cli.common import guarded
+
+    @guarded
+    def command(argv):
+        where()
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline:  # work going on: the Ctrl-C must stop it
+            time.sleep(0.01)
+        return 0
+
+    start = time.monotonic()
+    assert command([]) == 130
+    assert time.monotonic() - start < 5.0
+    err = capsys.readouterr().err
+    assert err.strip() == "interrupted", err  # no "Exception ignored", no traceback
+
+
+WORKERS = """
+import sys
+from cobot_uk.cli.common import guarded
+from cobot_uk.experiments.campaign import Job, run_campaign
+from cobot_uk.scenario.defaults import default_scenario
+
+@guarded
+def main(argv):
+    sc = default_scenario("joint_module", "sine")
+    jobs = [Job(sc, "pid", duration_s=0.05), Job(sc, "ctc", duration_s=60.0)]
+    run_campaign(jobs, engine="process", workers=2,
+                 progress=lambda d, t, r: print(f"[{d}/{t}]", file=sys.stderr, flush=True))
+    return 0
+
+raise SystemExit(main(None))
+"""
+
+
+@pytest.mark.slow
+def test_ctrl_c_to_a_process_pool_is_one_line_the_workers_print_nothing(tmp_path):
+    # as reproduce_paper.py's jobs: one worker idle, one running, a terminal's Ctrl-C to all
+    proc = subprocess.Popen(
+        [sys.executable, "-c", WORKERS], stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+        env=env(ROOT), start_new_session=True, preexec_fn=sigint_default,
+    )  # fmt: skip
+    try:
+        for line in proc.stderr:
+            if line.startswith("[1/2]"):
+                break
+        time.sleep(1.0)
+        os.killpg(proc.pid, signal.SIGINT)
+        err = proc.communicate(timeout=60)[1]
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, err
+    assert err.strip() == "interrupted", err  # no "Process SpawnProcess-1: Traceback ..."
+
+
 # ---- (d) divergence -------------------------------------------------------------------------
 
 NAN_CONTROLLER = '''
@@ -534,7 +630,7 @@ def test_a_normal_step_response_is_not_stopped_by_the_defaults(controller):
 
 
 def test_an_unfinished_overwrite_keeps_the_finished_results_it_was_to_replace(tmp_path):
-    from cobot_uk.outputs import INCOMPLETE_FILE, OutputFolder
+    from cobot_uk.outputs import INCOMPLETE_FILE
 
     out = tmp_path / "out"
     out.mkdir()
@@ -550,3 +646,224 @@ def test_an_unfinished_overwrite_keeps_the_finished_results_it_was_to_replace(tm
     with OutputFolder(out, overwrite=True) as tmp:
         (tmp / "new.txt").write_text("x")
     assert sorted(p.name for p in out.iterdir()) == ["new.txt"]
+
+
+# ---- (f) a controller of one's own that fails, an error nobody foresaw ----------------------
+
+FAILING_CONTROLLER = '''
+import numpy as np
+
+from cobot_uk.controllers.computed_torque import ComputedTorqueController
+
+
+class Fails(ComputedTorqueController):
+    """Computed torque until t = 0.1 s, then {what}."""
+
+    name = "fails"
+
+    def compute(self, state, t, task):
+        tau = super().compute(state, t, task)
+        if t >= 0.1:
+            {what}
+        return tau
+'''
+
+
+@pytest.mark.parametrize(
+    ("what", "shown"),
+    [
+        ("raise ValueError('the law broke')", "its compute raised ValueError: the law broke"),
+        ("raise SystemExit(0)", "its compute raised SystemExit: 0"),
+        ("np.zeros(10**13)", "its compute raised MemoryError: Unable to allocate"),
+        ("return np.zeros(2)", "its compute returned an array of shape (2,); a joint torque "
+                               "command is a NumPy array of 1 real number [N m], shape (1,)"),
+        ("return list(tau)", "its compute returned a list of 1"),
+    ],
+    ids=["raises", "SystemExit-0", "huge-allocation", "wrong-length", "a-list"],
+)  # fmt: skip
+def test_a_failing_controller_of_ones_own_is_a_failed_run_and_what_finished_is_kept(
+    what, shown, tmp_path, monkeypatch, capsys
+):
+    module = f"fails_{abs(hash(what))}"
+    (tmp_path / f"{module}.py").write_text(FAILING_CONTROLLER.format(what=what))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    own, out = f"{module}:Fails", tmp_path / "out"
+    code = main([*JM, "--controller", f"pid,{own},ctc", "--duration", "0.2", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 1, err
+    assert "Traceback" not in err
+    (line,) = error_lines(err)
+    assert f"1 run(s) failed: {own}: controller 'fails' on 'joint_module' failed at " in line
+    assert "t = 0.1000 s (step 100)" in line and shown in line
+    doc = metrics(out)  # the finished runs' metrics and the failed one's, no NaN
+    assert doc["status"] == "incomplete" and doc["not_run"] == [] and doc["missing"] == []
+    assert list(doc["controllers"]) == ["pid", own, "ctc"]
+    bad = doc["controllers"][own]
+    assert bad["completed"] is False and bad["steps"] == 100 and shown in bad["message"]
+    assert doc["controllers"]["pid"]["completed"] and doc["controllers"]["ctc"]["steps"] == 200
+    _, rows = read_log(out / "logs" / f"{module}_Fails.csv")
+    assert len(rows) == 100  # its partial log
+    assert f"{own} failed: controller 'fails'" in (out / "INCOMPLETE").read_text()
+    trace = out / "logs" / f"{module}_Fails.traceback.txt"
+    assert trace.exists() == ("raise" in what or "zeros(10" in what)
+    if trace.exists():
+        assert "Traceback" in trace.read_text() and str(trace) in line
+        assert f"{module}.py:" in line  # where it was raised
+    assert siblings(out) == []
+
+
+def test_an_error_nobody_foresaw_is_one_line_and_keeps_what_finished(tmp_path, monkeypatch,
+                                                                       capsys):  # fmt: skip
+    from cobot_uk.cli import run_arm
+
+    bar = run_arm.ProgressBar
+
+    def progress(name):  # an error of the library itself, in the loop, as ctc starts
+        if name == "ctc":
+            raise ZeroDivisionError("a bug of the library")
+        return bar(name)
+
+    monkeypatch.setattr(run_arm, "ProgressBar", progress)
+    out = tmp_path / "out"
+    code = main([*JM, "--controller", "pid,ctc,smc", "--duration", "0.1", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 1 and "Traceback" not in err
+    (line,) = error_lines(err)
+    assert line.startswith("error: ZeroDivisionError: a bug of the library (unexpected: raised "
+                           f"at {__file__}:")  # fmt: skip
+    assert "please report it" in line
+    doc = metrics(out)
+    assert list(doc["controllers"]) == ["pid"] and doc["not_run"] == ["ctc", "smc"]
+    assert doc["status"] == "incomplete" and doc["controllers"]["pid"]["completed"]
+    assert (
+        (out / "INCOMPLETE")
+        .read_text()
+        .endswith("- stopped by ZeroDivisionError: a bug of the library; not run: ctc, smc\n")
+    )
+    assert siblings(out) == []
+
+
+# ---- (g) Ctrl-C while the plots and the animation are written -------------------------------
+
+PLOTTED = ["--robot", "joint_module", "--controller", "pid,ctc", "--duration", "0.1"]
+
+
+def _hidden(out: Path) -> list[str]:
+    return sorted(str(p.relative_to(out)) for p in out.rglob(".*"))
+
+
+@pytest.mark.parametrize(
+    ("target", "missing"),
+    [
+        ("cobot_uk.analysis.plots.plot_error", ["error.png", "current.png", "animation.html"]),
+        ("cobot_uk.viewer.RobotScene.animation", ["animation.html"]),
+    ],
+    ids=["during-the-plots", "during-the-animation"],
+)
+def test_ctrl_c_while_the_outputs_are_written_is_said_alike_in_metrics_and_incomplete(
+    target, missing, tmp_path, monkeypatch, capsys
+):
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(target, interrupted)
+    out = tmp_path / "out"
+    assert main([*PLOTTED, "--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and f"marked {INCOMPLETE}" in err
+    doc = metrics(out)
+    assert doc["status"] == "incomplete" and doc["missing"] == missing and doc["not_run"] == []
+    text = (out / INCOMPLETE).read_text()
+    assert "interrupted (Ctrl-C) while the plots and the animation were written" in text
+    assert f"not written: {', '.join(missing)}" in text
+    written = {"tracking.png", "error.png", "current.png", "animation.html"} - set(missing)
+    assert written <= {p.name for p in out.iterdir()}
+    assert not set(missing) & {p.name for p in out.iterdir()}
+    assert _hidden(out) == [] and siblings(out) == []
+
+
+def test_ctrl_c_once_everything_is_written_leaves_the_folder_whole(tmp_path, monkeypatch,
+                                                                    capsys):  # fmt: skip
+    done = OutputFolder.done
+
+    def late(self):  # Ctrl-C just after the last output, on the way out of the folder
+        done(self)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(OutputFolder, "done", late)
+    out = tmp_path / "out"
+    assert main([*PLOTTED, "--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    assert "whole: it had all been written" in err and "Traceback" not in err
+    doc = metrics(out)
+    assert doc["status"] == "complete" and doc["missing"] == [] and doc["not_run"] == []
+    assert not (out / INCOMPLETE).exists() and (out / "animation.html").exists()
+
+
+def test_a_file_written_atomically_is_whole_or_absent(tmp_path):
+    path = tmp_path / "plot.png"
+    with pytest.raises(KeyboardInterrupt), replaced_atomically(path) as tmp:
+        tmp.write_bytes(b"half a fi")
+        raise KeyboardInterrupt
+    assert list(tmp_path.iterdir()) == []
+    with replaced_atomically(path) as tmp:
+        tmp.write_bytes(b"whole")
+    assert path.read_bytes() == b"whole" and list(tmp_path.iterdir()) == [path]
+
+
+# ---- (h) a first controller stopped at its first step ---------------------------------------
+
+AT_ONCE = '''
+import numpy as np
+
+from cobot_uk.controllers.computed_torque import ComputedTorqueController
+
+
+class AtOnce(ComputedTorqueController):
+    """A non-finite command from the first step on."""
+
+    name = "at-once"
+
+    def compute(self, state, t, task):
+        return np.full(self.n, np.nan)
+'''
+
+
+def test_a_first_controller_stopped_at_its_first_step_leaves_the_animation_to_the_next(
+    tmp_path, monkeypatch, capsys
+):
+    (tmp_path / "at_once.py").write_text(AT_ONCE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    out = tmp_path / "out"
+    argv = ["--robot", "joint_module", "--duration", "0.1"]
+    assert main([*argv, "--controller", "at_once:AtOnce,ctc", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "IndexError" not in err
+    assert "animation.html shows ctc (at_once:AtOnce stopped at its first step)" in err
+    assert "cobot_uk: joint_module / ctc" in (out / "animation.html").read_text()
+    assert {"tracking.png", "error.png", "current.png"} <= {p.name for p in out.iterdir()}
+    doc = metrics(out)
+    assert doc["controllers"]["at_once:AtOnce"]["steps"] == 0 and doc["missing"] == []
+    # alone, it leaves nothing to animate: said in metrics.json and INCOMPLETE alike
+    out = tmp_path / "alone"
+    assert main([*argv, "--controller", "at_once:AtOnce", "--out", str(out)]) == 1
+    assert "Traceback" not in capsys.readouterr().err
+    doc = metrics(out)
+    assert doc["missing"] == ["animation.html"] and doc["status"] == "incomplete"
+    assert not (out / "animation.html").exists() and (out / "tracking.png").exists()
+    text = (out / INCOMPLETE).read_text()
+    assert "animation.html not written: no run got past its first step" in text
+
+
+def test_save_animation_refuses_a_run_without_a_step(tmp_path):
+    from cobot_uk.errors import InvalidParameterError
+    from cobot_uk.scenario.build import resolve_robot
+    from cobot_uk.viewer import save_animation
+
+    scenario = _joint_sine()
+    sim = build_simulation(scenario, "pid")
+    sim.max_error = np.deg2rad(1.0)
+    result = _stopped(sim).result
+    with pytest.raises(InvalidParameterError, match="'pid' has no step to animate"):
+        save_animation(resolve_robot(scenario), result, tmp_path / "a.html")
+    assert list(tmp_path.iterdir()) == []

@@ -11,12 +11,14 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 import math
 import tomllib
 import traceback
 from dataclasses import MISSING, fields
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, reject, settings
 from hypothesis import strategies as st
@@ -27,6 +29,7 @@ from cobot_uk.controllers import CONTROLLERS
 from cobot_uk.robots import ROBOTS
 from cobot_uk.scenario.schema import (
     NOMINAL_FRICTION_KINDS,
+    TASK_KEY_KINDS,
     TASK_KINDS,
     NominalSpec,
     PlantSpec,
@@ -389,3 +392,170 @@ def test_random_set_lines_exit_0_1_or_2_without_a_traceback(argv, tmp_path_facto
     out = folder / "out"
     code, err = _run([*argv, *TAIL, "--out", str(out), "--duration", "0.05"])
     _check(code, err, out)
+
+
+# ---- issue 19: durations, seeds, task keys and a user's controllers, at random --------------
+
+huge_durations = st.one_of(
+    st.sampled_from([1e5, 1e6, 1e12, 1e15, 1e300, 1e308, 1.7976931348623157e308]),
+    st.floats(1e5, 1.7976931348623157e308),
+)
+
+
+@pytest.mark.filterwarnings("ignore")
+@settings(max_examples=40, **SETTINGS)
+@given(
+    robot=st.sampled_from(["joint_module", "panda", "ur5"]),
+    task=st.sampled_from(["sine", "step", "p2p", "circle", "line", "eight", "plane", "pose"]),
+    duration=huge_durations,
+)
+def test_a_duration_no_log_can_hold_is_refused_for_every_task(
+    robot, task, duration, tmp_path_factory, in_tmp
+):
+    if robot == "joint_module" and task not in ("sine", "step", "p2p"):
+        reject()  # the joint module has no end-effector task
+    out = tmp_path_factory.mktemp("long") / "out"
+    code, err = _run(["--robot", robot, "--task", task, *TAIL, "--duration", repr(duration),
+                      "--out", str(out)])  # fmt: skip
+    _check(code, err, out)
+    assert code == 2, err  # refused at once, before any allocation (4 GB: about 1e4 s)
+    assert "GB" in err or "whole number of control periods" in err or "more than any run" in err
+
+
+@pytest.mark.filterwarnings("ignore")
+@settings(max_examples=40, **SETTINGS)
+@given(seed=st.integers(-(2**80), 2**80) | st.sampled_from([2**63 - 1, 2**63, -1, 0]))
+def test_a_seed_outside_what_a_scenario_file_holds_is_refused_naming_the_range(
+    seed, tmp_path_factory, in_tmp
+):
+    out = tmp_path_factory.mktemp("seed") / "out"
+    inside = 0 <= seed <= 2**63 - 1
+    if inside and seed % 7:
+        reject()  # a few runs inside the range are enough
+    code, err = _run(["--robot", "joint_module", *TAIL, "--seed", str(seed), "--duration",
+                      "0.05", "--out", str(out)])  # fmt: skip
+    _check(code, err, out)
+    assert (code == 0) == inside, err
+    if not inside:
+        assert "--seed must be in [0, 2**63 - 1]" in err
+
+
+_KEYED = sorted(TASK_KEY_KINDS)
+
+
+@pytest.mark.filterwarnings("ignore")
+@settings(max_examples=60, **SETTINGS)
+@given(data=st.data())
+def test_a_task_key_given_for_a_kind_it_does_not_apply_to_is_refused(data, tmp_path_factory,
+                                                                     in_tmp):  # fmt: skip
+    key = data.draw(st.sampled_from(_KEYED))
+    others = [k for k in ("sine", "step", "p2p", "circle", "line", "pose")
+              if k not in TASK_KEY_KINDS[key]]  # fmt: skip
+    if not others:
+        reject()
+    kind = data.draw(st.sampled_from(others))
+    value = data.draw(value_for("task", key))
+    folder = tmp_path_factory.mktemp("key")
+    path, out = folder / "scenario.toml", folder / "out"
+    doc = {"robot": {"name": "panda"}, "task": {"kind": kind, key: value}}
+    path.write_text(toml_document(doc))
+    code, err = _run(["--scenario", str(path), *TAIL, "--out", str(out), "--duration", "0.05"])
+    _check(code, err, out)
+    assert code == 2, err
+    # its own value check may come first; else the key and the kinds it applies to are named
+    assert f"task.{key}" in err, err
+
+
+COMMANDS = """
+from cobot_uk.controllers.computed_torque import ComputedTorqueController
+
+BEHAVIOUR = None  # (what, when [s], value): set by the test
+
+
+class Drawn(ComputedTorqueController):
+    name = "drawn"
+
+    def reset(self):
+        super().reset()
+        what, when, value = BEHAVIOUR
+        if what == "reset":
+            raise value
+
+    def compute(self, state, t, task):
+        tau = super().compute(state, t, task)
+        what, when, value = BEHAVIOUR
+        if t + 1e-9 < when:
+            return tau
+        if what == "raise":
+            raise value
+        return value if what == "return" else tau
+"""
+
+errors = st.sampled_from([
+    ValueError("bad"), RuntimeError("x\ny"), ZeroDivisionError(), MemoryError("Unable"),
+    IndexError(3), KeyError("k"), AssertionError(), StopIteration(), RecursionError(),
+    SystemExit(0), SystemExit(3), SystemExit(None), GeneratorExit(), NotImplementedError(),
+    TypeError("t"), OSError(28, "No space left on device"), ImportError("late import"),
+])  # fmt: skip
+returned = st.one_of(
+    st.none(), floats, ints, st.booleans(), strings, st.lists(floats, max_size=3),
+    st.tuples(floats), st.dictionaries(strings, floats, max_size=2),
+    st.sampled_from([np.zeros(2), np.zeros((1, 1)), np.zeros(0), np.array([1 + 2j]),
+                     np.array(["a"]), np.array([True]), np.zeros(1, dtype=object),
+                     np.zeros(1, dtype=np.float32), np.array([np.nan]), np.array([np.inf]),
+                     np.zeros((1,), dtype=np.int8)]),
+)  # fmt: skip
+
+
+@pytest.mark.filterwarnings("ignore")
+@settings(max_examples=60, **SETTINGS)
+@given(
+    behaviour=st.one_of(
+        st.tuples(st.just("raise"), st.sampled_from([0.0, 0.02]), errors),
+        st.tuples(st.just("reset"), st.just(0.0), errors),
+        st.tuples(st.just("return"), st.sampled_from([0.0, 0.02]), returned),
+    ),
+    compiled=st.booleans(),
+)
+def test_a_controller_of_ones_own_that_misbehaves_is_a_failed_run_with_its_results(
+    behaviour, compiled, tmp_path_factory, in_tmp, monkeypatch
+):
+    folder = tmp_path_factory.mktemp("own")
+    (folder / "drawn_controller.py").write_text(COMMANDS)
+    monkeypatch.syspath_prepend(str(folder))
+    monkeypatch.setenv("COBOT_UK_COMPILED", "1" if compiled else "0")
+    import drawn_controller
+
+    monkeypatch.setattr(drawn_controller, "BEHAVIOUR", behaviour)
+    out = folder / "out"
+    code, err = _run(
+        [
+            "--robot",
+            "joint_module",
+            "--controller",
+            "pid,drawn_controller:Drawn",
+            "--no-plots",
+            "--no-animation",
+            "--duration",
+            "0.05",
+            "--out",
+            str(out),
+        ]
+    )
+    _check(code, err, out)  # fmt: skip
+    assert code in (0, 1), err  # never bad input: the input was good
+    doc = json.loads((out / "metrics.json").read_text())
+    assert list(doc["controllers"]) == ["pid", "drawn_controller:Drawn"]  # both kept
+    assert doc["controllers"]["pid"]["completed"] and doc["controllers"]["pid"]["steps"] == 50
+    drawn = doc["controllers"]["drawn_controller:Drawn"]
+    if code == 1:
+        (line,) = [x for x in err.splitlines() if x.startswith("error:")]
+        assert "drawn_controller:Drawn" in line
+        assert drawn["completed"] is False and drawn["steps"] in (0, 20)
+        if behaviour[0] in ("raise", "reset"):
+            assert "failed at t = " in line and f"raised {type(behaviour[2]).__name__}" in line
+        else:  # not a torque vector (what was expected said), or a non-finite one
+            assert ("failed at t = " in line and "its compute returned" in line
+                    and "shape (1,)" in line) or "diverged" in line  # fmt: skip
+    else:
+        assert drawn["completed"] and doc["status"] == "complete"

@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 from cobot_uk.controllers.computed_torque import ComputedTorqueController
-from cobot_uk.errors import SimulationDivergedError
+from cobot_uk.errors import ControllerError, InvalidParameterError, SimulationDivergedError
 from cobot_uk.scenario import build_simulation
 from cobot_uk.scenario.defaults import default_scenario
+from cobot_uk.simulation.runner import SimulationInterruptedError
 
 
 class NaNAfter(ComputedTorqueController):
@@ -67,3 +68,148 @@ def test_log_records_what_the_actuator_delivered():
     assert np.all(np.abs(r.tau) <= sim.actuator.torque_limit + 1e-9)
     assert set(r.diagnostics) == {"rho", "iota", "p2", "p3", "Pi"}
     np.testing.assert_allclose(r.time[1] - r.time[0], 1e-3)
+
+
+# ---- a controller's own code failing: a failed run, its log kept ---------------------------
+
+
+class _Raises(ComputedTorqueController):
+    """Computed torque whose ``method`` raises ``error`` from t = 0.05 s on (reset: at once)."""
+
+    name = "raises"
+    method, error = "compute", ValueError("the law broke")
+
+    def reset(self):
+        super().reset()
+        if self.method == "reset":
+            raise self.error
+
+    def compute(self, state, t, task):
+        if self.method == "compute" and t >= 0.05:
+            raise self.error
+        return super().compute(state, t, task)
+
+
+def _own(cls, compiled: bool, **attrs):
+    sim = build_simulation(default_scenario("joint_module", "sine"), "ctc")
+    sim.controller = type(cls.__name__, (cls,), attrs)(sim.controller.context)
+    sim.compiled = compiled
+    return sim
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled-path", "python-path"])
+@pytest.mark.parametrize(
+    ("method", "error", "steps", "shown"),
+    [
+        ("compute", ValueError("the law broke"), 50, "ValueError: the law broke"),
+        ("compute", SystemExit(0), 50, "SystemExit: 0"),
+        ("compute", MemoryError("Unable to allocate 72.8 TiB"), 50, "MemoryError: Unable"),
+        ("compute", GeneratorExit(), 50, "GeneratorExit: (no message)"),
+        ("reset", RuntimeError("no state\nto reset"), 0, "RuntimeError: no state to reset"),
+    ],
+    ids=["ValueError", "SystemExit-0", "MemoryError", "GeneratorExit", "reset"],
+)
+def test_a_controller_that_raises_stops_the_run_as_a_divergence_does(method, error, steps,
+                                                                     shown, compiled):  # fmt: skip
+    sim = _own(_Raises, compiled, method=method, error=error)
+    with pytest.raises(ControllerError) as info:
+        sim.run(0.2)
+    exc, log = info.value, info.value.result
+    message = str(exc)
+    assert f"controller 'raises' on 'joint_module' failed at t = {steps / 1000:.4f} s" in message
+    assert f"(step {steps}): its {method} raised {shown}" in message
+    assert "\n" not in message  # one line, whatever the exception's text
+    assert exc.where.startswith(f"{__file__}:") and exc.where.endswith(f"in {method}")
+    assert type(error).__name__ in exc.traceback and "Traceback" in exc.traceback
+    assert log.steps == steps and not log.completed and log.message == message
+    assert np.isfinite(log.q).all() and np.isfinite(log.tau_cmd).all()
+
+
+def test_the_package_s_own_errors_and_ctrl_c_in_compute_pass_through():
+    sim = _own(_Raises, False, error=InvalidParameterError("a gain of its own is wrong"))
+    with pytest.raises(InvalidParameterError, match="a gain of its own is wrong"):
+        sim.run(0.2)
+    sim = _own(_Raises, False, error=KeyboardInterrupt())
+    with pytest.raises(SimulationInterruptedError) as info:
+        sim.run(0.2)
+    assert info.value.result.steps == 50
+
+
+class _Returns(ComputedTorqueController):
+    """Computed torque whose compute returns ``make(tau)`` in place of its command."""
+
+    name = "returns"
+
+    @staticmethod
+    def make(tau):
+        return tau
+
+    def compute(self, state, t, task):
+        return type(self).make(super().compute(state, t, task))
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled-path", "python-path"])
+@pytest.mark.parametrize(
+    ("make", "problem"),
+    [
+        (lambda tau: list(tau), "a list of 1 (np.asarray(..., dtype=float) makes an array"),
+        (lambda tau: tuple(tau), "a tuple of 1"),
+        (lambda tau: float(tau[0]), "a single number (float "),
+        (lambda tau: np.float64(tau[0]), "a single number (float64 "),
+        (lambda tau: None, "None"),
+        (lambda tau: tau + 0j, "an array of complex numbers"),
+        (lambda tau: tau.reshape(1, 1), "an array of shape (1, 1)"),
+        (lambda tau: np.zeros(2), "an array of shape (2,)"),
+        (lambda tau: np.array([True]), "an array of dtype bool"),
+        (lambda tau: tau.astype(object), "an array of dtype object"),
+        (lambda tau: "1.0", "a builtins.str"),
+    ],
+    ids=[
+        "list",
+        "tuple",
+        "float",
+        "numpy-scalar",
+        "None",
+        "complex",
+        "n-by-1",
+        "too-long",
+        "bool",
+        "object",
+        "str",
+    ],
+)
+def test_a_command_that_is_not_a_torque_vector_stops_the_run_saying_what_was_expected(
+    make, problem, compiled
+):
+    sim = _own(_Returns, compiled, make=staticmethod(make))
+    with pytest.raises(ControllerError) as info:
+        sim.run(0.2)
+    message = str(info.value)
+    assert "failed at t = 0.0000 s (step 0): its compute returned " + problem in message
+    assert message.endswith("a joint torque command is a NumPy array of 1 real number [N m], "
+                            "shape (1,)")  # fmt: skip
+    assert info.value.result.steps == 0 and sim.last_path == "python"
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.int64])
+def test_a_real_command_of_another_dtype_is_taken_as_float64(dtype):
+    sim = _own(_Returns, False, make=staticmethod(lambda tau: tau.astype(dtype)))
+    result = sim.run(0.1)
+    assert result.completed and result.steps == 100 and result.tau_cmd.dtype == np.float64
+
+
+class _ResetFails(ComputedTorqueController):
+    name = "reset-fails"
+
+    def reset(self):
+        raise RuntimeError("no state to reset")
+
+
+def test_a_shipped_controller_keeps_the_compiled_path_and_its_reset_is_checked():
+    sim = build_simulation(default_scenario("joint_module", "sine"), "ctc")
+    assert sim.run(0.05).completed and sim.last_path == "compiled"
+    # a class of one's own that redefines only reset runs compiled; its reset is checked
+    sim = _own(_ResetFails, True)
+    assert sim.path()[0] == "compiled"
+    with pytest.raises(ControllerError, match=r"\(step 0\): its reset raised RuntimeError"):
+        sim.run(0.05)

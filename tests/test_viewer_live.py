@@ -144,7 +144,7 @@ def _long_run():
     return SimpleNamespace(time=t, q=np.zeros((len(t), 2)), q_ref=np.empty((0, 2)), task=None)
 
 
-def test_stream_stops_on_ctrl_c_and_the_viewer_still_works(no_new_children):
+def test_stream_stops_on_ctrl_c_and_the_viewer_still_works(no_new_children, sigint_raises):
     scene = _Scene()
     with live_viewer(timeout_s=20.0) as vis:
         timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))

@@ -11,7 +11,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from cobot_uk.outputs.folder import replaced_atomically
 from cobot_uk.simulation.result import RunResult
+
+PLOT_FILES = ("tracking.png", "error.png", "current.png")  # what plot_all writes (after prefix)
 
 
 def _panels(n: int, title: str):
@@ -27,10 +30,21 @@ def _panels(n: int, title: str):
     return fig, flat[:n]
 
 
+def _legend(ax) -> None:
+    """The panel's legend, where it has a labelled line (a run stopped at its first step has
+    none)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8, ncol=2)
+
+
 def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    """``fig`` as ``path``, written whole or not at all (a Ctrl-C while it is written)."""
+    try:
+        fig.tight_layout()
+        with replaced_atomically(path) as tmp:
+            fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".") or "png")
+    finally:
+        plt.close(fig)
     return path
 
 
@@ -46,7 +60,7 @@ def plot_tracking(results: Sequence[RunResult], path: str | Path, title: str = "
         ax.set_ylabel(f"{ref.joint_names[j]} [deg]")
         ax.set_xlabel("time [s]")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, ncol=2)
+    _legend(axes[0])
     return _save(fig, Path(path))
 
 
@@ -67,7 +81,7 @@ def plot_error(
         if tails:
             lim = max(float(np.abs(t).max()) for t in tails if len(t)) * 1.2 + 1e-6
             ax.set_ylim(-lim, lim)
-    axes[0].legend(fontsize=8, ncol=2)
+    _legend(axes[0])
     return _save(fig, Path(path))
 
 
@@ -82,7 +96,7 @@ def plot_current(
         ax.set_ylabel(f"{results[0].joint_names[j]} i_q [A]")
         ax.set_xlabel("time [s]")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, ncol=2)
+    _legend(axes[0])
     return _save(fig, Path(path))
 
 
@@ -106,7 +120,7 @@ def plot_task_tracking(results: Sequence[RunResult], path: str | Path,
         ax.set_ylabel(f"{'xyz'[i]} [m]")
         ax.set_xlabel("time [s]")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, ncol=2)
+    _legend(axes[0])
     return _save(fig, Path(path))
 
 
@@ -124,7 +138,7 @@ def plot_task_error(results: Sequence[RunResult], path: str | Path,
         ax.set_ylabel(label)
         ax.set_xlabel("time [s]")
         ax.grid(alpha=0.3, which="both")
-    axes[0].legend(fontsize=8, ncol=2)
+    _legend(axes[0])
     return _save(fig, Path(path))
 
 
@@ -132,8 +146,9 @@ def plot_all(results: Sequence[RunResult], out_dir: str | Path, prefix: str = ""
     """Tracking, error and current PNGs in ``out_dir`` (end-effector ones for such tasks)."""
     out_dir = Path(out_dir)
     task = results[0].task is not None
+    tracking, error, current = (out_dir / f"{prefix}{name}" for name in PLOT_FILES)
     return [
-        (plot_task_tracking if task else plot_tracking)(results, out_dir / f"{prefix}tracking.png"),
-        (plot_task_error if task else plot_error)(results, out_dir / f"{prefix}error.png"),
-        plot_current(results, out_dir / f"{prefix}current.png"),
+        (plot_task_tracking if task else plot_tracking)(results, tracking),
+        (plot_task_error if task else plot_error)(results, error),
+        plot_current(results, current),
     ]

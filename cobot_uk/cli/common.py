@@ -12,17 +12,22 @@ these, and so that every script says the same thing the same way.
 
 from __future__ import annotations
 
+import _thread
 import argparse
+import contextlib
 import functools
 import sys
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Iterator
 from concurrent.futures.process import BrokenProcessPool
 
-from cobot_uk.errors import CobotUKError
+from cobot_uk import validation
+from cobot_uk.errors import CobotUKError, ControllerError, raised_at
 from cobot_uk.outputs.folder import deferred_interrupt
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_STATUS_HELP",
-           "RunFailedError", "deferred_interrupt", "error", "guarded", "positive_int"]  # fmt: skip
+           "RunFailedError", "deferred_interrupt", "error", "guarded", "interrupts_not_lost",
+           "positive_int", "seed_int"]  # fmt: skip
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -48,30 +53,89 @@ def error(message: str | BaseException) -> None:
 
 def guarded(main: Callable[[list[str] | None], int]) -> Callable[[list[str] | None], int]:
     """``main`` with the exit statuses above: bad input (``CobotUKError``, an ``OSError`` on a
-    named path) is 2, a :class:`RunFailedError` 1, Ctrl-C 130; each with one line on stderr."""
+    named path) is 2, a :class:`RunFailedError` or a controller's own error
+    (:class:`~cobot_uk.errors.ControllerError`) 1, Ctrl-C 130; each with one line on stderr.
+    Any other exception (a bug, of cobot_uk or of code it calls) is 1 too, its one line naming
+    the exception and where it was raised: never a traceback. A Ctrl-C that lands where Python
+    cannot raise it (see :func:`interrupts_not_lost`) still stops ``main``."""
 
     @functools.wraps(main)
     def wrapper(argv: list[str] | None = None) -> int:
         try:
-            return main(argv)
-        except KeyboardInterrupt:
+            with interrupts_not_lost():
+                return _statuses(main, argv)
+        except KeyboardInterrupt:  # one delivered again just as main ended
             print("\ninterrupted", file=sys.stderr, flush=True)
             return EXIT_INTERRUPTED
-        except RunFailedError as exc:
-            error(exc)
-            return EXIT_FAILED
-        except CobotUKError as exc:
-            error(exc)
-            return EXIT_BAD_INPUT
-        except BrokenProcessPool as exc:
-            error(f"a worker process died ({exc}); nothing of it could be kept")
-            return EXIT_FAILED
-        except OSError as exc:  # inputs are checked first: this is the system failing a run
-            where = f"{exc.filename}: " if exc.filename else ""
-            error(f"{where}{exc.strerror or exc} (the run could not write its results)")
-            return EXIT_FAILED
 
     return wrapper
+
+
+def _statuses(main: Callable[[list[str] | None], int], argv: list[str] | None) -> int:
+    try:
+        return main(argv)
+    except KeyboardInterrupt:
+        print("\ninterrupted", file=sys.stderr, flush=True)
+        return EXIT_INTERRUPTED
+    except (RunFailedError, ControllerError) as exc:
+        error(exc)
+        return EXIT_FAILED
+    except CobotUKError as exc:
+        error(exc)
+        return EXIT_BAD_INPUT
+    except BrokenProcessPool as exc:
+        error(f"a worker process died ({exc}); nothing of it could be kept")
+        return EXIT_FAILED
+    except OSError as exc:  # inputs are checked first: this is the system failing a run
+        where = f"{exc.filename}: " if exc.filename else ""
+        error(f"{where}{exc.strerror or exc} (the run could not write its results)")
+        return EXIT_FAILED
+    except Exception as exc:  # nobody foresaw it: still one line, the exception named
+        text = " ".join(str(exc).split())
+        error(f"{type(exc).__name__}{': ' * bool(text)}{text} (unexpected: raised at "
+              f"{raised_at(exc) or 'an unknown place'}; please report it with the command "
+              "that gave it)")  # fmt: skip
+        return EXIT_FAILED
+
+
+@contextlib.contextmanager
+def interrupts_not_lost() -> Iterator[None]:
+    """Ctrl-C delivered again where it landed in code that cannot raise it.
+
+    Python raises Ctrl-C's ``KeyboardInterrupt`` in whatever code runs when it comes; where
+    that is a finalizer (``__del__``, a weakref callback: a process pool shutting down) or a
+    ctypes callback (numba compiling its kernels), Python prints "Exception ignored ...
+    KeyboardInterrupt" with a traceback and goes on, as if there had been no Ctrl-C: the run
+    finishes and exits 0 with a traceback. Here such an interrupt prints nothing and is
+    delivered again a moment later, in the code that runs then (again, until it lands where
+    it is raised). Other ignored exceptions are printed as before. Main thread only.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = sys.unraisablehook
+    lock, active = threading.Lock(), [True]
+
+    def again() -> None:
+        with lock:
+            if active[0]:
+                _thread.interrupt_main()
+
+    def hook(unraisable) -> None:
+        if isinstance(unraisable.exc_value, KeyboardInterrupt):
+            timer = threading.Timer(0.001, again)
+            timer.daemon = True
+            timer.start()
+            return
+        previous(unraisable)
+
+    sys.unraisablehook = hook
+    try:
+        yield
+    finally:
+        with lock:
+            active[0] = False
+        sys.unraisablehook = previous
 
 
 def positive_int(flag: str, *, minimum: int = 1):
@@ -85,5 +149,22 @@ def positive_int(flag: str, *, minimum: int = 1):
         if value < minimum:
             raise argparse.ArgumentTypeError(f"{flag} must be >= {minimum}, got {value}")
         return value
+
+    return parse
+
+
+def seed_int(flag: str):
+    """An argparse type: a random seed, an integer in [0, 2**63 - 1] (what a scenario file's
+    TOML integer holds), the error naming ``flag``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag} must be an integer, got {text!r}") from None
+        try:
+            return validation.seed(flag, value)
+        except CobotUKError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
 
     return parse

@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from cobot_uk.cli.common import EXIT_STATUS_HELP, guarded, positive_int
+from cobot_uk.cli.common import EXIT_STATUS_HELP, guarded, positive_int, seed_int
 from cobot_uk.data import scenarios_dir
 from cobot_uk.outputs import OutputFolder
 
@@ -44,7 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--budget", type=positive_int("--budget"), default=192,
                    help="runs per controller")  # fmt: skip
     p.add_argument("--population", type=positive_int("--population", minimum=2), default=32)
-    p.add_argument("--seed", type=positive_int("--seed", minimum=0), default=0)
+    p.add_argument("--seed", type=seed_int("--seed"), default=0)
     p.add_argument("--workers", type=positive_int("--workers"), default=default_workers())
     p.add_argument("--out", type=Path, default=Path("docs/fronts"))
     p.add_argument("--overwrite", action="store_true",

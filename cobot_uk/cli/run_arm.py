@@ -11,6 +11,7 @@ import math
 import re
 import sys
 import time
+from collections.abc import Callable
 from contextlib import ExitStack
 from dataclasses import replace
 from pathlib import Path
@@ -29,10 +30,17 @@ from cobot_uk.cli.common import (
     RunFailedError,
     deferred_interrupt,
     guarded,
+    seed_int,
 )
 from cobot_uk.cli.progress import ProgressBar
 from cobot_uk.controllers import CONTROLLERS, controller_class
-from cobot_uk.errors import CobotUKError, ScenarioError, SimulationDivergedError, UnknownNameError
+from cobot_uk.errors import (
+    CobotUKError,
+    ControllerError,
+    ScenarioError,
+    SimulationDivergedError,
+    UnknownNameError,
+)
 from cobot_uk.kernel_cache import compile_note
 from cobot_uk.outputs import INCOMPLETE_FILE, OutputFolder
 from cobot_uk.robots import ROBOTS
@@ -144,16 +152,6 @@ def _modules(text: str):
             )
         return dict(p.split("=") for p in parts)
     return parts[0] if len(parts) == 1 else tuple(parts)
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--seed must be an integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"--seed must be >= 0, got {text!r}")
-    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -298,7 +296,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="M/S",
         help="end-effector task: speed along the path (sets the period)",
     )
-    p.add_argument("--seed", type=_seed, metavar="N",
+    p.add_argument("--seed", type=seed_int("--seed"), metavar="N",
                    help="seed of the true link-mass deviations (plant.mass_spread)")  # fmt: skip
     p.add_argument(
         "--out",
@@ -468,8 +466,9 @@ def _as_recorded(data: dict, where: str, kind: str, args: argparse.Namespace) ->
             "samples)"
         )
     base = scenario_from_mapping(data, where)
-    task = {"kind": kind, "reference": args.reference, "kappa": base.task.kappa,
-            "posture_kp": base.task.posture_kp, "posture_kd": base.task.posture_kd}  # fmt: skip
+    task = {"kind": kind, "reference": args.reference, "kappa": base.task.kappa}
+    if kind == "ee_file":  # the posture of a redundant arm's remaining freedom
+        task.update(posture_kp=base.task.posture_kp, posture_kd=base.task.posture_kd)
     robot = base.robot.name
     return {**data, "name": f"{robot}_{kind}", "task": task,
             "description": f"{robot} following {args.reference} (the plant, model and gains "
@@ -721,8 +720,10 @@ def controller_names(
 
 
 def write_results(out: Path, scenario: Scenario, robot, runs: list, gains: dict,
-                  not_run: list[str]) -> dict:  # fmt: skip
-    """metrics.json and scenario.json of the runs so far (``runs``: (name, sim, result))."""
+                  not_run: list[str], missing: list[str] = ()) -> dict:  # fmt: skip
+    """metrics.json and scenario.json of the runs so far (``runs``: (name, sim, result));
+    ``not_run`` the controllers not run, ``missing`` the outputs not written (plots, the
+    animation): either makes the status "incomplete"."""
     metrics = {}
     for name, sim, result in runs:
         step = None
@@ -741,9 +742,10 @@ def write_results(out: Path, scenario: Scenario, robot, runs: list, gains: dict,
         duration_s=scenario.task.duration_s,
         dt=scenario.simulation.dt,
     )
-    doc["status"] = "complete" if not not_run and all(r.completed for _, _, r in runs) else (
-        "incomplete")  # fmt: skip
+    whole = not not_run and not missing and all(r.completed for _, _, r in runs)
+    doc["status"] = "complete" if whole else "incomplete"
     doc["not_run"] = list(not_run)
+    doc["missing"] = list(missing)
     for name, _, result in runs:
         entry = doc["controllers"][name]
         entry["gains"] = gains[name]
@@ -753,6 +755,70 @@ def write_results(out: Path, scenario: Scenario, robot, runs: list, gains: dict,
     (out / "metrics.json").write_text(_json(doc))
     (out / "scenario.json").write_text(_json(scenario.to_dict()))
     return doc
+
+
+class Output(NamedTuple):
+    """A file of a run's folder besides the logs and metrics, and how it is written."""
+
+    files: tuple[str, ...]
+    write: Callable[[], object]
+
+
+def planned_outputs(args: argparse.Namespace, robot, runs: list, tmp: Path
+                    ) -> tuple[list[Output], dict[str, str]]:  # fmt: skip
+    """The plots and the animation a run writes after its metrics, and those it cannot write
+    (file: why): the animation shows the first controller that got past its first step."""
+    results = [r for _, _, r in runs]
+    outputs, skipped = [], {}
+    if not args.no_plots:
+        from cobot_uk.analysis.plots import PLOT_FILES, plot_all
+
+        outputs.append(Output(PLOT_FILES, lambda: plot_all(results, tmp)))
+    if not args.no_animation:
+        shown = next(((n, r) for n, _, r in runs if r.steps), None)
+        if shown is None:
+            skipped["animation.html"] = "no run got past its first step"
+        else:
+            from cobot_uk.viewer import save_animation
+
+            if shown[1] is not results[0]:
+                print(f"animation.html shows {shown[0]} ({runs[0][0]} stopped at its first "
+                      "step)", file=sys.stderr)  # fmt: skip
+            outputs.append(
+                Output(
+                    ("animation.html",),
+                    lambda: save_animation(robot, shown[1], tmp / "animation.html"),
+                )
+            )
+    return outputs, skipped
+
+
+def _stopped(exc: Exception) -> str:
+    """'failed' for a controller's own error, 'diverged' for a divergence."""
+    return "failed" if isinstance(exc, ControllerError) else "diverged"
+
+
+def failure_error(failures: list, placed: Path) -> RunFailedError:
+    """The one line of a run in which controllers diverged or failed: each failure's message
+    (its time and its exception), where the logs are."""
+    diverged = [n for n, e in failures if _stopped(e) == "diverged"]
+    failed = [(n, e) for n, e in failures if _stopped(e) == "failed"]
+    parts = []
+    if diverged:
+        parts.append(f"{len(diverged)} run(s) diverged ({', '.join(diverged)})")
+    if failed:
+        parts.append(f"{len(failed)} run(s) failed: "
+                     + "; ".join(f"{n}: {e}" for n, e in failed))  # fmt: skip
+    where = f"their logs are kept and {placed}/{INCOMPLETE_FILE} says so"
+    traces = [str(traceback_path(placed, n)) for n, e in failed if e.traceback]
+    if traces:
+        where += f" (the traceback{'s' * (len(traces) > 1)}: {', '.join(traces)})"
+    return RunFailedError(f"{'; '.join(parts)}; {where}")
+
+
+def traceback_path(folder: Path, name: str) -> Path:
+    """Where a failed controller's traceback is kept: ``logs/NAME.traceback.txt``."""
+    return folder / "logs" / f"{safe_name(name)}.traceback.txt"
 
 
 @guarded
@@ -818,11 +884,12 @@ def main(argv: list[str] | None = None) -> int:
                 for name in names:
                     sim = sims[name]
                     gains[name] = sim.effective_gains()
+                    trace = ""
                     try:
                         result = sim.run(scenario.task.duration_s, progress=ProgressBar(name))
-                    except SimulationDivergedError as exc:
-                        result = exc.result
-                        failures.append(name)
+                    except (SimulationDivergedError, ControllerError) as exc:
+                        result, trace = exc.result, getattr(exc, "traceback", "")
+                        failures.append((name, exc))
                         print(f"\n{name}: {exc}", file=sys.stderr)
                     except SimulationInterruptedError as exc:
                         with deferred_interrupt():
@@ -834,43 +901,61 @@ def main(argv: list[str] | None = None) -> int:
                     with deferred_interrupt():  # a finished run is kept whole
                         result.save(log_path(tmp, name, args.log_format), args.log_format)
                         runs.append((name, sim, result))
+                        if trace:  # a controller's own error: where it was raised
+                            traceback_path(tmp, name).write_text(trace)
                     if live is not None:
                         from cobot_uk.viewer.live import stream
 
                         print(f"streaming {name} to the viewer at real time ...", flush=True)
                         stream(live[0], live[1], result)
-            except KeyboardInterrupt:
+            except BaseException as exc:  # Ctrl-C, or an error of cobot_uk itself
                 done = {n for n, _, _ in runs}
                 not_run = [n for n in names if n not in done]
-                with deferred_interrupt():
+                with deferred_interrupt():  # what finished is kept, with its metrics
                     write_results(tmp, scenario, robot, runs, gains, not_run)
-                if not_run:
+                if not isinstance(exc, KeyboardInterrupt):
+                    folder.incomplete(
+                        f"stopped by {type(exc).__name__}: {exc}"
+                        + f"; not run: {', '.join(not_run)}" * bool(not_run)
+                    )
+                elif not_run:
                     folder.incomplete(f"interrupted (Ctrl-C); not run: {', '.join(not_run)}")
                 raise
-            doc = write_results(tmp, scenario, robot, runs, gains, [])
-            for name in failures:
-                folder.incomplete(f"{name} diverged: {doc['controllers'][name]['message']}")
-            results = [r for _, _, r in runs]
-            if not args.no_plots:
-                from cobot_uk.analysis.plots import plot_all
-
-                plot_all(results, tmp)
-            if not args.no_animation:
-                from cobot_uk.viewer import save_animation
-
-                save_animation(robot, results[0], tmp / "animation.html")
+            outputs, skipped = planned_outputs(args, robot, runs, tmp)
+            doc = write_results(tmp, scenario, robot, runs, gains, [], list(skipped))
+            for name, exc in failures:
+                folder.incomplete(f"{name} {_stopped(exc)}: "
+                                  f"{doc['controllers'][name]['message']}")  # fmt: skip
+            for file, why in skipped.items():
+                folder.incomplete(f"{file} not written: {why}")
+            try:
+                for output in outputs:
+                    output.write()
+            except BaseException as exc:  # Ctrl-C (or an error) while the plots are written
+                missing = [f for o in outputs for f in o.files if not (tmp / f).exists()]
+                if missing:
+                    with deferred_interrupt():
+                        doc = write_results(tmp, scenario, robot, runs, gains, [],
+                                            [*skipped, *missing])  # fmt: skip
+                    why = ("interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt)
+                           else f"stopped by {type(exc).__name__}: {exc}")  # fmt: skip
+                    folder.incomplete(f"{why} while the plots and the animation were written; "
+                                      f"not written: {', '.join(missing)}")  # fmt: skip
+                else:
+                    folder.done()
+                raise
+            folder.done()
     except KeyboardInterrupt:
         if folder.tmp is not None:  # the folder was made: what finished is kept there
-            print(f"\ninterrupted: what finished is in {folder.placed}/ (marked "
-                  f"{INCOMPLETE_FILE})", file=sys.stderr)  # fmt: skip
+            marked = (folder.placed / INCOMPLETE_FILE).exists()
+            print(f"\ninterrupted: what finished is in {folder.placed}/"
+                  + (f" (marked {INCOMPLETE_FILE})" if marked else " (whole: it had all been "
+                     "written)"), file=sys.stderr)  # fmt: skip
         raise
     print_table(doc)
     print(f"\nresults written to {folder.placed}/")
     if failures:
-        raise RunFailedError(
-            f"{len(failures)} run(s) diverged ({', '.join(failures)}); their logs are kept and "
-            f"{folder.placed}/{INCOMPLETE_FILE} says so"
-        )
+        raise failure_error(failures, folder.placed)
     return EXIT_OK
 
 

@@ -36,10 +36,11 @@ from tomlkit.exceptions import TOMLKitError
 from tomlkit.items import InlineTable, Table
 
 from cobot_uk import data
-from cobot_uk.cli.common import EXIT_STATUS_HELP, RunFailedError, guarded, positive_int
+from cobot_uk.cli.common import EXIT_STATUS_HELP, RunFailedError, guarded, positive_int, seed_int
 from cobot_uk.controllers import CONTROLLERS
-from cobot_uk.errors import CobotUKError, ScenarioError
+from cobot_uk.errors import CobotUKError, ControllerError, ScenarioError
 from cobot_uk.experiments.campaign import default_workers
+from cobot_uk.interrupts import quiet_worker, sigint_blocked
 from cobot_uk.scenario import Scenario, load_scenario, scenario_from_mapping
 from cobot_uk.tuning import Objective, SearchResult, space_for, tune
 from cobot_uk.tuning.search import DESCRIPTION
@@ -295,24 +296,6 @@ def updated_text(target: Target, results: list[SearchResult], meta: dict) -> str
 # --- tuning ----------------------------------------------------------------------------------
 
 
-def _quiet_worker() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
-
-
-@contextlib.contextmanager
-def _ctrl_c_blocked() -> Iterator[None]:
-    """Ctrl-C held back (not lost: it arrives on leaving) while worker processes are started,
-    so that they inherit a mask without it and never print a traceback of their own."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
-
-
 def training_set(scenario: Scenario, plants: int, seed: int) -> list[Scenario]:
     """The scenario itself (``plants = 0``), or ``plants`` plants sampled from it with the
     campaigns' default distributions and seed ``seed`` (keep that seed apart from the
@@ -365,10 +348,10 @@ def tune_all(tune_on: Path, names: list[str], budget: int, seed: int, workers: i
     died a failed run (exit 1), each with its own message naming the controller."""
     ctx = multiprocessing.get_context("spawn")
     pool = ProcessPoolExecutor(
-        max_workers=min(workers, len(names)), mp_context=ctx, initializer=_quiet_worker
+        max_workers=min(workers, len(names)), mp_context=ctx, initializer=quiet_worker
     )
     try:
-        with _ctrl_c_blocked():  # the workers start with Ctrl-C blocked: it is the parent's
+        with sigint_blocked():  # the workers start with Ctrl-C blocked: it is the parent's
             futures: dict[str, Future] = {
                 name: pool.submit(_tune_one, (tune_on, name, budget, seed, plants, plant_seed))
                 for name in names
@@ -377,6 +360,8 @@ def tune_all(tune_on: Path, names: list[str], budget: int, seed: int, workers: i
         for name, future in futures.items():
             try:
                 r = future.result()
+            except ControllerError as exc:  # the controller's own code failed: a failed run
+                raise RunFailedError(f"tuning {name} failed ({exc}); nothing was written") from None
             except CobotUKError as exc:
                 raise ScenarioError(f"tuning {name} on {tune_on}: {exc}") from None
             except BrokenProcessPool:
@@ -494,12 +479,12 @@ def parser() -> argparse.ArgumentParser:
                    help="controllers to tune (default: every registered one)")  # fmt: skip
     p.add_argument("--budget", type=positive_int("--budget"), default=200,
                    help="closed-loop runs per controller (default: 200)")  # fmt: skip
-    p.add_argument("--seed", type=positive_int("--seed", minimum=0), default=0,
+    p.add_argument("--seed", type=seed_int("--seed"), default=0,
                    help="the search's seed (default: 0)")  # fmt: skip
     p.add_argument("--train-plants", type=positive_int("--train-plants", minimum=0), default=0,
                    help="tune on this many sampled plants (mean score) instead of the tuning "
                    "scenario's one plant (default 0: the scenario itself)")  # fmt: skip
-    p.add_argument("--train-seed", type=positive_int("--train-seed", minimum=0), default=1000,
+    p.add_argument("--train-seed", type=seed_int("--train-seed"), default=1000,
                    help="campaign seed of the training plants (default 1000; keep evaluation "
                    "campaigns on other seeds)")  # fmt: skip
     p.add_argument("--workers", type=positive_int("--workers"), default=default_workers(),

@@ -170,6 +170,11 @@ class KinematicModel:
         self._update_frames(*self._load(q, qdot, t))
         return self.state
 
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """The gravity torque at rest at ``q`` [N m] (n,), in the joints' order."""
+        pq, _ = self._load(q, np.zeros(self.n), 0.0)
+        return pin.computeGeneralizedGravity(self.pin_model, self.pin_data, pq)[self.idx].copy()
+
 
 class NominalModel(KinematicModel):
     """What the controller knows of the robot: Mbar, Cbar, Gbar (Pinocchio) and Fbar, and the

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from cobot_uk.errors import InvalidParameterError, SimulationDivergedError, WorkerError
+from cobot_uk.interrupts import quiet_worker, sigint_blocked
 from cobot_uk.scenario import Scenario, build_simulation
 from cobot_uk.simulation.result import RunResult
 
@@ -156,9 +157,11 @@ def run_campaign(
 
 def _run_processes(jobs: list[Job], workers: int, done: Callable[[int, JobResult], None]) -> None:
     ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx)
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx,
+                               initializer=quiet_worker)  # fmt: skip
     try:
-        futures = {pool.submit(_run_job_in_worker, job): i for i, job in enumerate(jobs)}
+        with sigint_blocked():  # Ctrl-C is the parent's: the workers start without it
+            futures = {pool.submit(_run_job_in_worker, job): i for i, job in enumerate(jobs)}
         for fut in as_completed(futures):
             i = futures[fut]
             try:

@@ -12,6 +12,7 @@ nothing that finished is lost.
     with folder as tmp:                             # the lock, the temporary folder
         ...write into tmp...
         folder.incomplete("controller pid diverged")   # optional, before leaving
+        folder.done()          # or: all written, a late Ctrl-C leaves it whole
     # renamed into place, lock released, whether the block raised or not
 """
 
@@ -148,11 +149,17 @@ class OutputFolder:
         self.tmp: Path | None = None
         self._lock = FolderLock(self.path, flag)
         self._incomplete: list[str] = []
+        self._done = False
         self.placed = self.path  # where the results end up (beside it: see _move_into_place)
 
     def incomplete(self, reason: str) -> None:
         """Mark the run as not finished, saying why (written to ``INCOMPLETE``)."""
         self._incomplete.append(reason)
+
+    def done(self) -> None:
+        """Everything the run promised is written: an exception or a Ctrl-C from here on (on
+        the way out of the block) leaves the folder whole, with no ``INCOMPLETE``."""
+        self._done = True
 
     def __enter__(self) -> Path:
         self._lock.__enter__()
@@ -174,7 +181,7 @@ class OutputFolder:
 
     def __exit__(self, exc_type, exc, tb) -> None:
         try:
-            if exc_type is not None and not self._incomplete:
+            if exc_type is not None and not self._incomplete and not self._done:
                 why = "interrupted (Ctrl-C)" if issubclass(exc_type, KeyboardInterrupt) else (
                     f"stopped by {exc_type.__name__}: {exc}")  # fmt: skip
                 self._incomplete.append(why)
@@ -231,15 +238,25 @@ def check_file_target(path: Path | str, flag: str = "--out") -> Path:
     return path
 
 
+@contextlib.contextmanager
+def replaced_atomically(path: Path | str) -> Iterator[Path]:
+    """A temporary path beside ``path`` for the block to write, renamed to ``path`` when the
+    block ends without error and removed otherwise (an error, Ctrl-C): ``path`` is the old
+    file or the new one, whole, or absent, never half-written."""
+    path = Path(path)
+    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}"
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 def write_text_atomic(path: Path | str, text: str) -> Path:
     """Write ``text`` to a temporary file beside ``path`` and rename it into place: the file is
     either the old one or the new one, never half of each."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}"
-    try:
+    with replaced_atomically(path) as tmp:
         tmp.write_text(text)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path

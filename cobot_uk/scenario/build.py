@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import replace
 from typing import Any
@@ -33,7 +34,7 @@ from cobot_uk.scenario.tasks import make_task_constraint, task_ik
 from cobot_uk.sensors.encoder import Encoders
 from cobot_uk.simulation.measurement import TaskMeasurement
 from cobot_uk.simulation.plant import MujocoPlant, build_mujoco
-from cobot_uk.simulation.runner import Simulation
+from cobot_uk.simulation.runner import Simulation, check_log_bytes, log_bytes
 from cobot_uk.trajectories import MinimumJerkTrajectory, SineTrajectory, StepTrajectory
 from cobot_uk.trajectories.base import Trajectory
 
@@ -136,21 +137,82 @@ def check_payload(scenario: Scenario, robot: RobotDescription) -> None:
 
 
 def check_holding_torque(plant, robot: RobotDescription, limit: np.ndarray, q0: np.ndarray,
-                         payload: float) -> None:  # fmt: skip
+                         payload: float, scenario: Scenario | None = None) -> None:  # fmt: skip
     """Refuse a plant whose joints cannot even hold it at the start posture: the gravity
-    torque there beyond a joint's torque ``limit`` [N m]."""
+    torque there beyond a joint's torque ``limit`` [N m] (with ``scenario``: the payloads
+    they can hold named)."""
     data = mujoco.MjData(plant.model)
     data.qpos[plant.qadr] = q0
     mujoco.mj_forward(plant.model, data)
     gravity = data.qfrc_bias[plant.dadr]
-    bad = np.flatnonzero(np.abs(gravity) > limit)
+    bad = np.flatnonzero(~(np.abs(gravity) <= limit))  # a non-finite torque too
     if bad.size:
-        j = int(bad[np.argmax(np.abs(gravity[bad]) / limit[bad])])
+        j = int(bad[np.argmax(np.nan_to_num(np.abs(gravity[bad]) / limit[bad], nan=np.inf))])
+        held = ""
+        if scenario is not None and payload > 0:
+            held = "; " + _payload_range(
+                "plant.payload_kg",
+                robot,
+                q0,
+                limit,
+                lambda m: truth_urdf(
+                    replace(scenario, plant=replace(scenario.plant, payload_kg=m)), robot
+                ),
+            )
         raise InvalidParameterError(
             f"plant.payload_kg = {payload:g} kg: holding the arm at its start posture needs "
-            f"{abs(gravity[j]):.4g} N m at joint {robot.joint_names[j]!r}, beyond its torque "
-            f"limit of {limit[j]:.4g} N m"
+            f"{_torque(gravity[j])} at joint {robot.joint_names[j]!r}, beyond its torque limit "
+            f"of {limit[j]:.4g} N m{held}"
         )
+
+
+def check_model_holding(model: NominalModel, robot: RobotDescription, limit: np.ndarray,
+                        q0: np.ndarray, scenario: Scenario) -> None:  # fmt: skip
+    """Refuse a nominal payload whose gravity torque at the start posture, in the model the
+    controllers are told, is beyond a joint's torque ``limit`` [N m] (or not finite): a model
+    of a payload the arm cannot hold, whose controllers command beyond the limits from the
+    first step."""
+    payload = scenario.nominal.payload_kg
+    if payload == 0.0:
+        return
+    gravity = model.gravity(q0)
+    bad = np.flatnonzero(~(np.abs(gravity) <= limit))
+    if bad.size:
+        j = int(bad[np.argmax(np.nan_to_num(np.abs(gravity[bad]) / limit[bad], nan=np.inf))])
+        held = _payload_range(
+            "nominal.payload_kg",
+            robot,
+            q0,
+            limit,
+            lambda m: nominal_urdf(
+                replace(scenario, nominal=replace(scenario.nominal, payload_kg=m)), robot
+            ),
+        )
+        raise InvalidParameterError(
+            f"nominal.payload_kg = {payload:g} kg: the model's gravity torque at the start "
+            f"posture is {_torque(gravity[j])} at joint {robot.joint_names[j]!r}, beyond "
+            f"its torque limit of {limit[j]:.4g} N m (a model of a payload the arm cannot hold: "
+            f"its controllers would command beyond the limits from the first step); {held}"
+        )
+
+
+def _torque(value: float) -> str:
+    return f"{abs(value):.4g} N m" if math.isfinite(value) else "a torque beyond any number"
+
+
+def _payload_range(key: str, robot: RobotDescription, q0: np.ndarray, limit: np.ndarray,
+                   urdf_with) -> str:  # fmt: skip
+    """The payloads every joint holds at ``q0``, as words: "KEY may be at most M kg here".
+    ``urdf_with(m)`` is the URDF with a payload of ``m`` [kg]; the gravity torque is affine in
+    ``m`` (a point mass at the flange), so two payloads give it at every one."""
+    g0, g1 = (KinematicModel(urdf_with(m), robot.joint_names).gravity(q0) for m in (0.0, 1.0))
+    slope, most = g1 - g0, math.inf
+    for j in np.flatnonzero(slope):
+        ends = sorted(((-limit[j] - g0[j]) / slope[j], (limit[j] - g0[j]) / slope[j]))
+        most = min(most, ends[1])
+    if not most > 0.0:
+        return f"{key} may be 0 kg only here (the arm alone takes the joints' torque)"
+    return f"{key} may be at most {most:.4g} kg here (0 to {most:.4g} kg)"
 
 
 def module_data(scenario: Scenario, robot: RobotDescription):
@@ -217,6 +279,11 @@ def build_simulation(
     robot = robot or resolve_robot(scenario)
     check_payload(scenario, robot)
     plant_spec, nominal_spec, sim = scenario.plant, scenario.nominal, scenario.simulation
+    # the smallest log of the run, refused before an end-effector task's inverse kinematics
+    # allocates its own (the run checks its whole log again, diagnostics and rows included)
+    duration = scenario.task.duration_s
+    steps = v.control_steps(duration, sim.dt, "task.duration_s", "simulation.dt")
+    check_log_bytes(log_bytes(steps, robot.n), duration, sim.dt, sim.max_log_gb * 1e9)
     true_base, drive_modules = module_data(scenario, robot)
     true_modules = [
         m.with_deviation(
@@ -289,7 +356,10 @@ def build_simulation(
         make_friction(nominal_spec.friction, [m.friction for m in nominal_modules]),
         frames=task.frames,
     )
-    check_holding_torque(plant, robot, actuator.torque_limit, q0, plant_spec.payload_kg)
+    check_holding_torque(plant, robot, actuator.torque_limit, q0, plant_spec.payload_kg,
+                         scenario)  # fmt: skip
+    check_model_holding(model, robot, np.array([m.torque_limit for m in nominal_modules]), q0,
+                        scenario)  # fmt: skip
     state0 = model.update(q0, np.zeros(robot.n))
     check_constraint(task, state0, 0.0)  # the task's m, n and shapes, before any run
     inertia = np.diag(state0.M).copy()

@@ -25,6 +25,35 @@ JOINT_TASK_KINDS = ("sine", "step", "p2p")
 TASK_SPACE_KINDS = ("circle", "line", "eight", "plane", "pose")
 FILE_TASK_KINDS = ("file", "ee_file")  # a recorded joint trajectory / end-effector path
 TASK_KINDS = JOINT_TASK_KINDS + TASK_SPACE_KINDS + ("custom", *FILE_TASK_KINDS)
+# the task keys that apply to some kinds only (the others, kind, duration_s and
+# initial_offset_deg, apply to every kind): one given for another kind is refused
+_RECORDED = FILE_TASK_KINDS
+_SHAPED = TASK_SPACE_KINDS  # the generated end-effector paths
+TASK_KEY_KINDS: dict[str, tuple[str, ...]] = {
+    "amplitude_deg": ("sine",),
+    "period_s": ("sine", *_SHAPED),
+    "step_deg": ("step", "p2p"),
+    "move_s": ("p2p",),
+    "kappa": (*JOINT_TASK_KINDS, *_SHAPED, *_RECORDED),  # a custom constraint has its own
+    "size_m": _SHAPED,
+    "centre_m": _SHAPED,
+    "plane": _SHAPED,
+    "speed_m_s": _SHAPED,
+    "orientation_amplitude_deg": ("pose",),
+    "orientation_axis": ("pose",),
+    "posture": (*_SHAPED, "ee_file"),
+    "posture_kp": (*_SHAPED, "ee_file"),
+    "posture_kd": (*_SHAPED, "ee_file"),
+    "constraint": ("custom",),
+    "constraint_options": ("custom",),
+    "reference": _RECORDED,
+    "time_scale": _RECORDED,
+    "cutoff_hz": _RECORDED,
+    "resample_hz": _RECORDED,
+    "hold_last": _RECORDED,
+    "angle_unit": ("file",),
+    "quat_order": ("ee_file",),
+}
 FRICTION_KINDS = ("coulomb_viscous", "stribeck")
 NOMINAL_FRICTION_KINDS = ("viscous", *FRICTION_KINDS)
 
@@ -305,8 +334,7 @@ class PlantSpec:
         v.nonnegative("plant.payload_kg", self.payload_kg)
         v.positive("plant.mass_scale", self.mass_scale)
         v.in_range("plant.mass_spread", self.mass_spread, 0.0, 0.9)
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise InvalidParameterError(f"plant.seed must be an integer >= 0, got {self.seed!r}")
+        v.seed("plant.seed", self.seed)
         if self.friction not in FRICTION_KINDS:
             raise InvalidParameterError(
                 f"plant.friction must be one of {', '.join(FRICTION_KINDS)}, got {self.friction!r}"
@@ -463,6 +491,20 @@ def _section(cls: type, data: Any, where: str) -> Any:
     return v.from_table(cls, data, f"[{where}]")
 
 
+def _task(data: Any) -> TaskSpec:
+    """The [task] table as a :class:`TaskSpec`: its values checked, then its keys against its
+    kind (:data:`TASK_KEY_KINDS`: a key given for a kind it does not apply to is refused)."""
+    task = _section(TaskSpec, data, "task")
+    for key in data:
+        kinds = TASK_KEY_KINDS.get(key, TASK_KINDS)
+        if task.kind not in kinds:
+            raise InvalidParameterError(
+                f"task.{key} applies to the task kind(s) {', '.join(kinds)}, not to "
+                f"{task.kind!r}; drop it (or give a task.kind it applies to)"
+            )
+    return task
+
+
 def _relative_to(base: Path | None, robot: Any) -> Any:
     """A scenario file's relative robot paths (urdf, modules_file, package_dirs) made relative
     to the file's folder."""
@@ -527,7 +569,7 @@ def scenario_from_mapping(
             name=data.get("name", "unnamed"),
             description=data.get("description", ""),
             robot=_section(RobotSpec, _relative_to(base, data.get("robot", {})), "robot"),
-            task=_section(TaskSpec, _reference_relative_to(base, data.get("task", {})), "task"),
+            task=_task(_reference_relative_to(base, data.get("task", {}))),
             plant=_section(PlantSpec, plant, "plant"),
             nominal=_section(NominalSpec, data.get("nominal", {}), "nominal"),
             simulation=_section(SimulationSpec, data.get("simulation", {}), "simulation"),

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import traceback
 from collections.abc import Callable
 
 import numpy as np
@@ -14,7 +15,7 @@ from cobot_uk.actuators.joint_module import JointModuleActuator
 from cobot_uk.constraints.base import Constraint, check_constraint, check_dimensions
 from cobot_uk.controllers.base import Controller
 from cobot_uk.dynamics.model import NominalModel
-from cobot_uk.errors import CobotUKError, SimulationDivergedError
+from cobot_uk.errors import CobotUKError, ControllerError, SimulationDivergedError, raised_at
 from cobot_uk.kernel_cache import compile_note
 from cobot_uk.sensors.encoder import Encoders
 from cobot_uk.simulation.compiled import (
@@ -30,6 +31,7 @@ from cobot_uk.simulation.plant import MujocoPlant
 from cobot_uk.simulation.result import RunResult
 
 MAX_LOG_BYTES = 4e9  # the largest log a run may allocate [bytes]
+_F64 = np.dtype(np.float64)
 
 
 class Simulation:
@@ -45,6 +47,14 @@ class Simulation:
     * a joint's tracking error exceeds ``max_error`` [rad] (where the task gives a joint
       reference), or a measured end-effector task's position error norm exceeds
       ``max_task_error`` [m] (``None``: no bound).
+
+    A controller whose own code fails stops it with :class:`~cobot_uk.errors.ControllerError`,
+    which carries the finished steps the same way: its ``reset``, ``compute`` or
+    ``diagnostics`` raised (any exception but the package's own errors and Ctrl-C, a
+    ``SystemExit`` included), or ``compute`` returned something other than a NumPy array of
+    ``n`` real numbers, shape ``(n,)`` (a list, a scalar, ``None``, a complex or an ``(n, 1)``
+    array: checked as the command enters the loop, every step; a real array of another dtype
+    is taken as float64).
 
     Ctrl-C stops it with :class:`SimulationInterruptedError` (a ``KeyboardInterrupt``) that
     carries the finished steps the same way. A log that would need more than
@@ -137,21 +147,14 @@ class Simulation:
 
     def log_bytes(self, duration: float) -> int:
         """The memory the log of a run of ``duration`` [s] takes [bytes]."""
-        steps = self.steps_for(duration)
-        n = len(self.joint_names)
-        per_step = 12 * n + sum(self.controller.diagnostic_sizes(self.task).values())
+        extra = sum(self.controller.diagnostic_sizes(self.task).values())
         if self.measurement is not None:
-            per_step += 5 + 2 * self.task.m
-        return 8 * steps * per_step + steps * n  # float64 columns and one boolean
+            extra += 5 + 2 * self.task.m
+        return log_bytes(self.steps_for(duration), len(self.joint_names), extra)
 
     def check_memory(self, duration: float) -> None:
-        need = self.log_bytes(duration)
-        if need > self.max_log_bytes:
-            raise v.InvalidParameterError(
-                f"a run of {duration:g} s at dt = {self.dt:g} s needs a log of "
-                f"{need / 1e9:.2f} GB, more than the {self.max_log_bytes / 1e9:.2f} GB allowed; "
-                "shorten the duration (or raise the limit with max_log_bytes)"
-            )
+        """Refuse a run of ``duration`` [s] whose log would need more than ``max_log_bytes``."""
+        check_log_bytes(self.log_bytes(duration), duration, self.dt, self.max_log_bytes)
 
     def run(self, duration: float, progress: Callable[[float], None] | None = None) -> RunResult:
         """``duration`` [s] from the start, a fresh run (plant, sensors, actuator and controller
@@ -200,7 +203,12 @@ class Simulation:
         sensors = self.sensors
         sensors.reset(self.q0, self.qdot0)
         actuator.reset()
-        ctrl.reset()
+        try:
+            ctrl.reset()
+        except (CobotUKError, KeyboardInterrupt):
+            raise
+        except BaseException as exc:  # a controller's own code (SystemExit too): a failed run
+            raise self._failed(log, 0, "reset", exc) from exc
         every = max(1, steps // 100)
         diag = log.diagnostics
         max_speed = self.max_speed
@@ -221,6 +229,7 @@ class Simulation:
                 progress(1.0)
             return log
         self.last_path = "python"
+        shape = (len(self.joint_names),)
         k = 0
         try:
             for k in range(steps):
@@ -250,7 +259,15 @@ class Simulation:
                 state = model.update(*sensors.measure(q, qdot), t)
                 if k == 0 or self.check_every_step:
                     check_constraint(task, state, t)
-                tau_cmd = ctrl.compute(state, t, task)
+                try:
+                    tau_cmd = ctrl.compute(state, t, task)
+                except (CobotUKError, KeyboardInterrupt):
+                    raise
+                except BaseException as exc:  # a controller's own code: a failed run
+                    raise self._failed(log, k, "compute", exc) from exc
+                if type(tau_cmd) is not np.ndarray or tau_cmd.shape != shape or (
+                        tau_cmd.dtype != _F64):  # fmt: skip
+                    tau_cmd = self._command(tau_cmd, log, k)
                 beyond = command_fault_compiled(tau_cmd, over_limit)  # -1 non-finite, 1 beyond, 0
                 if beyond < 0:
                     what = f"the torque command became non-finite: {tau_cmd}"
@@ -279,8 +296,13 @@ class Simulation:
                 log.voltage_saturated[k] = out.voltage_saturated
                 log.friction[k] = plant.friction_torque
                 if diag:
-                    for name, value in ctrl.diagnostics().items():
-                        diag[name][k] = value
+                    try:
+                        for name, value in ctrl.diagnostics().items():
+                            diag[name][k] = value
+                    except (CobotUKError, KeyboardInterrupt):
+                        raise
+                    except BaseException as exc:
+                        raise self._failed(log, k, "diagnostics", exc) from exc
                 if progress is not None and k % every == 0:
                     progress(k / steps)
         except KeyboardInterrupt:
@@ -311,11 +333,78 @@ class Simulation:
             return float(np.linalg.norm(rows))  # the position rows only where there are some
         return math.inf
 
+    def _command(self, tau, log: RunResult, k: int) -> np.ndarray:
+        """``tau`` as the step's command: a real array of shape (n,) as float64, else the
+        :class:`ControllerError` that says what was expected."""
+        n = len(self.joint_names)
+        problem = command_problem(tau, n)
+        if problem is None:
+            return np.asarray(tau, dtype=np.float64)
+        message = (f"{self._stopped_at(k)}: its compute returned {problem}; a joint torque "
+                   f"command is a NumPy array of {n} real number{'s' * (n != 1)} [N m], shape "
+                   f"({n},)")  # fmt: skip
+        raise ControllerError(message, result=log.truncated(k, message))
+
+    def _failed(self, log: RunResult, k: int, method: str, exc: BaseException) -> ControllerError:
+        """The error of a run whose controller's ``method`` raised ``exc`` at step ``k``; its
+        log keeps the ``k`` finished steps."""
+        where = raised_at(exc, type(self.controller))
+        text = " ".join(str(exc).split()) or "(no message)"
+        if len(text) > 300:
+            text = text[:297] + "..."
+        message = (f"{self._stopped_at(k)}: its {method} raised {type(exc).__name__}: {text}"
+                   + (f" (at {where})" if where else ""))  # fmt: skip
+        return ControllerError(message, result=log.truncated(k, message), where=where,
+                               traceback="".join(traceback.format_exception(exc)))  # fmt: skip
+
+    def _stopped_at(self, k: int) -> str:
+        return (f"controller {self.controller.name!r} on {self.robot_name!r} failed at "
+                f"t = {k * self.dt:.4f} s (step {k})")  # fmt: skip
+
     def _diverged(self, log: RunResult, k: int, t: float, what: str) -> SimulationDivergedError:
         """The error of a run stopped at step ``k``; its log keeps the ``k`` finished steps."""
         message = (f"controller {self.controller.name!r} on {self.robot_name!r} diverged at "
                    f"t = {t:.4f} s (step {k}): {what}")  # fmt: skip
         return SimulationDivergedError(message, result=log.truncated(k, message))
+
+
+def log_bytes(steps: int, n: int, extra_columns: int = 0) -> int:
+    """The memory of the log of ``steps`` control steps of ``n`` joints [bytes]: twelve float64
+    columns a joint, ``extra_columns`` more (the controller's diagnostics, an end-effector
+    task's rows), one boolean a joint."""
+    return 8 * steps * (12 * n + extra_columns) + steps * n
+
+
+def check_log_bytes(need: int, duration: float, dt: float, max_log_bytes: float) -> None:
+    """Refuse a log of ``need`` bytes (a run of ``duration`` [s] at ``dt``) beyond
+    ``max_log_bytes``, before anything is allocated."""
+    if need > max_log_bytes:
+        raise v.InvalidParameterError(
+            f"a run of {duration:g} s at dt = {dt:g} s needs a log of {need / 1e9:.2f} GB, "
+            f"more than the {max_log_bytes / 1e9:.2f} GB allowed; shorten the duration (or "
+            "raise the limit with max_log_bytes)"
+        )
+
+
+def command_problem(tau, n: int) -> str | None:
+    """What ``tau`` is where a joint torque command of ``n`` joints (a NumPy array of ``n``
+    real numbers, shape ``(n,)``) was expected; ``None`` where it is one."""
+    if isinstance(tau, np.ndarray):
+        if tau.dtype.kind not in "fiu":
+            kind = "complex" if tau.dtype.kind == "c" else tau.dtype.name
+            return f"an array of {kind} numbers" if tau.dtype.kind == "c" else (
+                f"an array of dtype {kind}")  # fmt: skip
+        if tau.shape != (n,):
+            return f"an array of shape {tau.shape}"
+        return None
+    if tau is None:
+        return "None"
+    if isinstance(tau, (list, tuple)):
+        return (f"a {type(tau).__name__} of {len(tau)} (np.asarray(..., dtype=float) makes an "
+                "array of it)")  # fmt: skip
+    if isinstance(tau, (int, float, complex, np.generic)):
+        return f"a single number ({type(tau).__name__} {tau!r})"
+    return f"a {type(tau).__module__}.{type(tau).__qualname__}"
 
 
 class SimulationInterruptedError(KeyboardInterrupt):

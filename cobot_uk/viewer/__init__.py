@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from cobot_uk.errors import InvalidParameterError
+from cobot_uk.outputs.folder import write_text_atomic
 from cobot_uk.robots.description import RobotDescription
 from cobot_uk.simulation.result import RunResult
 from cobot_uk.viewer.export import StaticRecorder, recorder_visualizer
@@ -17,7 +19,13 @@ def save_animation(
 ) -> Path:
     """Write ``result`` as one HTML file (meshes, end-effector paths, animation): each visual
     mesh decimated to :data:`ANIMATION_TRIANGLES` triangles and stored once, so that the Panda's
-    page stays near 2 MB (15 MB with its full meshes)."""
+    page stays near 2 MB (15 MB with its full meshes). The file is written whole or not at
+    all; a run that stopped before its first step has nothing to show (an error)."""
+    if result.steps == 0:
+        raise InvalidParameterError(
+            f"the run of {result.controller!r} has no step to animate (it stopped at its first "
+            "step)"
+        )
     scene = RobotScene(robot, max_triangles=ANIMATION_TRIANGLES)
     vis, recorder = recorder_visualizer()
     scene.draw(vis)
@@ -32,9 +40,7 @@ def save_animation(
     vis.set_animation(
         scene.animation(vis, result.time, result.q, fps=fps), play=True, repetitions=loops
     )
-    path = Path(path)
-    path.write_text(recorder.html(f"cobot_uk: {robot.name} / {result.controller}"))
-    return path
+    return write_text_atomic(path, recorder.html(f"cobot_uk: {robot.name} / {result.controller}"))
 
 
 __all__ = ["RobotScene", "StaticRecorder", "recorder_visualizer", "save_animation"]
