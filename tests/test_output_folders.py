@@ -423,7 +423,10 @@ raise SystemExit(main(None))
 
 @pytest.mark.slow
 def test_ctrl_c_to_a_process_pool_is_one_line_the_workers_print_nothing(tmp_path):
-    # as reproduce_paper.py's jobs: one worker idle, one running, a terminal's Ctrl-C to all
+    # as reproduce_paper.py's jobs: one worker idle, one running; a Ctrl-C that reaches the
+    # workers (a terminal's reaches every process of the group) is not theirs to handle
+    import psutil
+
     proc = subprocess.Popen(
         [sys.executable, "-c", WORKERS], stderr=subprocess.PIPE, text=True, cwd=tmp_path,
         env=env(ROOT), start_new_session=True, preexec_fn=sigint_default,
@@ -432,7 +435,12 @@ def test_ctrl_c_to_a_process_pool_is_one_line_the_workers_print_nothing(tmp_path
         for line in proc.stderr:
             if line.startswith("[1/2]"):
                 break
-        time.sleep(1.0)
+        workers = psutil.Process(proc.pid).children()
+        assert workers
+        for worker in workers:
+            worker.send_signal(signal.SIGINT)
+        time.sleep(2.0)
+        assert all(w.is_running() for w in workers)  # none died of it (the pool still whole)
         os.killpg(proc.pid, signal.SIGINT)
         err = proc.communicate(timeout=60)[1]
     finally:
