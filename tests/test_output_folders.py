@@ -790,6 +790,30 @@ def test_ctrl_c_while_the_outputs_are_written_is_said_alike_in_metrics_and_incom
     assert _hidden(out) == [] and siblings(out) == []
 
 
+def test_ctrl_c_as_the_metrics_are_written_after_the_runs_is_said_alike(tmp_path, monkeypatch,
+                                                                        capsys):  # fmt: skip
+    from cobot_uk.cli import run_arm
+
+    write, calls = run_arm.write_results, []
+
+    def interrupted_once(*args, **kwargs):  # Ctrl-C in the middle of metrics.json
+        calls.append(1)
+        if len(calls) == 1:
+            (args[0] / "metrics.json").write_text('{"status": "compl')
+            raise KeyboardInterrupt
+        return write(*args, **kwargs)
+
+    monkeypatch.setattr(run_arm, "write_results", interrupted_once)
+    out = tmp_path / "out"
+    assert main([*PLOTTED, "--out", str(out)]) == 130
+    assert "Traceback" not in capsys.readouterr().err
+    doc = metrics(out)  # whole again, and saying what INCOMPLETE says
+    files = ["tracking.png", "error.png", "current.png", "animation.html"]
+    assert doc["status"] == "incomplete" and doc["missing"] == files
+    assert list(doc["controllers"]) == ["pid", "ctc"]
+    assert f"not written: {', '.join(files)}" in (out / INCOMPLETE).read_text()
+
+
 def test_ctrl_c_once_everything_is_written_leaves_the_folder_whole(tmp_path, monkeypatch,
                                                                     capsys):  # fmt: skip
     done = OutputFolder.done
@@ -806,6 +830,21 @@ def test_ctrl_c_once_everything_is_written_leaves_the_folder_whole(tmp_path, mon
     doc = metrics(out)
     assert doc["status"] == "complete" and doc["missing"] == [] and doc["not_run"] == []
     assert not (out / INCOMPLETE).exists() and (out / "animation.html").exists()
+
+
+def test_ctrl_c_as_the_folder_is_made_leaves_nothing_behind(tmp_path, monkeypatch):
+    made = Path.mkdir
+
+    def mkdir(self, *args, **kwargs):  # Ctrl-C just after the temporary folder is made
+        made(self, *args, **kwargs)
+        if ".tmp-" in self.name:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(Path, "mkdir", mkdir)
+    folder = OutputFolder(tmp_path / "out")
+    with pytest.raises(KeyboardInterrupt):
+        folder.__enter__()
+    assert list(tmp_path.iterdir()) == [] and folder.tmp is None  # no .out.tmp-*, no lock
 
 
 def test_a_file_written_atomically_is_whole_or_absent(tmp_path):

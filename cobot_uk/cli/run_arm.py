@@ -11,7 +11,6 @@ import math
 import re
 import sys
 import time
-from collections.abc import Callable
 from contextlib import ExitStack
 from dataclasses import replace
 from pathlib import Path
@@ -757,40 +756,80 @@ def write_results(out: Path, scenario: Scenario, robot, runs: list, gains: dict,
     return doc
 
 
-class Output(NamedTuple):
-    """A file of a run's folder besides the logs and metrics, and how it is written."""
-
-    files: tuple[str, ...]
-    write: Callable[[], object]
-
-
-def planned_outputs(args: argparse.Namespace, robot, runs: list, tmp: Path
-                    ) -> tuple[list[Output], dict[str, str]]:  # fmt: skip
-    """The plots and the animation a run writes after its metrics, and those it cannot write
-    (file: why): the animation shows the first controller that got past its first step."""
-    results = [r for _, _, r in runs]
-    outputs, skipped = [], {}
+def output_files(args: argparse.Namespace) -> tuple[str, ...]:
+    """The files a run writes after its logs and metrics: the plots and the animation, as
+    the flags ask (their writers are imported here: before the runs, not while the files
+    are written)."""
+    files: tuple[str, ...] = ()
     if not args.no_plots:
-        from cobot_uk.analysis.plots import PLOT_FILES, plot_all
+        from cobot_uk.analysis.plots import PLOT_FILES
 
-        outputs.append(Output(PLOT_FILES, lambda: plot_all(results, tmp)))
+        files += PLOT_FILES
     if not args.no_animation:
-        shown = next(((n, r) for n, _, r in runs if r.steps), None)
-        if shown is None:
-            skipped["animation.html"] = "no run got past its first step"
-        else:
+        import cobot_uk.viewer  # noqa: F401 - imported now (a second or two)
+
+        files += ("animation.html",)
+    return files
+
+
+def write_outputs(args: argparse.Namespace, folder: OutputFolder, files: tuple[str, ...],
+                  scenario: Scenario, robot, runs: list, gains: dict, failures: list
+                  ) -> dict:  # fmt: skip
+    """Once the runs are done: metrics.json, the plots and the animation (of the first
+    controller that got past its first step), and the folder marked done, or INCOMPLETE
+    where a run stopped, a file could not be written, or a Ctrl-C (or an error) came while
+    they were written; metrics.json's ``missing`` and INCOMPLETE then name the same files.
+    Returns the metrics document."""
+    tmp, reasons = folder.tmp, []
+
+    def mark(reason: str) -> None:
+        if reason not in reasons:
+            reasons.append(reason)
+            folder.incomplete(reason)
+
+    skipped = {}
+    if "animation.html" in files and not any(r.steps for _, _, r in runs):
+        skipped["animation.html"] = "no run got past its first step"
+    try:
+        doc = write_results(tmp, scenario, robot, runs, gains, [], list(skipped))
+        for name, exc in failures:
+            mark(f"{name} {_stopped(exc)}: {doc['controllers'][name]['message']}")
+        for file, why in skipped.items():
+            mark(f"{file} not written: {why}")
+        results = [r for _, _, r in runs]
+        if not args.no_plots:
+            from cobot_uk.analysis.plots import plot_all
+
+            plot_all(results, tmp)
+        if "animation.html" in files and "animation.html" not in skipped:
             from cobot_uk.viewer import save_animation
 
-            if shown[1] is not results[0]:
-                print(f"animation.html shows {shown[0]} ({runs[0][0]} stopped at its first "
-                      "step)", file=sys.stderr)  # fmt: skip
-            outputs.append(
-                Output(
-                    ("animation.html",),
-                    lambda: save_animation(robot, shown[1], tmp / "animation.html"),
-                )
-            )
-    return outputs, skipped
+            name, shown = next((n, r) for n, _, r in runs if r.steps)
+            if shown is not results[0]:
+                print(f"animation.html shows {name} ({runs[0][0]} stopped at its first step)",
+                      file=sys.stderr)  # fmt: skip
+            save_animation(robot, shown, tmp / "animation.html")
+    except BaseException as exc:  # Ctrl-C (or an error) while the outputs are written
+        missing = [f for f in files if not (tmp / f).exists()]
+        with deferred_interrupt():  # metrics.json whole, saying what INCOMPLETE says
+            doc = write_results(tmp, scenario, robot, runs, gains, [], missing)
+        for name, exc_ in failures:
+            mark(f"{name} {_stopped(exc_)}: {doc['controllers'][name]['message']}")
+        why = ("interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt)
+               else f"stopped by {type(exc).__name__}: {exc}")  # fmt: skip
+        unwritten = [f for f in missing if f not in skipped]
+        for file, why_not in skipped.items():
+            mark(f"{file} not written: {why_not}")
+        if unwritten:
+            mark(f"{why} while the plots and the animation were written; not written: "
+                 f"{', '.join(unwritten)}")  # fmt: skip
+        elif not isinstance(exc, KeyboardInterrupt):
+            mark(why)
+        elif doc["status"] == "complete":
+            folder.done()  # all written: a Ctrl-C now leaves it whole
+        raise
+    folder.done()
+    return doc
 
 
 def _stopped(exc: Exception) -> str:
@@ -863,6 +902,7 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out) if args.out is not None else fresh_folder(
         Path("runs"), f"{safe_name(scenario.robot.name)}-{scenario.task.kind}")  # fmt: skip
     folder = OutputFolder(out, overwrite=args.overwrite)
+    files = output_files(args)  # (and their writers imported now, before the folder is made)
     try:
         with ExitStack() as stack:
             live = None
@@ -876,11 +916,11 @@ def main(argv: list[str] | None = None) -> int:
                 live[1].set_camera(vis)
                 print("meshcat viewer (open it now to watch the runs):", vis.url(), flush=True)
             tmp = stack.enter_context(folder)
-            (tmp / "logs").mkdir()
-            if report is not None:
-                (tmp / "reference.json").write_text(_json(report_document(report)))
             runs, gains, failures = [], {}, []
             try:
+                (tmp / "logs").mkdir()
+                if report is not None:
+                    (tmp / "reference.json").write_text(_json(report_document(report)))
                 for name in names:
                     sim = sims[name]
                     gains[name] = sim.effective_gains()
@@ -921,30 +961,7 @@ def main(argv: list[str] | None = None) -> int:
                 elif not_run:
                     folder.incomplete(f"interrupted (Ctrl-C); not run: {', '.join(not_run)}")
                 raise
-            outputs, skipped = planned_outputs(args, robot, runs, tmp)
-            doc = write_results(tmp, scenario, robot, runs, gains, [], list(skipped))
-            for name, exc in failures:
-                folder.incomplete(f"{name} {_stopped(exc)}: "
-                                  f"{doc['controllers'][name]['message']}")  # fmt: skip
-            for file, why in skipped.items():
-                folder.incomplete(f"{file} not written: {why}")
-            try:
-                for output in outputs:
-                    output.write()
-            except BaseException as exc:  # Ctrl-C (or an error) while the plots are written
-                missing = [f for o in outputs for f in o.files if not (tmp / f).exists()]
-                if missing:
-                    with deferred_interrupt():
-                        doc = write_results(tmp, scenario, robot, runs, gains, [],
-                                            [*skipped, *missing])  # fmt: skip
-                    why = ("interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt)
-                           else f"stopped by {type(exc).__name__}: {exc}")  # fmt: skip
-                    folder.incomplete(f"{why} while the plots and the animation were written; "
-                                      f"not written: {', '.join(missing)}")  # fmt: skip
-                else:
-                    folder.done()
-                raise
-            folder.done()
+            doc = write_outputs(args, folder, files, scenario, robot, runs, gains, failures)
     except KeyboardInterrupt:
         if folder.tmp is not None:  # the folder was made: what finished is kept there
             marked = (folder.placed / INCOMPLETE_FILE).exists()

@@ -171,13 +171,17 @@ class OutputFolder:
             try:
                 self.tmp.mkdir()
             except OSError as exc:
+                self.tmp = None
                 raise ScenarioError(
                     f"{self.flag} {self.path}: cannot write there ({exc.strerror or exc})"
                 ) from exc
-        except BaseException:
+            return self.tmp
+        except BaseException:  # Ctrl-C too: nothing left behind, the lock released
+            if self.tmp is not None:
+                shutil.rmtree(self.tmp, ignore_errors=True)
+                self.tmp = None
             self._lock.__exit__(None, None, None)
             raise
-        return self.tmp
 
     def __exit__(self, exc_type, exc, tb) -> None:
         try:
