@@ -18,6 +18,7 @@ import contextlib
 import functools
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterator
 from concurrent.futures.process import BrokenProcessPool
 
@@ -99,7 +100,7 @@ def _statuses(main: Callable[[list[str] | None], int], argv: list[str] | None) -
 
 
 @contextlib.contextmanager
-def interrupts_not_lost() -> Iterator[None]:
+def interrupts_not_lost(poll_s: float = 0.02) -> Iterator[None]:
     """Ctrl-C delivered again where it landed in code that cannot raise it.
 
     Python raises Ctrl-C's ``KeyboardInterrupt`` in whatever code runs when it comes; where
@@ -107,34 +108,40 @@ def interrupts_not_lost() -> Iterator[None]:
     ctypes callback (numba compiling its kernels), Python prints "Exception ignored ...
     KeyboardInterrupt" with a traceback and goes on, as if there had been no Ctrl-C: the run
     finishes and exits 0 with a traceback. Here such an interrupt prints nothing and is
-    delivered again a moment later, in the code that runs then (again, until it lands where
-    it is raised). Other ignored exceptions are printed as before. Main thread only.
+    delivered again within ``poll_s`` [s], in the code that runs then (again, until it lands
+    where it is raised). Other ignored exceptions are printed as before. Main thread only.
+
+    The hook only sets a flag (no call after it: nothing there can be interrupted again); a
+    thread that looks at the flag every ``poll_s`` delivers the interrupt again, once the
+    main thread has left the code that swallowed it.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     previous = sys.unraisablehook
-    lock, active = threading.Lock(), [True]
-
-    def again() -> None:
-        with lock:
-            if active[0]:
-                _thread.interrupt_main()
+    lost, active = [False], [True]
 
     def hook(unraisable) -> None:
-        if isinstance(unraisable.exc_value, KeyboardInterrupt):
-            timer = threading.Timer(0.001, again)
-            timer.daemon = True
-            timer.start()
+        kind = unraisable.exc_type
+        if isinstance(kind, type) and issubclass(kind, KeyboardInterrupt):
+            lost[0] = True
             return
         previous(unraisable)
 
+    def deliver_again() -> None:
+        while active[0]:
+            time.sleep(poll_s)
+            if lost[0] and active[0]:
+                lost[0] = False
+                _thread.interrupt_main()
+
+    watcher = threading.Thread(target=deliver_again, name="interrupts-not-lost", daemon=True)
     sys.unraisablehook = hook
+    watcher.start()
     try:
         yield
     finally:
-        with lock:
-            active[0] = False
+        active[0] = False
         sys.unraisablehook = previous
 
 
