@@ -16,19 +16,23 @@ from pathlib import Path
 from cobot_uk.cli.common import (
     EXIT_OK,
     EXIT_STATUS_HELP,
-    RunFailedError,
     deferred_interrupt,
     guarded,
+    seed_int,
 )
 from cobot_uk.cli.progress import ProgressBar
 from cobot_uk.cli.run_results import (
+    failure_error,
     fresh_folder,
     json_text,
     log_path,
+    output_files,
     print_table,
     recorded_report,
     report_document,
     safe_name,
+    traceback_path,
+    write_outputs,
     write_results,
 )
 from cobot_uk.cli.run_scenario import (
@@ -40,7 +44,12 @@ from cobot_uk.cli.run_scenario import (
     set_error,
 )
 from cobot_uk.controllers import CONTROLLERS
-from cobot_uk.errors import CobotUKError, ScenarioError, SimulationDivergedError
+from cobot_uk.errors import (
+    CobotUKError,
+    ControllerError,
+    ScenarioError,
+    SimulationDivergedError,
+)
 from cobot_uk.kernel_cache import compile_note
 from cobot_uk.outputs import INCOMPLETE_FILE, OutputFolder
 from cobot_uk.robots import ROBOTS
@@ -156,16 +165,6 @@ def _fixed_joints(text: str) -> tuple[str, ...]:
             f"--fixed-joints takes joint names J1,J2,... or none, got {text!r}"
         )
     return parts
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--seed must be an integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"--seed must be >= 0, got {text!r}")
-    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -318,7 +317,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="M/S",
         help="end-effector task: speed along the path (sets the period)",
     )
-    p.add_argument("--seed", type=_seed, metavar="N",
+    p.add_argument("--seed", type=seed_int("--seed"), metavar="N",
                    help="seed of the true link-mass deviations (plant.mass_spread)")  # fmt: skip
     p.add_argument(
         "--out",
@@ -339,7 +338,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--no-animation",
         action="store_true",
-        help="skip the HTML animation (animation.html, of the first controller)",
+        help="skip the HTML animation (animation.html, of the first controller, or of the "
+        "first that got past its first step)",
     )
     p.add_argument(
         "--viz",
@@ -393,6 +393,7 @@ def main(argv: list[str] | None = None) -> int:
     print("\n".join(setup.lines()), flush=True)
     if report is not None:
         print(format_report(report), flush=True)
+    files = output_files(args.no_plots, args.no_animation)  # their writers imported now
     try:
         with ExitStack() as stack:
             live = None
@@ -406,19 +407,20 @@ def main(argv: list[str] | None = None) -> int:
                 live[1].set_camera(vis)
                 print("meshcat viewer (open it now to watch the runs):", vis.url(), flush=True)
             tmp = stack.enter_context(folder)
-            (tmp / "logs").mkdir()
-            if report is not None:
-                (tmp / "reference.json").write_text(json_text(report_document(report)))
             runs, gains, failures = [], {}, []
             try:
+                (tmp / "logs").mkdir()
+                if report is not None:
+                    (tmp / "reference.json").write_text(json_text(report_document(report)))
                 for name in names:
                     sim = sims[name]
                     gains[name] = sim.effective_gains()
+                    trace = ""
                     try:
                         result = sim.run(scenario.task.duration_s, progress=ProgressBar(name))
-                    except SimulationDivergedError as exc:
-                        result = exc.result
-                        failures.append(name)
+                    except (SimulationDivergedError, ControllerError) as exc:
+                        result, trace = exc.result, getattr(exc, "traceback", "")
+                        failures.append((name, exc))
                         print(f"\n{name}: {exc}", file=sys.stderr)
                     except SimulationInterruptedError as exc:
                         with deferred_interrupt():
@@ -430,43 +432,38 @@ def main(argv: list[str] | None = None) -> int:
                     with deferred_interrupt():  # a finished run is kept whole
                         result.save(log_path(tmp, name, args.log_format), args.log_format)
                         runs.append((name, sim, result))
+                        if trace:  # a controller's own error: where it was raised
+                            traceback_path(tmp, name).write_text(trace)
                     if live is not None:
                         from cobot_uk.viewer.live import stream
 
                         print(f"streaming {name} to the viewer at real time ...", flush=True)
                         stream(live[0], live[1], result)
-            except KeyboardInterrupt:
+            except BaseException as exc:  # Ctrl-C, or an error of cobot_uk itself
                 done = {n for n, _, _ in runs}
                 not_run = [n for n in names if n not in done]
-                with deferred_interrupt():
+                with deferred_interrupt():  # what finished is kept, with its metrics
                     write_results(tmp, scenario, robot, runs, gains, not_run, setup)
-                if not_run:
+                if not isinstance(exc, KeyboardInterrupt):
+                    folder.incomplete(
+                        f"stopped by {type(exc).__name__}: {exc}"
+                        + f"; not run: {', '.join(not_run)}" * bool(not_run)
+                    )
+                elif not_run:
                     folder.incomplete(f"interrupted (Ctrl-C); not run: {', '.join(not_run)}")
                 raise
-            doc = write_results(tmp, scenario, robot, runs, gains, [], setup)
-            for name in failures:
-                folder.incomplete(f"{name} diverged: {doc['controllers'][name]['message']}")
-            results = [r for _, _, r in runs]
-            if not args.no_plots:
-                from cobot_uk.analysis.plots import plot_all
-
-                plot_all(results, tmp)
-            if not args.no_animation:
-                from cobot_uk.viewer import save_animation
-
-                save_animation(robot, results[0], tmp / "animation.html")
+            doc = write_outputs(folder, files, scenario, robot, runs, gains, failures, setup)
     except KeyboardInterrupt:
         if folder.tmp is not None:  # the folder was made: what finished is kept there
-            print(f"\ninterrupted: what finished is in {folder.placed}/ (marked "
-                  f"{INCOMPLETE_FILE})", file=sys.stderr)  # fmt: skip
+            marked = (folder.placed / INCOMPLETE_FILE).exists()
+            print(f"\ninterrupted: what finished is in {folder.placed}/"
+                  + (f" (marked {INCOMPLETE_FILE})" if marked else " (whole: it had all been "
+                     "written)"), file=sys.stderr)  # fmt: skip
         raise
     print_table(doc)
     print(f"\nresults written to {folder.placed}/")
     if failures:
-        raise RunFailedError(
-            f"{len(failures)} run(s) diverged ({', '.join(failures)}); their logs are kept and "
-            f"{folder.placed}/{INCOMPLETE_FILE} says so"
-        )
+        raise failure_error(failures, folder.placed)
     return EXIT_OK
 
 

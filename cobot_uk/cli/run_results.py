@@ -10,6 +10,7 @@ import math
 import re
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 from cobot_uk.analysis.metrics import (
@@ -19,6 +20,10 @@ from cobot_uk.analysis.metrics import (
     metrics_unit,
     tracking_metrics,
 )
+from cobot_uk.cli.common import RunFailedError
+from cobot_uk.errors import ControllerError
+from cobot_uk.outputs import INCOMPLETE_FILE, OutputFolder
+from cobot_uk.outputs.folder import deferred_interrupt
 from cobot_uk.scenario import Scenario
 
 
@@ -104,9 +109,11 @@ def json_text(doc) -> str:
 
 
 def write_results(out: Path, scenario: Scenario, robot, runs: list, gains: dict,
-                  not_run: list[str], setup=None) -> dict:  # fmt: skip
+                  not_run: list[str], setup=None, missing: Sequence[str] = ()) -> dict:  # fmt: skip
     """metrics.json and scenario.json of the runs so far (``runs``: (name, sim, result)), with
-    the run's set-up (a :class:`~cobot_uk.scenario.setup.RunSetup`) where given."""
+    the run's set-up (a :class:`~cobot_uk.scenario.setup.RunSetup`) where given; ``not_run``
+    the controllers not run, ``missing`` the outputs not written (plots, the animation):
+    either makes the status "incomplete"."""
     metrics = {}
     for name, sim, result in runs:
         step = None
@@ -125,9 +132,10 @@ def write_results(out: Path, scenario: Scenario, robot, runs: list, gains: dict,
         duration_s=scenario.task.duration_s,
         dt=scenario.simulation.dt,
     )
-    doc["status"] = "complete" if not not_run and all(r.completed for _, _, r in runs) else (
-        "incomplete")  # fmt: skip
+    whole = not not_run and not missing and all(r.completed for _, _, r in runs)
+    doc["status"] = "complete" if whole else "incomplete"
     doc["not_run"] = list(not_run)
+    doc["missing"] = list(missing)
     if setup is not None:
         doc["setup"] = setup.document()
     for name, _, result in runs:
@@ -139,3 +147,110 @@ def write_results(out: Path, scenario: Scenario, robot, runs: list, gains: dict,
     (out / "metrics.json").write_text(json_text(doc))
     (out / "scenario.json").write_text(json_text(scenario.to_dict()))
     return doc
+
+
+def output_files(no_plots: bool, no_animation: bool) -> tuple[str, ...]:
+    """The files a run writes after its logs and metrics: the plots and the animation, as
+    the flags ask (their writers are imported here: before the runs, not while the files
+    are written)."""
+    files: tuple[str, ...] = ()
+    if not no_plots:
+        from cobot_uk.analysis.plots import PLOT_FILES
+
+        files += PLOT_FILES
+    if not no_animation:
+        import cobot_uk.viewer  # noqa: F401 - imported now (a second or two)
+
+        files += ("animation.html",)
+    return files
+
+
+def write_outputs(folder: OutputFolder, files: tuple[str, ...], scenario: Scenario, robot,
+                  runs: list, gains: dict, failures: list, setup=None) -> dict:  # fmt: skip
+    """Once the runs are done: metrics.json, the plots and the animation (``files``, of
+    :func:`output_files`; the animation of the first controller that got past its first step),
+    and the folder marked done, or INCOMPLETE where a run stopped, a file could not be
+    written, or a Ctrl-C (or an error) came while they were written; metrics.json's
+    ``missing`` and INCOMPLETE then name the same files. ``failures``: (name, the
+    :class:`~cobot_uk.errors.SimulationDivergedError` or
+    :class:`~cobot_uk.errors.ControllerError`). Returns the metrics document."""
+    tmp, reasons = folder.tmp, []
+
+    def mark(reason: str) -> None:
+        if reason not in reasons:
+            reasons.append(reason)
+            folder.incomplete(reason)
+
+    def mark_failures(doc: dict) -> None:
+        for name, exc in failures:
+            mark(f"{name} {stopped(exc)}: {doc['controllers'][name]['message']}")
+
+    skipped = {}
+    if "animation.html" in files and not any(r.steps for _, _, r in runs):
+        skipped["animation.html"] = "no run got past its first step"
+    try:
+        doc = write_results(tmp, scenario, robot, runs, gains, [], setup, list(skipped))
+        mark_failures(doc)
+        for file, why in skipped.items():
+            mark(f"{file} not written: {why}")
+        results = [r for _, _, r in runs]
+        if any(f in files for f in ("tracking.png", "error.png", "current.png")):
+            from cobot_uk.analysis.plots import plot_all
+
+            plot_all(results, tmp)
+        if "animation.html" in files and "animation.html" not in skipped:
+            from cobot_uk.viewer import save_animation
+
+            name, shown = next((n, r) for n, _, r in runs if r.steps)
+            if shown is not results[0]:
+                print(f"animation.html shows {name} ({runs[0][0]} stopped at its first step)",
+                      file=sys.stderr)  # fmt: skip
+            save_animation(robot, shown, tmp / "animation.html")
+    except BaseException as exc:  # Ctrl-C (or an error) while the outputs are written
+        missing = [f for f in files if not (tmp / f).exists()]
+        with deferred_interrupt():  # metrics.json whole, saying what INCOMPLETE says
+            doc = write_results(tmp, scenario, robot, runs, gains, [], setup, missing)
+        mark_failures(doc)
+        why = ("interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt)
+               else f"stopped by {type(exc).__name__}: {exc}")  # fmt: skip
+        unwritten = [f for f in missing if f not in skipped]
+        for file, why_not in skipped.items():
+            mark(f"{file} not written: {why_not}")
+        if unwritten:
+            mark(f"{why} while the plots and the animation were written; not written: "
+                 f"{', '.join(unwritten)}")  # fmt: skip
+        elif not isinstance(exc, KeyboardInterrupt):
+            mark(why)
+        elif doc["status"] == "complete":
+            folder.done()  # all written: a Ctrl-C now leaves it whole
+        raise
+    folder.done()
+    return doc
+
+
+def stopped(exc: BaseException) -> str:
+    """'failed' for a controller's own error, 'diverged' for a divergence."""
+    return "failed" if isinstance(exc, ControllerError) else "diverged"
+
+
+def failure_error(failures: list, placed: Path) -> RunFailedError:
+    """The one line of a run in which controllers diverged or failed: each failure's message
+    (its time and its exception), where the logs are."""
+    diverged = [n for n, e in failures if stopped(e) == "diverged"]
+    failed = [(n, e) for n, e in failures if stopped(e) == "failed"]
+    parts = []
+    if diverged:
+        parts.append(f"{len(diverged)} run(s) diverged ({', '.join(diverged)})")
+    if failed:
+        parts.append(f"{len(failed)} run(s) failed: "
+                     + "; ".join(f"{n}: {e}" for n, e in failed))  # fmt: skip
+    where = f"their logs are kept and {placed}/{INCOMPLETE_FILE} says so"
+    traces = [str(traceback_path(placed, n)) for n, e in failed if e.traceback]
+    if traces:
+        where += f" (the traceback{'s' * (len(traces) > 1)}: {', '.join(traces)})"
+    return RunFailedError(f"{'; '.join(parts)}; {where}")
+
+
+def traceback_path(folder: Path, name: str) -> Path:
+    """Where a failed controller's traceback is kept: ``logs/NAME.traceback.txt``."""
+    return folder / "logs" / f"{safe_name(name)}.traceback.txt"
