@@ -1081,6 +1081,16 @@ MAPPING_CASES = [
         ("task.duration_s = 1e+308 s", "more than any run can log"),
         id="duration-1e308",
     ),
+    pytest.param(
+        {"task": {"kind": "sine", "duration_s": 0.2, "period_s": []}},
+        ("task.period_s must be a number or a list of one number per joint, got []",),
+        id="period-an-empty-list",
+    ),
+    pytest.param(
+        {"task": {"kind": "sine", "duration_s": 0.2, "amplitude_deg": []}},
+        ("task.amplitude_deg must be a number or a list",),
+        id="amplitude-an-empty-list",
+    ),
     pytest.param({"plant": {"modules": {"R": "x"}}}, ("plant.modules.R",), id="modules-string"),
     pytest.param(
         {"plant": {"modules": {"bogus": 1}}}, ("plant.modules", "'bogus'"), id="modules-key"

@@ -62,6 +62,10 @@ Number = float | tuple[float, ...]
 
 def _number_or_list(name: str, value: Any, *, positive: bool = False) -> Number:
     if isinstance(value, (list, tuple)):
+        if not value:
+            raise InvalidParameterError(
+                f"{name} must be a number or a list of one number per joint, got []"
+            )
         arr = v.vector(name, list(value))
         if positive and np.any(arr <= 0):
             raise InvalidParameterError(f"{name} must be > 0, got {list(value)}")
