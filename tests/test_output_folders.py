@@ -36,7 +36,7 @@ from cobot_uk.controllers.computed_torque import ComputedTorqueController
 from cobot_uk.errors import SimulationDivergedError
 from cobot_uk.outputs import INCOMPLETE_FILE as INCOMPLETE
 from cobot_uk.outputs import OutputFolder
-from cobot_uk.outputs.folder import replaced_atomically
+from cobot_uk.outputs.folder import deferred_interrupt, replaced_atomically
 from cobot_uk.scenario import build_simulation, scenario_from_mapping
 from cobot_uk.scenario.defaults import default_scenario
 from tests.conftest import sigint_default
@@ -362,6 +362,20 @@ def test_a_process_the_tests_interrupt_takes_ctrl_c_where_the_suite_ignores_it()
     finally:
         signal.signal(signal.SIGINT, previous)
     assert proc.communicate(timeout=60)[0].strip() == "True"
+
+
+def test_a_process_that_ignores_ctrl_c_still_ignores_it_while_a_file_is_written():
+    # a run started by nohup (or as a background job) is meant not to stop on Ctrl-C: holding
+    # Ctrl-C back while a file is written must not turn an ignored one into a KeyboardInterrupt
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with deferred_interrupt():
+            signal.raise_signal(signal.SIGINT)
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    except KeyboardInterrupt:
+        pytest.fail("a Ctrl-C the process ignores was raised as KeyboardInterrupt")
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _in_a_finalizer():

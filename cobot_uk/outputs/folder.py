@@ -67,8 +67,11 @@ def check_target(path: Path | str, *, overwrite: bool = False, flag: str = "--ou
 @contextlib.contextmanager
 def deferred_interrupt() -> Iterator[None]:
     """Hold Ctrl-C back while a step that must not be cut in half runs (writing a file,
-    moving a folder into place), then raise it: the step is either done whole or not begun."""
-    if threading.current_thread() is not threading.main_thread():
+    moving a folder into place), then raise it: the step is either done whole or not begun.
+    Where Ctrl-C is ignored (a process started by ``nohup`` or as a background job) it stays
+    ignored: nothing is held back, nothing raised after."""
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is signal.SIG_IGN):  # fmt: skip
         yield
         return
     caught: list[int] = []
