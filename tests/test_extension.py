@@ -1,6 +1,7 @@
 """Extension points: module fields from the scenario, a user's arm from a URDF, frame names,
 constraints of one's own and controllers by import path."""
 
+import json
 import os
 import re
 import xml.etree.ElementTree as ET
@@ -954,3 +955,96 @@ def test_a_campaign_of_a_controller_that_fails_at_import_exits_2_and_writes_noth
     assert "controller 'usercamp:C': importing module 'usercamp' raised RuntimeError: no " \
            "licence" in err and "usercamp.py, line 1" in err  # fmt: skip
     assert not (tmp_path / "camp").exists()
+
+
+# ---- a user's constraint failing during the run: a failed run of that controller ------------
+
+_CHANGING_CONSTRAINT = """
+import numpy as np
+
+from cobot_uk.constraints.base import Constraint, ConstraintTerms
+
+
+class Grows(Constraint):
+    '''Holds the joint; from t = 0.01 s on its evaluate gives one row more.'''
+
+    def __init__(self, robot):
+        self.m, self.n = robot.n, robot.n
+
+    def evaluate(self, state, t):
+        if t > 0.01:
+            self.m = self.n + 1
+        return ConstraintTerms(np.eye(self.m, self.n), np.zeros(self.m), np.zeros(self.m))
+
+
+class Raises(Grows):
+    def evaluate(self, state, t):
+        if t > 0.01:
+            raise ValueError("no terms here")
+        return super().evaluate(state, t)
+
+
+class WrongShape(Grows):
+    def evaluate(self, state, t):
+        if t > 0.01:
+            return ConstraintTerms(np.eye(self.n), np.zeros(self.n), np.zeros(3))
+        return super().evaluate(state, t)
+
+
+class GrowsAtOnce(Grows):
+    '''Its first evaluate (the build's check) adds a row, its terms of the new size.'''
+
+    def evaluate(self, state, t):
+        self.m = self.n + 1
+        return ConstraintTerms(np.ones((1, self.n)), np.zeros(1), np.zeros(1))
+"""
+
+
+@pytest.mark.parametrize(
+    ("name", "expected"),
+    [
+        ("Grows", "its m, n changed from (1, 1) to (2, 1) during the run; a constraint's rows m "
+                  "and joints n are fixed once it is built (evaluate returning A of shape (1, 1) "
+                  "and b, c of shape (1,) at every step)"),
+        ("Raises", "its evaluate raised ValueError: no terms here (at {f}:"),
+        ("WrongShape", "constraint WrongShape: expected c of shape (1,), got (3,)"),
+    ],
+    ids=["m-changes", "evaluate-raises", "wrong-shape"],
+)  # fmt: skip
+def test_a_users_constraint_failing_during_the_run_is_a_failed_run_naming_it(
+    name, expected, tmp_path, monkeypatch, capsys, request
+):
+    from cobot_uk.cli.run_arm import main
+
+    tag = request.node.callspec.id.replace("-", "_")
+    module = f"userrun_{tag}"
+    _write_modules(tmp_path, monkeypatch, **{module: _CHANGING_CONSTRAINT})
+    out = tmp_path / "out"
+    code = main(["--robot", "joint_module", "--task", "custom", "--constraint", f"{module}:{name}",
+                 "--controller", "uk-arc,uk-arc-bl", "--duration", "0.05", "--no-plots",
+                 "--no-animation", "--out", str(out)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 1 and "Traceback" not in err, err
+    (line,) = [ln for ln in err.splitlines() if ln.startswith("error:")]
+    expected = expected.format(f=tmp_path / f"{module}.py")
+    for controller in ("uk-arc", "uk-arc-bl"):  # each a failed run, at the step it failed
+        assert (f"{controller}: task.constraint '{module}:{name}' failed at t = 0.0110 s "
+                f"(step 11) under controller '{controller}' on 'joint_module': {expected}"
+                in line), line  # fmt: skip
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["status"] == "incomplete" and list(doc["controllers"]) == ["uk-arc", "uk-arc-bl"]
+    for entry in doc["controllers"].values():  # the partial logs kept, said in metrics.json
+        assert entry["completed"] is False and entry["steps"] == 11 and expected in entry["message"]
+    assert "failed: task.constraint" in (out / "INCOMPLETE").read_text()
+
+
+def test_a_users_constraint_whose_first_evaluate_changes_m_is_refused_at_build(
+    tmp_path, monkeypatch
+):
+    _write_modules(tmp_path, monkeypatch, userbuild=_CHANGING_CONSTRAINT)
+    task = {"kind": "custom", "constraint": "userbuild:GrowsAtOnce"}
+    expected = (r"^task\.constraint 'userbuild:GrowsAtOnce'.*constraint GrowsAtOnce: its "
+                r"evaluate\(state, 0\.0\) changed m, n from \(1, 1\) to \(2, 1\); a "
+                r"constraint's rows m and joints n are fixed")  # fmt: skip
+    with pytest.raises(InvalidParameterError, match=expected):
+        build_simulation(_scenario(JOINT, task=task), "uk-arc")

@@ -300,7 +300,11 @@ def build_simulation(
     # allocates its own (the run checks its whole log again, diagnostics and rows included)
     duration = scenario.task.duration_s
     steps = v.control_steps(duration, sim.dt, "task.duration_s", "simulation.dt")
-    check_log_bytes(log_bytes(steps, robot.n), duration, sim.dt, sim.max_log_gb * 1e9)
+    origin = ""
+    if scenario.task.recorded:  # its duration may be the file's span: say so
+        origin = (f" (task.duration_s, with {scenario.task.reference} played at task.time_scale "
+                  f"{scenario.task.time_scale:g})")  # fmt: skip
+    check_log_bytes(log_bytes(steps, robot.n), duration, sim.dt, sim.max_log_gb * 1e9, origin)
     true_base, drive_modules = module_data(scenario, robot)
     true_modules = [
         m.with_deviation(
@@ -393,11 +397,21 @@ def build_simulation(
         else contextlib.nullcontext()
     )
     with checking:
+        before = (task.m, task.n)  # a user's: checked by _own_constraint
         check_constraint(task, state0, 0.0)  # the task's m, n and shapes, before any run
+        if (task.m, task.n) != before:
+            raise InvalidParameterError(
+                f"constraint {type(task).__name__}: its evaluate(state, 0.0) changed m, n from "
+                f"{before} to {(task.m, task.n)}; a constraint's rows m and joints n are fixed "
+                "once it is built"
+            )
     inertia = np.diag(state0.M).copy()
     limit = np.array([m.torque_limit for m in nominal_modules])
     context = ControllerContext(robot.n, sim.dt, limit, inertia)
     ctrl = make_controller(controller, context, chosen)
+    # a constraint of a scenario's task.constraint: its faults in a run are a failed run naming
+    # it (one given to this function as an object is the caller's: its errors are raised)
+    owner = own if constraint is not None and own != "task" else None
     return Simulation(
         robot_name=robot.name,
         joint_names=robot.joint_names,
@@ -424,6 +438,7 @@ def build_simulation(
         max_error=np.deg2rad(sim.max_joint_error_deg),  # any joint, where there is a reference
         max_task_error=sim.max_task_error_mm / 1000.0,  # an end-effector task's position
         max_log_bytes=sim.max_log_gb * 1e9,
+        task_owner=owner,
     )
 
 

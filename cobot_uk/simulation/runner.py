@@ -54,7 +54,11 @@ class Simulation:
     ``SystemExit`` included), or ``compute`` returned something other than a NumPy array of
     ``n`` real numbers, shape ``(n,)`` (a list, a scalar, ``None``, a complex or an ``(n, 1)``
     array: checked as the command enters the loop, every step; a real array of another dtype
-    is taken as float64).
+    is taken as float64). A constraint of one's own (``task_owner`` names it, as the error
+    does: ``"task.constraint 'pkg.mod:factory'"``) whose ``evaluate`` raises, returns terms of
+    the wrong shape, or whose ``m`` or ``n`` changes during the run stops it the same way,
+    the :class:`~cobot_uk.errors.ControllerError` naming the constraint, the time and what was
+    expected.
 
     Ctrl-C stops it with :class:`SimulationInterruptedError` (a ``KeyboardInterrupt``) that
     carries the finished steps the same way. A log that would need more than
@@ -91,6 +95,7 @@ class Simulation:
         max_task_error: float | None = None,
         max_log_bytes: float = MAX_LOG_BYTES,
         compiled: bool | None = None,
+        task_owner: str | None = None,
     ):
         self.robot_name = robot_name
         self.joint_names = tuple(joint_names)
@@ -99,6 +104,8 @@ class Simulation:
         self.model = model
         self.controller = controller
         self.task = task
+        # whose the task is, where it is a user's constraint (its faults: a failed run)
+        self.task_owner = task_owner
         # no sensor model given: the controllers see the exact state
         self.sensors = sensors or Encoders(actuator.modules, dt, ideal=True)
         self.q0 = v.vector("q0", q0, len(self.joint_names))
@@ -184,21 +191,31 @@ class Simulation:
             self.actuator,
             self.model,
         )
-        check_dimensions(task, len(self.joint_names))  # before the log is sized from it
-        has_ref = task.joint_reference(0.0) is not None
-        log = RunResult.allocate(
-            ctrl.name,
-            self.robot_name,
-            self.joint_names,
-            self.dt,
-            steps,
-            ctrl.diagnostic_sizes(task),
-            has_reference=has_ref,
-            diagnostic_units=ctrl.diagnostic_units(task),
-        )
         measure = self.measurement
-        if measure is not None:
-            log.task = measure.allocate(steps)
+        try:
+            check_dimensions(task, len(self.joint_names))  # before the log is sized from it
+            has_ref = task.joint_reference(0.0) is not None
+            log = RunResult.allocate(
+                ctrl.name,
+                self.robot_name,
+                self.joint_names,
+                self.dt,
+                steps,
+                ctrl.diagnostic_sizes(task),
+                has_reference=has_ref,
+                diagnostic_units=ctrl.diagnostic_units(task),
+            )
+            if measure is not None:
+                log.task = measure.allocate(steps)
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # a user's constraint, changed since it was built
+            if self.task_owner is None:
+                raise
+            empty = RunResult.allocate(ctrl.name, self.robot_name, self.joint_names, self.dt,
+                                       0, {}, has_reference=False)  # fmt: skip
+            raise self._task_failed(empty, 0, exc) from exc
+        shape0 = (task.m, task.n)  # a user's constraint's, checked against after a fault
         plant.reset(self.q0, self.qdot0)
         sensors = self.sensors
         sensors.reset(self.q0, self.qdot0)
@@ -247,7 +264,16 @@ class Simulation:
                 if fault:
                     raise state_error(self, log, k, fault, j, bound)
                 if measure is not None:
-                    measure.record(log.task, k, q, qdot, t)
+                    try:
+                        measure.record(log.task, k, q, qdot, t)
+                    except KeyboardInterrupt:
+                        raise
+                    except BaseException as exc:
+                        state = model.update(*sensors.measure(q, qdot), t)
+                        fault = self._task_fault(log, k, state, t, shape0)
+                        if fault is None:
+                            raise
+                        raise fault from exc
                     if pos_rows is not None and task_bound is not None:
                         e = float(np.linalg.norm(log.task.error[k, pos_rows]))
                         if e > task_bound:
@@ -258,12 +284,24 @@ class Simulation:
                             raise self._diverged(log, k, t, what)
                 state = model.update(*sensors.measure(q, qdot), t)
                 if k == 0 or self.check_every_step:
-                    check_constraint(task, state, t)
+                    try:
+                        check_constraint(task, state, t)
+                    except KeyboardInterrupt:
+                        raise
+                    except BaseException as exc:  # a user's constraint failing: a failed run
+                        if self.task_owner is None:
+                            raise
+                        raise self._task_failed(log, k, exc) from exc
                 try:
                     tau_cmd = ctrl.compute(state, t, task)
-                except (CobotUKError, KeyboardInterrupt):
+                except KeyboardInterrupt:
                     raise
-                except BaseException as exc:  # a controller's own code: a failed run
+                except BaseException as exc:  # a controller's (or a constraint's) own code
+                    fault = self._task_fault(log, k, state, t, shape0)
+                    if fault is not None:
+                        raise fault from exc
+                    if isinstance(exc, CobotUKError):
+                        raise
                     raise self._failed(log, k, "compute", exc) from exc
                 if type(tau_cmd) is not np.ndarray or tau_cmd.shape != shape or (
                         tau_cmd.dtype != _F64):  # fmt: skip
@@ -357,6 +395,52 @@ class Simulation:
         return ControllerError(message, result=log.truncated(k, message), where=where,
                                traceback="".join(traceback.format_exception(exc)))  # fmt: skip
 
+    def _task_fault(self, log: RunResult, k: int, state, t: float,
+                    shape0: tuple[int, int]) -> ControllerError | None:  # fmt: skip
+        """Where a step failed and the task is a user's constraint: the
+        :class:`ControllerError` naming it where it is at fault (its ``m`` or ``n`` changed
+        since the run started, its terms at ``state`` are not what ``m`` and ``n`` ask for, or
+        its ``evaluate`` raises), else None (the task is not a user's, or not at fault)."""
+        if self.task_owner is None:
+            return None
+        task = self.task
+        shape = (getattr(task, "m", None), getattr(task, "n", None))
+        if shape != shape0:
+            m0, n0 = shape0
+            what = (f"its m, n changed from ({m0}, {n0}) to ({shape[0]!r}, {shape[1]!r}) during "
+                    "the run; a constraint's rows m and joints n are fixed once it is built "
+                    f"(evaluate returning A of shape ({m0}, {n0}) and b, c of shape ({m0},) at "
+                    "every step)")  # fmt: skip
+            return self._task_failed(log, k, None, what)
+        try:
+            check_constraint(task, state, t)
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:
+            return self._task_failed(log, k, exc)
+        return None
+
+    def _task_failed(self, log: RunResult, k: int, exc: BaseException | None,
+                     what: str = "") -> ControllerError:  # fmt: skip
+        """The error of a run stopped at step ``k`` by the user's constraint (``exc`` what it
+        raised: the library's check of its terms, or its own code's exception; ``what`` said
+        in place of it). Its log keeps the ``k`` finished steps."""
+        where, trace = "", ""
+        if exc is not None and not what:
+            if isinstance(exc, CobotUKError):  # the check of its terms: what was expected
+                what = " ".join(str(exc).split())
+            else:
+                where = raised_at(exc, type(self.task))
+                text = " ".join(str(exc).split()) or "(no message)"
+                what = (f"its evaluate raised {type(exc).__name__}: {text[:300]}"
+                        + (f" (at {where})" if where else ""))  # fmt: skip
+                trace = "".join(traceback.format_exception(exc))
+        message = (f"{self.task_owner} failed at t = {k * self.dt:.4f} s (step {k}) under "
+                   f"controller {self.controller.name!r} on {self.robot_name!r}: "
+                   f"{what}")  # fmt: skip
+        return ControllerError(message, result=log.truncated(k, message), where=where,
+                               traceback=trace)  # fmt: skip
+
     def _stopped_at(self, k: int) -> str:
         return (f"controller {self.controller.name!r} on {self.robot_name!r} failed at "
                 f"t = {k * self.dt:.4f} s (step {k})")  # fmt: skip
@@ -375,12 +459,15 @@ def log_bytes(steps: int, n: int, extra_columns: int = 0) -> int:
     return 8 * steps * (12 * n + extra_columns) + steps * n
 
 
-def check_log_bytes(need: int, duration: float, dt: float, max_log_bytes: float) -> None:
-    """Refuse a log of ``need`` bytes (a run of ``duration`` [s] at ``dt``) beyond
-    ``max_log_bytes``, before anything is allocated."""
+def check_log_bytes(need: int, duration: float, dt: float, max_log_bytes: float,
+                    origin: str = "") -> None:  # fmt: skip
+    """Refuse a log of ``need`` bytes (a run of ``duration`` [s] at ``dt``; ``origin`` where
+    that duration comes from, said after it) beyond ``max_log_bytes``, before anything is
+    allocated."""
     if need > max_log_bytes:
         raise v.InvalidParameterError(
-            f"a run of {duration:g} s at dt = {dt:g} s needs a log of {need / 1e9:.2f} GB, "
+            f"a run of {duration:g} s{origin} at dt = {dt:g} s needs a log of "
+            f"{need / 1e9:.2f} GB, "
             f"more than the {max_log_bytes / 1e9:.2f} GB allowed; shorten the duration (or "
             "raise the limit with max_log_bytes)"
         )
