@@ -22,6 +22,7 @@ from cobot_uk.errors import CobotUKError
 from cobot_uk.scenario import Scenario, build_simulation, scenario_from_mapping
 
 ROOT = Path(__file__).resolve().parents[1]
+TCP = ROOT / "scenarios" / "recorded" / "panda_tcp.csv"  # a shipped end-effector path
 IS_ROOT = hasattr(os, "geteuid") and os.geteuid() == 0
 
 # the shortest runs: one fast controller, no plots, no animation, 0.2 s (if a case were wrongly
@@ -250,6 +251,45 @@ CASES = [
         "duration-1e308-circle",
         ["--robot", "panda", "--task", "circle", *FAST, "--duration", "1e308"],
         ("task.duration_s = 1e+308 s", "control periods", "at most 1e+13"),
+    ),
+    # a recorded task's duration, the file's span at --time-scale: its error names the file
+    Case(
+        "time-scale-beyond-any-log",
+        [
+            "--robot",
+            "panda",
+            "--task",
+            "ee_file",
+            "--reference",
+            str(TCP),
+            *FAST,
+            "--time-scale",
+            "1.7e10",
+        ],
+        (
+            f"{TCP}: played at task.time_scale 1.7e+10 the recorded samples span",
+            "control periods",
+            "more than any run can log (at most 1e+13); give a smaller time scale",
+        ),
+    ),
+    Case(
+        "time-scale-beyond-the-log-limit",
+        [
+            "--robot",
+            "panda",
+            "--task",
+            "ee_file",
+            "--reference",
+            str(TCP),
+            *FAST,
+            "--time-scale",
+            "1e6",
+        ],
+        (
+            f"a run of 7.5e+06 s (task.duration_s, with {TCP} played at task.time_scale 1e+06) "
+            "at dt = 0.001 s needs a log of",
+            "GB allowed",
+        ),
     ),
     # issue 19: a key given for a task kind it does not apply to
     Case(

@@ -472,6 +472,14 @@ class Scenario:
 
         played = span(task.reference) * task.time_scale
         if task.duration_s is None:
+            if not played / dt <= v.MAX_CONTROL_STEPS:  # the file's span at its time scale
+                raise ReferenceFileError(
+                    task.reference,
+                    f"played at task.time_scale {task.time_scale:g} the recorded samples span "
+                    f"{played:.6g} s, {played / dt:.3g} control periods simulation.dt = {dt:g} "
+                    f"s, more than any run can log (at most {v.MAX_CONTROL_STEPS:.0e}); give a "
+                    "smaller time scale",
+                )
             steps = math.floor(played / dt + 1e-9)
             if steps < 1:  # the file's fault: named as its other errors are
                 raise ReferenceFileError(
