@@ -378,6 +378,31 @@ def test_a_process_that_ignores_ctrl_c_still_ignores_it_while_a_file_is_written(
         signal.signal(signal.SIGINT, previous)
 
 
+LATE = """
+import atexit, signal, sys, time
+from cobot_uk.cli.common import leave
+
+def teardown():  # as a process pool's, as the interpreter ends
+    signal.raise_signal(signal.SIGINT)  # Ctrl-C after the command returned
+    time.sleep(0.2)
+
+atexit.register(teardown)
+print("results written", flush=True)
+leave(0)
+"""
+
+
+def test_a_ctrl_c_as_the_interpreter_ends_is_130_with_one_line_not_0_with_a_traceback():
+    # reproduce_paper.py's window: main returned 0, its pool's teardown took the Ctrl-C
+    proc = subprocess.run([sys.executable, "-c", LATE], capture_output=True, text=True,
+                          env=env(ROOT), timeout=60, preexec_fn=sigint_default)  # fmt: skip
+    assert proc.stdout == "results written\n"
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr.strip() == (
+        "interrupted (after the command had finished: what it wrote is whole)"
+    ), proc.stderr
+
+
 def _in_a_finalizer():
     class Finalized:
         def __del__(self):

@@ -16,7 +16,9 @@ import _thread
 import argparse
 import contextlib
 import functools
+import os
 import re
+import signal
 import sys
 import threading
 import time
@@ -29,7 +31,7 @@ from cobot_uk.outputs.folder import deferred_interrupt
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_STATUS_HELP",
            "RunFailedError", "deferred_interrupt", "description", "error", "guarded",
-           "interrupts_not_lost", "positive_int", "seed_int"]  # fmt: skip
+           "interrupts_not_lost", "leave", "positive_int", "seed_int"]  # fmt: skip
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -98,6 +100,27 @@ def _statuses(main: Callable[[list[str] | None], int], argv: list[str] | None) -
               f"{raised_at(exc) or 'an unknown place'}; please report it with the command "
               "that gave it)")  # fmt: skip
         return EXIT_FAILED
+
+
+def leave(status: int):
+    """End the process with ``status``, a command's once its ``main`` returned (a script's or
+    the ``cobot-uk`` command's last call; never in a process that goes on). A Ctrl-C from then
+    on comes while the interpreter ends (a process pool's threads joined, the atexit
+    callbacks), where Python would print "Exception ignored ... KeyboardInterrupt" with a
+    traceback and exit with ``status``, 0 too: here it exits 130 with one line, what the
+    command wrote being whole. Where Ctrl-C is ignored (nohup) it stays so."""
+
+    def late(signum, frame) -> None:
+        with contextlib.suppress(Exception):
+            sys.stdout.flush()
+        print("\ninterrupted (after the command had finished: what it wrote is whole)",
+              file=sys.stderr, flush=True)  # fmt: skip
+        os._exit(EXIT_INTERRUPTED)
+
+    if (threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGINT) is not signal.SIG_IGN):  # fmt: skip
+        signal.signal(signal.SIGINT, late)
+    raise SystemExit(status)
 
 
 @contextlib.contextmanager
