@@ -12,19 +12,26 @@ these, and so that every script says the same thing the same way.
 
 from __future__ import annotations
 
+import _thread
 import argparse
+import contextlib
 import functools
+import os
 import re
+import signal
 import sys
-from collections.abc import Callable
+import threading
+import time
+from collections.abc import Callable, Iterator
 from concurrent.futures.process import BrokenProcessPool
 
-from cobot_uk.errors import CobotUKError
+from cobot_uk import validation
+from cobot_uk.errors import CobotUKError, ControllerError, raised_at
 from cobot_uk.outputs.folder import deferred_interrupt
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_STATUS_HELP",
            "RunFailedError", "deferred_interrupt", "description", "error", "guarded",
-           "positive_int"]  # fmt: skip
+           "interrupts_not_lost", "leave", "positive_int", "seed_int"]  # fmt: skip
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -50,30 +57,116 @@ def error(message: str | BaseException) -> None:
 
 def guarded(main: Callable[[list[str] | None], int]) -> Callable[[list[str] | None], int]:
     """``main`` with the exit statuses above: bad input (``CobotUKError``, an ``OSError`` on a
-    named path) is 2, a :class:`RunFailedError` 1, Ctrl-C 130; each with one line on stderr."""
+    named path) is 2, a :class:`RunFailedError` or a controller's own error
+    (:class:`~cobot_uk.errors.ControllerError`) 1, Ctrl-C 130; each with one line on stderr.
+    Any other exception (a bug, of cobot_uk or of code it calls) is 1 too, its one line naming
+    the exception and where it was raised: never a traceback. A Ctrl-C that lands where Python
+    cannot raise it (see :func:`interrupts_not_lost`) still stops ``main``."""
 
     @functools.wraps(main)
     def wrapper(argv: list[str] | None = None) -> int:
         try:
-            return main(argv)
-        except KeyboardInterrupt:
+            with interrupts_not_lost():
+                return _statuses(main, argv)
+        except KeyboardInterrupt:  # one delivered again just as main ended
             print("\ninterrupted", file=sys.stderr, flush=True)
             return EXIT_INTERRUPTED
-        except RunFailedError as exc:
-            error(exc)
-            return EXIT_FAILED
-        except CobotUKError as exc:
-            error(exc)
-            return EXIT_BAD_INPUT
-        except BrokenProcessPool as exc:
-            error(f"a worker process died ({exc}); nothing of it could be kept")
-            return EXIT_FAILED
-        except OSError as exc:  # inputs are checked first: this is the system failing a run
-            where = f"{exc.filename}: " if exc.filename else ""
-            error(f"{where}{exc.strerror or exc} (the run could not write its results)")
-            return EXIT_FAILED
 
     return wrapper
+
+
+def _statuses(main: Callable[[list[str] | None], int], argv: list[str] | None) -> int:
+    try:
+        return main(argv)
+    except KeyboardInterrupt:
+        print("\ninterrupted", file=sys.stderr, flush=True)
+        return EXIT_INTERRUPTED
+    except (RunFailedError, ControllerError) as exc:
+        error(exc)
+        return EXIT_FAILED
+    except CobotUKError as exc:
+        error(exc)
+        return EXIT_BAD_INPUT
+    except BrokenProcessPool as exc:
+        error(f"a worker process died ({exc}); nothing of it could be kept")
+        return EXIT_FAILED
+    except OSError as exc:  # inputs are checked first: this is the system failing a run
+        where = f"{exc.filename}: " if exc.filename else ""
+        error(f"{where}{exc.strerror or exc} (the run could not write its results)")
+        return EXIT_FAILED
+    except Exception as exc:  # nobody foresaw it: still one line, the exception named
+        text = " ".join(str(exc).split())
+        error(f"{type(exc).__name__}{': ' * bool(text)}{text} (unexpected: raised at "
+              f"{raised_at(exc) or 'an unknown place'}; please report it with the command "
+              "that gave it)")  # fmt: skip
+        return EXIT_FAILED
+
+
+def leave(status: int):
+    """End the process with ``status``, a command's once its ``main`` returned (a script's or
+    the ``cobot-uk`` command's last call; never in a process that goes on). A Ctrl-C from then
+    on comes while the interpreter ends (a process pool's threads joined, the atexit
+    callbacks), where Python would print "Exception ignored ... KeyboardInterrupt" with a
+    traceback and exit with ``status``, 0 too: here it exits 130 with one line, what the
+    command wrote being whole. Where Ctrl-C is ignored (nohup) it stays so."""
+
+    def late(signum, frame) -> None:
+        with contextlib.suppress(Exception):
+            sys.stdout.flush()
+        print("\ninterrupted (after the command had finished: what it wrote is whole)",
+              file=sys.stderr, flush=True)  # fmt: skip
+        os._exit(EXIT_INTERRUPTED)
+
+    if (threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGINT) is not signal.SIG_IGN):  # fmt: skip
+        signal.signal(signal.SIGINT, late)
+    raise SystemExit(status)
+
+
+@contextlib.contextmanager
+def interrupts_not_lost(poll_s: float = 0.02) -> Iterator[None]:
+    """Ctrl-C delivered again where it landed in code that cannot raise it.
+
+    Python raises Ctrl-C's ``KeyboardInterrupt`` in whatever code runs when it comes; where
+    that is a finalizer (``__del__``, a weakref callback: a process pool shutting down) or a
+    ctypes callback (numba compiling its kernels), Python prints "Exception ignored ...
+    KeyboardInterrupt" with a traceback and goes on, as if there had been no Ctrl-C: the run
+    finishes and exits 0 with a traceback. Here such an interrupt prints nothing and is
+    delivered again within ``poll_s`` [s], in the code that runs then (again, until it lands
+    where it is raised). Other ignored exceptions are printed as before. Main thread only.
+
+    The hook only sets a flag (no call after it: nothing there can be interrupted again); a
+    thread that looks at the flag every ``poll_s`` delivers the interrupt again, once the
+    main thread has left the code that swallowed it.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = sys.unraisablehook
+    lost, active = [False], [True]
+
+    def hook(unraisable) -> None:
+        kind = unraisable.exc_type
+        if isinstance(kind, type) and issubclass(kind, KeyboardInterrupt):
+            lost[0] = True
+            return
+        previous(unraisable)
+
+    def deliver_again() -> None:
+        while active[0]:
+            time.sleep(poll_s)
+            if lost[0] and active[0]:
+                lost[0] = False
+                _thread.interrupt_main()
+
+    watcher = threading.Thread(target=deliver_again, name="interrupts-not-lost", daemon=True)
+    sys.unraisablehook = hook
+    watcher.start()
+    try:
+        yield
+    finally:
+        active[0] = False
+        sys.unraisablehook = previous
 
 
 def positive_int(flag: str, *, minimum: int = 1):
@@ -97,3 +190,20 @@ def description(doc: str) -> str:
     the script's own ``--help`` both show it."""
     first = re.sub(r"^``[\w.-]+``:\s*", "", doc.strip().split("\n")[0])
     return first[:1].upper() + first[1:]
+
+
+def seed_int(flag: str):
+    """An argparse type: a random seed, an integer in [0, 2**63 - 1] (what a scenario file's
+    TOML integer holds), the error naming ``flag``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag} must be an integer, got {text!r}") from None
+        try:
+            return validation.seed(flag, value)
+        except CobotUKError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    return parse

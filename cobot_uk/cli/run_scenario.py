@@ -186,8 +186,9 @@ def _as_recorded(data: dict, where: str, kind: str, args: argparse.Namespace) ->
             "samples)"
         )
     base = scenario_from_mapping(data, where)
-    task = {"kind": kind, "reference": args.reference, "kappa": base.task.kappa,
-            "posture_kp": base.task.posture_kp, "posture_kd": base.task.posture_kd}  # fmt: skip
+    task = {"kind": kind, "reference": args.reference, "kappa": base.task.kappa}
+    if kind == "ee_file":  # the posture of a redundant arm's remaining freedom
+        task.update(posture_kp=base.task.posture_kp, posture_kd=base.task.posture_kd)
     robot = base.robot.name
     return {**data, "name": f"{robot}_{kind}", "task": task,
             "description": f"{robot} following {args.reference} (the plant, model and gains "

@@ -37,7 +37,9 @@ from cobot_uk.errors import (
     InvalidParameterError,
     SimulationDivergedError,
     WorkerError,
+    raised_at,
 )
+from cobot_uk.interrupts import quiet_worker, sigint_blocked
 from cobot_uk.scenario import Scenario, build_simulation
 from cobot_uk.simulation.result import RunResult
 
@@ -121,10 +123,8 @@ def failure_message(job: Job, exc: BaseException) -> str:
     """One line: the controller, the exception and where it was raised."""
     if isinstance(exc, CobotUKError):  # the package's message names the controller and time
         return str(exc)
-    frames = traceback.extract_tb(exc.__traceback__)
-    where = (
-        f" (at {frames[-1].filename}:{frames[-1].lineno} in {frames[-1].name})" if frames else ""
-    )
+    where = raised_at(exc)
+    where = f" (at {where})" if where else ""
     text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
     return (
         f"controller {job.name!r} failed: {type(exc).__name__}{': ' + text if text else ''}{where}"
@@ -244,9 +244,11 @@ def run_campaign(
 
 def _run_processes(jobs: list[Job], workers: int, done: Callable[[int, JobResult], None]) -> None:
     ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx)
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx,
+                               initializer=quiet_worker)  # fmt: skip
     try:
-        futures = {pool.submit(_run_job_in_worker, job): i for i, job in enumerate(jobs)}
+        with sigint_blocked():  # Ctrl-C is the parent's: the workers start without it
+            futures = {pool.submit(_run_job_in_worker, job): i for i, job in enumerate(jobs)}
         for fut in as_completed(futures):
             i = futures[fut]
             try:
