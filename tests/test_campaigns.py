@@ -933,8 +933,8 @@ def test_a_controller_that_raises_is_a_failed_run_counted_and_listed(engine, tmp
         assert by[(plant, "pid")]["completed"] and "raised" not in by[(plant, "pid")]
         broke, left = by[(plant, raises)], by[(plant, exits)]
         assert not broke["completed"] and broke["raised"] == "ValueError"
-        assert f"controller {raises!r} failed: ValueError: the user's law broke" in (
-            broke["message"])  # fmt: skip
+        assert broke["message"].startswith("controller 'raises' on 'joint_module' failed at t = ")
+        assert "its compute raised ValueError: the user's law broke" in broke["message"]
         assert "userlab_failing.py:10 in compute" in broke["message"]
         assert broke["steps"] < 200  # stopped where it raised (its finished steps: the runner's)
         assert not left["completed"] and left["raised"] == "SystemExit"
@@ -957,8 +957,8 @@ def test_the_command_exits_0_past_a_controller_that_raises_or_exits(tmp_path, mo
                  str(out)])  # fmt: skip
     assert code == 0
     err = capsys.readouterr().err
-    assert err.count("(failed: controller 'userlab_failing:Raises' failed: ValueError") == 2
-    assert err.count("(failed: controller 'userlab_failing:Exits' failed: SystemExit") == 2
+    assert err.count("(failed: controller 'raises' on 'joint_module' failed at") == 2
+    assert err.count("(failed: controller 'exits' on 'joint_module' failed at") == 2
     stats = json.loads((out / "summary.json").read_text())
     assert {c: stats["controllers"][c]["failed"] for c in (raises, exits, "pid")} == {
         raises: 2, exits: 2, "pid": 0}  # fmt: skip

@@ -34,6 +34,7 @@ import numpy as np
 
 from cobot_uk.errors import (
     CobotUKError,
+    ControllerError,
     InvalidParameterError,
     SimulationDivergedError,
     WorkerError,
@@ -93,7 +94,7 @@ def run_job(job: Job) -> JobResult:
         if not is_run_failure(exc):
             raise
         result, error, raised = _failed_result(job, sim, exc), failure_message(job, exc), (
-            type(exc).__name__)  # fmt: skip
+            _raised_type(exc))  # fmt: skip
     ref_end = None
     if sim is not None:
         with contextlib.suppress(Exception):  # a user's constraint failing again: no reference
@@ -117,6 +118,13 @@ def is_run_failure(exc: BaseException) -> bool:
     if isinstance(exc, KeyboardInterrupt):
         return False
     return not isinstance(exc, CobotUKError) or getattr(exc, "result", None) is not None
+
+
+def _raised_type(exc: BaseException) -> str:
+    """The type of the user's own exception: the one a :class:`ControllerError` wraps (its
+    cause), else ``exc``'s (a wrong command, which wraps none, is the ControllerError)."""
+    cause = exc.__cause__ if isinstance(exc, ControllerError) else None
+    return type(cause if cause is not None else exc).__name__
 
 
 def failure_message(job: Job, exc: BaseException) -> str:
