@@ -12,9 +12,8 @@ from pathlib import Path
 def launch(name: str) -> None:
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     try:
-        from cobot_uk.cli.commands import run_module
-        from cobot_uk.cli.common import leave
+        from cobot_uk.cli.commands import finish, run_module
     except KeyboardInterrupt:  # Ctrl-C while importing: exit status 130, no traceback
         print("\ninterrupted", file=sys.stderr)
         raise SystemExit(130) from None
-    leave(run_module(name))  # a Ctrl-C as the interpreter ends: 130, one line
+    finish(lambda: run_module(name))  # a Ctrl-C as the interpreter ends: 130, one line

@@ -148,3 +148,41 @@ def test_a_commands_help_describes_it_without_a_scripts_name(name, capsys):
     out = capsys.readouterr().out
     first = out.split("\n\n")[1]  # the description, after the usage
     assert "``" not in first and ".py" not in first and first[0].isupper(), first
+
+
+LATE_CTRL_C = """
+import atexit, importlib, signal, sys, time
+
+def teardown():  # a Ctrl-C as the interpreter ends (a process pool's teardown)
+    signal.raise_signal(signal.SIGINT)
+    time.sleep(0.2)
+
+atexit.register(teardown)
+module, function = sys.argv[1].split(":")
+sys.argv = sys.argv[2:]
+getattr(importlib.import_module(module), function)()  # what the installed script calls
+"""
+
+
+def _installed_scripts() -> dict[str, str]:
+    import tomllib
+
+    return tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
+
+
+@pytest.mark.parametrize(("script", "args"), [("cobot-uk", ["--version"]),
+                                              ("cobot-uk-run", ["--robot", "nosuch"])])  # fmt: skip
+def test_an_installed_command_ends_as_the_scripts_do_a_late_ctrl_c_is_130(script, args):
+    """The installed commands' functions (pyproject's [project.scripts]) end through
+    ``leave``: a Ctrl-C once the command has returned exits 130 with one line, never with
+    Python's "Exception ignored" traceback and the command's own status."""
+    from tests.conftest import sigint_default
+
+    target = _installed_scripts()[script]
+    proc = subprocess.run([sys.executable, "-c", LATE_CTRL_C, target, script, *args],
+                          capture_output=True, text=True, cwd=ROOT, timeout=120,
+                          preexec_fn=sigint_default)  # fmt: skip
+    assert proc.returncode == 130, proc.stderr
+    assert "Traceback" not in proc.stderr and "Exception ignored" not in proc.stderr
+    assert proc.stderr.strip().splitlines()[-1] == (
+        "interrupted (after the command had finished: what it wrote is whole)")  # fmt: skip

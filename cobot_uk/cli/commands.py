@@ -13,7 +13,8 @@ from __future__ import annotations
 import importlib
 import os
 import sys
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple, NoReturn
 
 from cobot_uk.cli.common import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_OK, EXIT_STATUS_HELP
 
@@ -110,3 +111,28 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> int:
               "lists them)", file=sys.stderr)  # fmt: skip
         return EXIT_BAD_INPUT
     return run_module(COMMANDS[name].module, rest, prog=f"{prog} {name}")
+
+
+def finish(call: Callable[[], int]) -> NoReturn:
+    """End the process with ``call()``'s exit status (a ``SystemExit`` it raises, as argparse
+    does for ``--help`` and its usage errors, gives its status too), through
+    :func:`cobot_uk.cli.common.leave`: a Ctrl-C while the interpreter ends (a process pool's
+    teardown) exits 130 with one line. The last call of every script and installed command."""
+    from cobot_uk.cli.common import leave
+
+    try:
+        status = call()
+    except SystemExit as exc:
+        status = exc.code
+    leave(status)
+
+
+def entry() -> NoReturn:
+    """The installed ``cobot-uk`` command: :func:`main`, ended by :func:`finish`."""
+    finish(main)
+
+
+def run_entry() -> NoReturn:
+    """The installed ``cobot-uk-run`` command: the main job alone (``cobot-uk run``), ended by
+    :func:`finish`."""
+    finish(lambda: run_module("run_arm"))

@@ -24,6 +24,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures.process import BrokenProcessPool
+from typing import NoReturn
 
 from cobot_uk import validation
 from cobot_uk.errors import CobotUKError, ControllerError, raised_at
@@ -102,7 +103,7 @@ def _statuses(main: Callable[[list[str] | None], int], argv: list[str] | None) -
         return EXIT_FAILED
 
 
-def leave(status: int):
+def leave(status: int | str | None) -> NoReturn:
     """End the process with ``status``, a command's once its ``main`` returned (a script's or
     the ``cobot-uk`` command's last call; never in a process that goes on). A Ctrl-C from then
     on comes while the interpreter ends (a process pool's threads joined, the atexit
