@@ -393,3 +393,33 @@ def test_help_documents_the_exit_statuses(capsys):
     out = " ".join(capsys.readouterr().out.split())
     assert "exit status: 0 done, 1" in out and "2 bad input" in out and "130 interrupted" in out
     assert "--write-shipped" in out
+
+
+def test_a_ctrl_c_while_the_files_are_moved_waits_for_all_of_them_then_stops(tmp_path, monkeypatch):
+    """--write of several files: a Ctrl-C as the first is moved into place is held until
+    every file is moved (none half-written, none left old), then raised (exit 130), not lost."""
+    from cobot_uk.cli import tune_gains
+
+    paths = [tmp_path / "a.toml", tmp_path / "b.toml"]
+    targets = []
+    for p in paths:
+        p.write_text("old\n")
+        targets.append(tune_gains.Target(p, p, b"old\n", "old\n", None))
+    real_replace = os.replace
+    calls = []
+
+    def replace(src, dst):
+        calls.append(dst)
+        if len(calls) == 1:
+            signal.raise_signal(signal.SIGINT)  # Ctrl-C as the first file moves
+        real_replace(src, dst)
+
+    monkeypatch.setattr(tune_gains.os, "replace", replace)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a terminal
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            tune_gains.write_all([(t, "new\n") for t in targets])
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert [p.read_text() for p in paths] == ["new\n", "new\n"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.toml", "b.toml"]  # no temp left

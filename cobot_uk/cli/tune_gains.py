@@ -22,10 +22,8 @@ import os
 import signal
 import stat
 import tempfile
-import threading
 import time
 import tomllib
-from collections.abc import Iterator
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -48,6 +46,7 @@ from cobot_uk.controllers import CONTROLLERS
 from cobot_uk.errors import CobotUKError, ControllerError, ScenarioError
 from cobot_uk.experiments.campaign import default_workers
 from cobot_uk.interrupts import quiet_worker, sigint_blocked
+from cobot_uk.outputs.folder import deferred_interrupt
 from cobot_uk.scenario import Scenario, load_scenario, scenario_from_mapping
 from cobot_uk.tuning import Objective, SearchResult, space_for, tune
 from cobot_uk.tuning.search import DESCRIPTION
@@ -392,19 +391,6 @@ def tune_all(tune_on: Path, names: list[str], budget: int, seed: int, workers: i
 # --- writing, all or none --------------------------------------------------------------------
 
 
-@contextlib.contextmanager
-def _ctrl_c_deferred() -> Iterator[None]:
-    """Ctrl-C waits while the files are moved into place (a few milliseconds)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGINT, lambda *_: None)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
 def _temp_beside(path: Path, data: bytes) -> Path:
     fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     tmp = Path(name)
@@ -443,7 +429,7 @@ def write_all(texts: list[tuple[Target, str]]) -> None:
                     "no file was changed"
                 ) from None
         done: list[Target] = []
-        with _ctrl_c_deferred():
+        with deferred_interrupt():  # all moved or none; a Ctrl-C then is raised after
             for (target, _), tmp in zip(texts, temps, strict=True):
                 try:
                     os.replace(tmp, target.real)
