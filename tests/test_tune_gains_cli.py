@@ -21,6 +21,7 @@ import pytest
 from cobot_uk.cli import tune_gains
 from cobot_uk.cli.tune_gains import MARKER, main
 from cobot_uk.tuning import SearchResult
+from tests.conftest import sigint_default
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "scenarios"
@@ -376,7 +377,7 @@ def test_ctrl_c_exits_130_with_one_line_and_writes_nothing(tmp_path):
            "--budget", "200", "--workers", "2", "--write", str(target)]  # fmt: skip
     proc = subprocess.Popen(
         cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        preexec_fn=sigint_default,
     )  # fmt: skip
     time.sleep(3.0)  # the workers are running (or still starting: the same answer)
     os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole group
