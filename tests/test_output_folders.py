@@ -1080,3 +1080,24 @@ def test_save_animation_refuses_a_run_without_a_step(tmp_path):
     with pytest.raises(InvalidParameterError, match="'pid' has no step to animate"):
         save_animation(resolve_robot(scenario), result, tmp_path / "a.html")
     assert list(tmp_path.iterdir()) == []
+
+
+# ---- review fixes of issue 19 ---------------------------------------------------------------
+
+
+def test_the_plots_written_are_the_ones_plot_files_names(tmp_path, monkeypatch, capsys):
+    # one list of the plot files (analysis.PLOT_FILES): a plot added there is written and
+    # checked as the others, not reported missing by a list of its own elsewhere
+    import cobot_uk.analysis
+    from cobot_uk.analysis import plots
+    from cobot_uk.cli import run_results
+
+    files = ("power.png",)
+    for module in (cobot_uk.analysis, plots, run_results):
+        monkeypatch.setattr(module, "PLOT_FILES", files, raising=False)
+    monkeypatch.setattr(plots, "plot_all", lambda results, out: (out / "power.png").write_text(""))
+    out = tmp_path / "out"
+    assert main([*PLOTTED, "--no-animation", "--out", str(out)]) == 0, capsys.readouterr().err
+    doc = metrics(out)
+    assert doc["status"] == "complete" and doc["missing"] == []
+    assert (out / "power.png").exists() and not (out / INCOMPLETE).exists()

@@ -8,4 +8,17 @@ from cobot_uk.analysis.metrics import (
     tracking_metrics,
 )
 
-__all__ = ["StepMetrics", "TrackingMetrics", "metrics_document", "step_metrics", "tracking_metrics"]
+PLOT_FILES = (
+    "tracking.png",
+    "error.png",
+    "current.png",
+)  # what plots.plot_all writes (after prefix)
+
+__all__ = [
+    "PLOT_FILES",
+    "StepMetrics",
+    "TrackingMetrics",
+    "metrics_document",
+    "step_metrics",
+    "tracking_metrics",
+]

@@ -12,10 +12,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from cobot_uk.analysis import PLOT_FILES  # here for the callers that ask plots for it
 from cobot_uk.outputs.folder import replaced_atomically
 from cobot_uk.simulation.result import RunResult
-
-PLOT_FILES = ("tracking.png", "error.png", "current.png")  # what plot_all writes (after prefix)
 
 
 def _panels(n: int, title: str):

@@ -13,6 +13,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from cobot_uk.analysis import PLOT_FILES
 from cobot_uk.analysis.metrics import (
     joint_limit_margin,
     json_default,
@@ -155,7 +156,7 @@ def output_files(no_plots: bool, no_animation: bool) -> tuple[str, ...]:
     are written)."""
     files: tuple[str, ...] = ()
     if not no_plots:
-        from cobot_uk.analysis.plots import PLOT_FILES
+        import cobot_uk.analysis.plots
 
         files += PLOT_FILES
     if not no_animation:
@@ -194,7 +195,7 @@ def write_outputs(folder: OutputFolder, files: tuple[str, ...], scenario: Scenar
         for file, why in skipped.items():
             mark(f"{file} not written: {why}")
         results = [r for _, _, r in runs]
-        if any(f in files for f in ("tracking.png", "error.png", "current.png")):
+        if any(f in files for f in PLOT_FILES):
             from cobot_uk.analysis.plots import plot_all
 
             plot_all(results, tmp)
