@@ -1101,3 +1101,54 @@ def test_the_plots_written_are_the_ones_plot_files_names(tmp_path, monkeypatch, 
     doc = metrics(out)
     assert doc["status"] == "complete" and doc["missing"] == []
     assert (out / "power.png").exists() and not (out / INCOMPLETE).exists()
+
+
+def _stopped_in_the_loop(monkeypatch):
+    from cobot_uk.cli import run_arm
+
+    bar = run_arm.ProgressBar
+
+    def progress(name):
+        if name == "ctc":
+            raise ZeroDivisionError("a bug\n  of the library")
+        return bar(name)
+
+    monkeypatch.setattr(run_arm, "ProgressBar", progress)
+
+
+def _stopped_in_the_plots(monkeypatch):
+    from cobot_uk.analysis import plots
+
+    def plot_all(*args, **kwargs):
+        raise ZeroDivisionError("a bug\n  of the library")
+
+    monkeypatch.setattr(plots, "plot_all", plot_all)
+
+
+@pytest.mark.parametrize(
+    ("where", "said"),
+    [
+        (_stopped_in_the_loop, "; not run: ctc\n"),
+        (_stopped_in_the_plots, " while the plots and the animation were written; not "),
+    ],
+    ids=["in-the-loop", "in-the-plots"],
+)
+def test_why_a_run_stopped_is_said_one_way_on_one_line(where, said, tmp_path, monkeypatch,
+                                                       capsys):  # fmt: skip
+    # one text for a run stopped by an exception, wherever it stopped (the loop, the outputs,
+    # the folder itself): its message on one line, as INCOMPLETE lists one reason a line
+    where(monkeypatch)
+    out = tmp_path / "out"
+    assert main([*PLOTTED, "--no-animation", "--out", str(out)]) == 1, capsys.readouterr().err
+    text = (out / INCOMPLETE).read_text()
+    assert "- stopped by ZeroDivisionError: a bug of the library" + said in text, text
+    with pytest.raises(ZeroDivisionError), OutputFolder(tmp_path / "o2"):
+        raise ZeroDivisionError("a bug\n  of the library")
+    assert (
+        (tmp_path / "o2" / INCOMPLETE)
+        .read_text()
+        .endswith("- stopped by ZeroDivisionError: a bug of the library\n")
+    )
+    with pytest.raises(ZeroDivisionError), OutputFolder(tmp_path / "o3"):
+        raise ZeroDivisionError  # no message: no dangling ": "
+    assert (tmp_path / "o3" / INCOMPLETE).read_text().endswith("- stopped by ZeroDivisionError\n")

@@ -51,7 +51,7 @@ from cobot_uk.errors import (
     SimulationDivergedError,
 )
 from cobot_uk.kernel_cache import compile_note
-from cobot_uk.outputs import INCOMPLETE_FILE, OutputFolder
+from cobot_uk.outputs import INCOMPLETE_FILE, OutputFolder, why_stopped
 from cobot_uk.robots import ROBOTS
 from cobot_uk.scenario import build_simulation
 from cobot_uk.scenario.build import module_data, resolve_robot
@@ -444,13 +444,10 @@ def main(argv: list[str] | None = None) -> int:
                 not_run = [n for n in names if n not in done]
                 with deferred_interrupt():  # what finished is kept, with its metrics
                     write_results(tmp, scenario, robot, runs, gains, not_run, setup)
-                if not isinstance(exc, KeyboardInterrupt):
+                if not isinstance(exc, KeyboardInterrupt) or not_run:
                     folder.incomplete(
-                        f"stopped by {type(exc).__name__}: {exc}"
-                        + f"; not run: {', '.join(not_run)}" * bool(not_run)
+                        why_stopped(exc) + f"; not run: {', '.join(not_run)}" * bool(not_run)
                     )
-                elif not_run:
-                    folder.incomplete(f"interrupted (Ctrl-C); not run: {', '.join(not_run)}")
                 raise
             doc = write_outputs(folder, files, scenario, robot, runs, gains, failures, setup)
     except KeyboardInterrupt:

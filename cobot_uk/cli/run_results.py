@@ -24,7 +24,7 @@ from cobot_uk.analysis.metrics import (
 from cobot_uk.cli.common import RunFailedError
 from cobot_uk.errors import ControllerError
 from cobot_uk.outputs import INCOMPLETE_FILE, OutputFolder
-from cobot_uk.outputs.folder import deferred_interrupt
+from cobot_uk.outputs.folder import deferred_interrupt, why_stopped
 from cobot_uk.scenario import Scenario
 
 
@@ -212,8 +212,7 @@ def write_outputs(folder: OutputFolder, files: tuple[str, ...], scenario: Scenar
         with deferred_interrupt():  # metrics.json whole, saying what INCOMPLETE says
             doc = write_results(tmp, scenario, robot, runs, gains, [], setup, missing)
         mark_failures(doc)
-        why = ("interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt)
-               else f"stopped by {type(exc).__name__}: {exc}")  # fmt: skip
+        why = why_stopped(exc)
         unwritten = [f for f in missing if f not in skipped]
         for file, why_not in skipped.items():
             mark(f"{file} not written: {why_not}")

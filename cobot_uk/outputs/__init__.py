@@ -7,6 +7,7 @@ from cobot_uk.outputs.folder import (
     check_file_target,
     check_target,
     resolved,
+    why_stopped,
     write_text_atomic,
 )
 
@@ -17,5 +18,6 @@ __all__ = [
     "check_file_target",
     "check_target",
     "resolved",
+    "why_stopped",
     "write_text_atomic",
 ]

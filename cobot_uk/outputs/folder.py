@@ -104,6 +104,15 @@ def deferred_interrupt() -> Iterator[None]:
         raise KeyboardInterrupt
 
 
+def why_stopped(exc: BaseException) -> str:
+    """Why a run stopped, as ``INCOMPLETE`` and the metrics say it: "interrupted (Ctrl-C)", or
+    "stopped by TYPE: message" (the message on one line: ``INCOMPLETE`` lists one a line)."""
+    if isinstance(exc, KeyboardInterrupt):
+        return "interrupted (Ctrl-C)"
+    text = " ".join(str(exc).split())
+    return f"stopped by {type(exc).__name__}{': ' * bool(text)}{text}"
+
+
 class FolderLock:
     """``.<name>.lock`` beside the folder ``path`` names (:func:`resolved`: its links followed,
     so that every path to one folder takes the same lock) while a run writes there, held with
@@ -270,9 +279,7 @@ class OutputFolder:
     def __exit__(self, exc_type, exc, tb) -> None:
         try:
             if exc_type is not None and not self._incomplete and not self._done:
-                why = "interrupted (Ctrl-C)" if issubclass(exc_type, KeyboardInterrupt) else (
-                    f"stopped by {exc_type.__name__}: {exc}")  # fmt: skip
-                self._incomplete.append(why)
+                self._incomplete.append(why_stopped(exc if exc is not None else exc_type()))
             try:
                 self._commit()
             except OSError as failed:  # the rename itself failed: say where everything is
