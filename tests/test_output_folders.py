@@ -1152,3 +1152,29 @@ def test_why_a_run_stopped_is_said_one_way_on_one_line(where, said, tmp_path, mo
     with pytest.raises(ZeroDivisionError), OutputFolder(tmp_path / "o3"):
         raise ZeroDivisionError  # no message: no dangling ": "
     assert (tmp_path / "o3" / INCOMPLETE).read_text().endswith("- stopped by ZeroDivisionError\n")
+
+
+def test_a_full_disk_in_a_run_names_where_the_results_are_not_the_temporary_folder(
+    tmp_path, monkeypatch, capsys
+):
+    from cobot_uk.simulation.result import RunResult
+
+    save = RunResult.save
+
+    def full(self, path, *args, **kwargs):  # the disk fills as ctc's log is written
+        if self.controller == "ctc":
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+        return save(self, path, *args, **kwargs)
+
+    monkeypatch.setattr(RunResult, "save", full)
+    out = tmp_path / "out"
+    assert main([*PLOTTED, "--no-animation", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    (line,) = error_lines(err)
+    assert line == (
+        f"error: {out}/logs/ctc.csv: No space left on device (the run could not write its "
+        f"results) (what finished is in {out}, marked incomplete)"
+    )
+    assert ".tmp-" not in err and "Traceback" not in err
+    assert (out / "logs" / "pid.csv").exists() and "No space left" in (out / INCOMPLETE).read_text()
+    assert siblings(out) == []

@@ -49,9 +49,10 @@ class RunFailedError(CobotUKError):
     """A run failed after its input was accepted (exit status 1)."""
 
 
-def error(message: str | BaseException) -> None:
-    """One line on stderr; an exception's notes (where it was raised) in brackets."""
-    notes = getattr(message, "__notes__", None)
+def error(message: str | BaseException, notes_of: BaseException | None = None) -> None:
+    """One line on stderr; an exception's notes (where it was raised, where what finished
+    is) in brackets: ``message``'s, or ``notes_of``'s where the line is written for it."""
+    notes = getattr(message if notes_of is None else notes_of, "__notes__", None)
     text = str(message) + (f" ({'; '.join(notes)})" if notes else "")
     print(f"error: {text}", file=sys.stderr, flush=True)
 
@@ -93,7 +94,7 @@ def _statuses(main: Callable[[list[str] | None], int], argv: list[str] | None) -
         return EXIT_FAILED
     except OSError as exc:  # inputs are checked first: this is the system failing a run
         where = f"{exc.filename}: " if exc.filename else ""
-        error(f"{where}{exc.strerror or exc} (the run could not write its results)")
+        error(f"{where}{exc.strerror or exc} (the run could not write its results)", exc)
         return EXIT_FAILED
     except Exception as exc:  # nobody foresaw it: still one line, the exception named
         text = " ".join(str(exc).split())

@@ -286,6 +286,10 @@ class OutputFolder:
                 failed.add_note(f"what finished is left in {self.tmp}")
                 raise
             if isinstance(exc, OSError) and self.tmp is not None:  # a full disk, say: where
+                for attr in ("filename", "filename2"):  # a path in tmp: where it is now
+                    with contextlib.suppress(TypeError, ValueError):
+                        inside = Path(getattr(exc, attr)).relative_to(self.tmp)
+                        setattr(exc, attr, str(self.placed / inside))
                 exc.add_note(f"what finished is in {self.placed}, marked incomplete")
         finally:
             self._lock.__exit__(None, None, None)
