@@ -1178,3 +1178,44 @@ def test_a_full_disk_in_a_run_names_where_the_results_are_not_the_temporary_fold
     assert ".tmp-" not in err and "Traceback" not in err
     assert (out / "logs" / "pid.csv").exists() and "No space left" in (out / INCOMPLETE).read_text()
     assert siblings(out) == []
+
+
+@pytest.mark.parametrize("where", [_in_a_finalizer, _in_a_ctypes_callback],
+                         ids=["finalizer", "ctypes-callback"])  # fmt: skip
+def test_a_ctrl_c_python_ignored_just_before_a_command_ends_is_not_lost(where, sigint_raises):
+    from cobot_uk.cli.common import interrupts_not_lost
+
+    start = time.monotonic()
+    with pytest.raises(KeyboardInterrupt), interrupts_not_lost(poll_s=30.0):
+        where()  # and the block ends before the watcher looks again
+    assert time.monotonic() - start < 5.0
+
+
+def test_a_ctrl_c_delivered_again_as_a_command_ends_lands_in_it_not_after(sigint_raises,
+                                                                         monkeypatch):  # fmt: skip
+    import _thread
+
+    from cobot_uk.cli import common
+
+    class SlowThread:  # the watcher passed its check, then the main thread left the block
+        def __getattr__(self, name):
+            return getattr(_thread, name)
+
+        @staticmethod
+        def interrupt_main():
+            time.sleep(0.3)
+            _thread.interrupt_main()
+
+    monkeypatch.setattr(common, "_thread", SlowThread())
+    seen = []
+    for step in ("in the block", "after it"):
+        try:
+            if step == "in the block":
+                with common.interrupts_not_lost(poll_s=0.02):
+                    _in_a_finalizer()
+                    time.sleep(0.1)
+            else:
+                time.sleep(1.0)  # where a late delivery would land (a traceback, in a command)
+        except KeyboardInterrupt:
+            seen.append(step)
+    assert seen == ["in the block"]

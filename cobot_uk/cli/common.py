@@ -139,13 +139,15 @@ def interrupts_not_lost(poll_s: float = 0.02) -> Iterator[None]:
 
     The hook only sets a flag (no call after it: nothing there can be interrupted again); a
     thread that looks at the flag every ``poll_s`` delivers the interrupt again, once the
-    main thread has left the code that swallowed it.
+    main thread has left the code that swallowed it. On leaving, the thread is stopped under
+    a lock (it cannot deliver one after the block has ended), and an interrupt swallowed in
+    the block's last ``poll_s`` is raised there.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     previous = sys.unraisablehook
-    lost, active = [False], [True]
+    lost, active, turn = [False], [True], threading.Lock()
 
     def hook(unraisable) -> None:
         kind = unraisable.exc_type
@@ -157,9 +159,10 @@ def interrupts_not_lost(poll_s: float = 0.02) -> Iterator[None]:
     def deliver_again() -> None:
         while active[0]:
             time.sleep(poll_s)
-            if lost[0] and active[0]:
-                lost[0] = False
-                _thread.interrupt_main()
+            with turn:  # not while the block is left: delivered in it, or not at all
+                if lost[0] and active[0]:
+                    lost[0] = False
+                    _thread.interrupt_main()  # raised in the block (its finally at the latest)
 
     watcher = threading.Thread(target=deliver_again, name="interrupts-not-lost", daemon=True)
     sys.unraisablehook = hook
@@ -167,8 +170,14 @@ def interrupts_not_lost(poll_s: float = 0.02) -> Iterator[None]:
     try:
         yield
     finally:
-        active[0] = False
-        sys.unraisablehook = previous
+        try:
+            with turn:
+                active[0] = False
+        finally:
+            active[0] = False
+            sys.unraisablehook = previous
+        if lost[0]:  # swallowed in the block's last poll_s: the watcher had no turn
+            raise KeyboardInterrupt
 
 
 def positive_int(flag: str, *, minimum: int = 1):
