@@ -1219,3 +1219,31 @@ def test_a_ctrl_c_delivered_again_as_a_command_ends_lands_in_it_not_after(sigint
         except KeyboardInterrupt:
             seen.append(step)
     assert seen == ["in the block"]
+
+
+@pytest.mark.parametrize("psutil_installed", [False, True], ids=["no-psutil", "psutil"])
+def test_a_reused_pid_is_cleaned_up_after_with_or_without_psutil(psutil_installed, tmp_path,
+                                                                  monkeypatch):  # fmt: skip
+    from cobot_uk.outputs import FolderLock, folder
+
+    if not psutil_installed:
+        monkeypatch.setitem(sys.modules, "psutil", None)  # import psutil fails
+    out = tmp_path / "out"
+    lock = tmp_path / ".out.lock"
+    reused = subprocess.Popen(["sleep", "30"])  # the pid, now another process's
+    try:
+        left = tmp_path / f".out.tmp-{reused.pid}-a1b2c3"
+        left.mkdir()
+        lock.write_text(f"{reused.pid}\n{socket.gethostname()}\n")
+        written = time.time() - 600.0  # the killed writer's lock, from before that process
+        os.utime(lock, (written, written))
+        with FolderLock(out) as taken:
+            assert taken.cleaned == [left] and not left.exists()
+        assert abs(folder._started(reused.pid) - time.time()) < 30.0
+        # where its start cannot be known at all (no /proc, no psutil): left alone
+        monkeypatch.setattr(folder, "_PROC", tmp_path / "no-proc")
+        monkeypatch.setitem(sys.modules, "psutil", None)
+        assert folder._started(reused.pid) is None and folder._alive(reused.pid, written)
+    finally:
+        reused.kill()
+        reused.wait()

@@ -223,12 +223,31 @@ def _alive(pid: int, since: float) -> bool:
         return False
     except PermissionError:
         pass  # it runs (another user's)
+    started = _started(pid)
+    return started is None or started <= since + 1.0  # /proc's boot time is to the second
+
+
+_PROC = Path("/proc")
+
+
+def _started(pid: int) -> float | None:
+    """When process ``pid`` started [s since the epoch]: from Linux's ``/proc/PID/stat`` (field
+    22, clock ticks after boot; proc(5)) and ``/proc/stat``'s ``btime``, else from psutil where
+    it is installed; None where neither says (the process gone meanwhile too)."""
+    try:
+        stat = (_PROC / str(pid) / "stat").read_text()
+        ticks = int(stat[stat.rindex(")") + 2 :].split()[19])  # after the name, which may hold ")"
+        boot = next(int(line.split()[1]) for line in (_PROC / "stat").read_text().splitlines()
+                    if line.startswith("btime "))  # fmt: skip
+        return boot + ticks / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError, StopIteration):
+        pass
     try:
         import psutil
 
-        return psutil.Process(pid).create_time() <= since + 1.0
-    except Exception:  # no psutil, or gone meanwhile: be conservative
-        return True
+        return psutil.Process(pid).create_time()
+    except Exception:  # no psutil, or gone meanwhile
+        return None
 
 
 class OutputFolder:
