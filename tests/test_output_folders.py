@@ -1247,3 +1247,31 @@ def test_a_reused_pid_is_cleaned_up_after_with_or_without_psutil(psutil_installe
     finally:
         reused.kill()
         reused.wait()
+
+
+def test_ctrl_c_while_a_killed_writers_left_overs_are_removed_leaves_them_to_the_next_run(
+    tmp_path, monkeypatch
+):
+    from cobot_uk.outputs import folder as folder_module
+
+    dead, here = _dead_pid(), socket.gethostname()
+    out = tmp_path / "out"
+    left = tmp_path / f".out.tmp-{dead}-a1b2c3"
+    left.mkdir()
+    (left / "pid.csv").write_text("t\n")
+    lock = tmp_path / ".out.lock"
+    lock.write_text(f"{dead}\n{here}\n")  # as kill -9 left it
+
+    def interrupted(*args, **kwargs):  # Ctrl-C in the middle of the rmtree
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(folder_module.shutil, "rmtree", interrupted)
+    for take in (lambda: OutputFolder(out).__enter__(),
+                 lambda: folder_module.FolderLock(out).__enter__()):  # fmt: skip
+        with pytest.raises(KeyboardInterrupt):
+            take()
+        assert lock.read_text() == f"{dead}\n{here}\n" and left.is_dir()  # as found
+    monkeypatch.undo()
+    with OutputFolder(out) as tmp:  # the lock is free, and still says whose the left-overs are
+        (tmp / "a.txt").write_text("x")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]

@@ -158,17 +158,22 @@ class FolderLock:
             if not ours:  # removed by the run that held it, after we opened it: try again
                 os.close(fd)
                 continue
+            previous, ours = b"", False
             try:
                 previous, written = os.pread(fd, 256, 0), os.fstat(fd).st_mtime
+                # a killed writer's left-overs go while the lock still names it: a Ctrl-C in
+                # the middle leaves the lock as it was found, and the next run cleans the rest
+                cleaned = self._clean_left_by(*_writer(previous), written)
+                ours = True
                 os.ftruncate(fd, 0)
                 os.pwrite(fd, f"{os.getpid()}\n{socket.gethostname()}\n".encode(), 0)
-            except BaseException:  # a full disk: the lock is not left behind
-                with contextlib.suppress(FileNotFoundError):
-                    os.unlink(self.lock)  # still held: nobody can take it in between
+            except BaseException:  # a full disk, Ctrl-C: the lock is released, not left
+                if ours or not previous:  # ours, or empty: removed (still held: nobody can
+                    with contextlib.suppress(FileNotFoundError):  # take it in between)
+                        os.unlink(self.lock)
                 os.close(fd)
                 raise
-            self._fd = fd
-            self.cleaned = self._clean_left_by(*_writer(previous), written)
+            self._fd, self.cleaned = fd, cleaned
             return self
         raise ScenarioError(f"{self.flag} {self.path}: cannot take the lock {self.lock}")
 
