@@ -1275,3 +1275,25 @@ def test_ctrl_c_while_a_killed_writers_left_overs_are_removed_leaves_them_to_the
     with OutputFolder(out) as tmp:  # the lock is free, and still says whose the left-overs are
         (tmp / "a.txt").write_text("x")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+@pytest.mark.parametrize("left", [("old", "tmp"), ("old",)], ids=["old-and-tmp", "old-only"])
+def test_a_writer_killed_between_its_two_renames_leaves_its_results_in_place(left, tmp_path,
+                                                                              capsys):  # fmt: skip
+    from cobot_uk.errors import ScenarioError
+    from cobot_uk.outputs import FolderLock
+
+    dead, here = _dead_pid(), socket.gethostname()
+    out = tmp_path / "out"
+    old = tmp_path / f".out.old-{dead}-a1b2c3"  # the results the killed run was replacing
+    new = tmp_path / f".out.tmp-{dead}-d4e5f6"  # its own, finished (os.replace(tmp, out) next)
+    for folder, text in ((old, "old"), (new, "new"))[: len(left)]:
+        folder.mkdir()
+        (folder / "metrics.json").write_text(text)
+    (tmp_path / ".out.lock").write_text(f"{dead}\n{here}\n")
+    with FolderLock(out) as lock:
+        assert (out / "metrics.json").read_text() == ("new" if "tmp" in left else "old")
+        assert lock.restored == (new if "tmp" in left else old)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # the rest cleaned
+    with pytest.raises(ScenarioError, match="not empty"):  # results there: not overwritten
+        OutputFolder(out).__enter__()

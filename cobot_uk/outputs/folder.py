@@ -13,7 +13,8 @@ nothing that finished is lost; where even ``INCOMPLETE`` cannot be written (a fu
 renamed to ``<name>.incomplete-<time>`` beside the target instead, and the error says where.
 No failure leaves the lock behind. What a writer killed outright (``kill -9``) left (its
 temporary folder, the lock naming its pid and host) is removed by the next run into that
-folder, where it is sure the writer is gone (:meth:`FolderLock._clean_left_by`).
+folder, where it is sure the writer is gone (:meth:`FolderLock._clean_left_by`); one killed
+between the two renames that put its results in place has them put there by that next run.
 
     folder = OutputFolder(path, overwrite=False)   # checks only: nothing is created
     with folder as tmp:                             # the lock, the temporary folder
@@ -128,6 +129,7 @@ class FolderLock:
         self.lock = self.target.parent / f".{self.target.name}.lock"
         self._fd: int | None = None
         self.cleaned: list[Path] = []  # what a killed writer left, removed (_clean_left_by)
+        self.restored: Path | None = None  # its finished folder, put back in place (the same)
 
     def __enter__(self) -> FolderLock:
         try:
@@ -183,12 +185,27 @@ class FolderLock:
         ``.<file>.tmp-<pid>-*`` inside). Only where the lock it left names it, on this host,
         and its process is gone (no process of that pid, or one started after the lock was
         written: the pid reused); a writer on another host sharing the folder is left alone
-        (its lock may not reach here), and so is anything of another pid. What was removed."""
+        (its lock may not reach here), and so is anything of another pid. What was removed.
+
+        A writer killed between the two renames that put its results in place (the folder
+        moved aside to ``.old-``, the new one not yet renamed to it) left no folder at all:
+        its ``.tmp-`` folder, finished (what did not finish is in its ``INCOMPLETE``), is put
+        in its place, as the writer was doing (:attr:`restored`); where there is none, the
+        newest ``.old-`` one. The folder is then never lost to the cleaning."""
         if not pid or pid == os.getpid() or host != socket.gethostname() or _alive(pid, written):
             return []
-        name, removed = self.target.name, []
-        found = [*self.target.parent.glob(f".{glob.escape(name)}.tmp-{pid}-*"),
-                 *self.target.parent.glob(f".{glob.escape(name)}.old-{pid}-*")]  # fmt: skip
+        name, parent = glob.escape(self.target.name), self.target.parent
+        tmps = sorted(parent.glob(f".{name}.tmp-{pid}-*"), key=_modified)
+        olds = sorted(parent.glob(f".{name}.old-{pid}-*"), key=_modified)
+        found, removed = [*tmps, *olds], []
+        if olds and not os.path.lexists(self.target):  # killed between the two renames
+            folders = [p for p in found if p.is_dir() and not p.is_symlink()]
+            back = next((p for p in reversed(folders) if p in tmps), None) or next(
+                (p for p in reversed(folders) if p in olds), None)  # fmt: skip
+            if back is not None:
+                os.replace(back, self.target)
+                self.restored = back
+                found.remove(back)
         if self.target.is_dir():
             found += [p for p in self.target.glob(f".*.tmp-{pid}-*") if p.is_file()]
         for path in found:
@@ -206,6 +223,13 @@ class FolderLock:
                 os.unlink(self.lock)  # still held: nobody can take it in between
             os.close(self._fd)
             self._fd = None
+
+
+def _modified(path: Path) -> float:
+    try:
+        return path.lstat().st_mtime
+    except OSError:
+        return 0.0
 
 
 def _writer(text: bytes) -> tuple[int, str]:
