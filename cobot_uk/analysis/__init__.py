@@ -8,11 +8,8 @@ from cobot_uk.analysis.metrics import (
     tracking_metrics,
 )
 
-PLOT_FILES = (
-    "tracking.png",
-    "error.png",
-    "current.png",
-)  # what plots.plot_all writes (after prefix)
+# what plots.plot_all writes (after its prefix): here, so that a run asks without matplotlib
+PLOT_FILES = ("tracking.png", "error.png", "current.png")
 
 __all__ = [
     "PLOT_FILES",

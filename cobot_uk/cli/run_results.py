@@ -156,7 +156,7 @@ def output_files(no_plots: bool, no_animation: bool) -> tuple[str, ...]:
     are written)."""
     files: tuple[str, ...] = ()
     if not no_plots:
-        import cobot_uk.analysis.plots
+        import cobot_uk.analysis.plots  # imported now (matplotlib: a second or two)
 
         files += PLOT_FILES
     if not no_animation:
