@@ -5,20 +5,57 @@ handled it would print a traceback of its own (one waiting for work has no ``try
 the wait) and leave the pool broken under the parent, which stops the workers itself
 (it ends them). So a pool's workers are started with Ctrl-C blocked (:func:`sigint_blocked`
 around the calls that start them: they inherit the mask) and ignore it from their first line
-on (:func:`quiet_worker`, the pool's ``initializer``).
+on (:func:`quiet_worker`, from the pool's ``initializer``). A worker also ends when the process
+that started it is gone, however that died (:func:`watch_parent`, from the same initializer).
 """
 
 from __future__ import annotations
 
 import contextlib
+import multiprocessing
+import os
 import signal
 import threading
+import time
 from collections.abc import Iterator
 
 
 def quiet_worker() -> None:
-    """A pool's ``initializer``: Ctrl-C is the parent's to handle."""
+    """In a worker process: Ctrl-C is the parent's to handle."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def worker_initializer() -> None:
+    """A pool's ``initializer``: Ctrl-C ignored (:func:`quiet_worker`) and the worker ended
+    when its parent is gone (:func:`watch_parent`), from before its first job."""
+    quiet_worker()
+    watch_parent()
+
+
+def watch_parent(period_s: float = 0.5) -> None:
+    """In a worker process: end it (``os._exit``) within ``period_s`` of the process that
+    started it being gone, however that died (``kill -9`` included: no worker goes on running
+    the queue, and the resource tracker the workers hold ends with them). The parent is the
+    one :mod:`multiprocessing` recorded when it started the worker, so a worker whose parent
+    died before this ran (an orphan already, its parent now init or a subreaper) ends at once.
+    Started once per process, by the pool's initializer (:func:`worker_initializer`); only in
+    a process that :mod:`multiprocessing` started (a Ray worker's life is Ray's)."""
+    global _WATCHING
+    started_by = multiprocessing.parent_process()
+    if _WATCHING or started_by is None or started_by.pid is None:
+        return
+    _WATCHING = True
+    parent = started_by.pid
+
+    def watch() -> None:
+        while os.getppid() == parent:  # an orphan is given another parent (init, a subreaper)
+            time.sleep(period_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="cobot-uk-parent-watch", daemon=True).start()
+
+
+_WATCHING = False
 
 
 @contextlib.contextmanager

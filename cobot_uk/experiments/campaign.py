@@ -21,8 +21,6 @@ import contextlib
 import multiprocessing
 import os
 import pickle
-import threading
-import time
 import traceback
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -40,7 +38,7 @@ from cobot_uk.errors import (
     WorkerError,
     raised_at,
 )
-from cobot_uk.interrupts import quiet_worker, sigint_blocked
+from cobot_uk.interrupts import sigint_blocked, worker_initializer
 from cobot_uk.scenario import Scenario, build_simulation
 from cobot_uk.simulation.result import RunResult
 
@@ -153,36 +151,10 @@ def _failed_result(job: Job, sim, exc: BaseException) -> RunResult:
     return empty
 
 
-def watch_parent(period_s: float = 0.5) -> None:
-    """In a worker process: end it (``os._exit``) within ``period_s`` of the process that
-    started it being gone, however that died (``kill -9`` included: no worker goes on running
-    the campaign's queue, and the resource tracker the workers hold ends with them). Started
-    once per process, by its first job; a worker whose parent is already gone ends at once.
-    Only in a process that :mod:`multiprocessing` started (a Ray worker's life is Ray's; a
-    job run in the caller's own process is left alone)."""
-    global _WATCHING
-    if _WATCHING or multiprocessing.parent_process() is None:
-        return
-    _WATCHING = True
-    parent = os.getppid()
-
-    def watch() -> None:
-        while os.getppid() == parent:  # an orphan is given another parent (init, a subreaper)
-            time.sleep(period_s)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="cobot-uk-parent-watch", daemon=True).start()
-
-
-_WATCHING = False
-
-
 def _run_job_in_worker(job: Job) -> JobResult:
     """:func:`run_job` in a worker process: an exception that would not come back as itself
     (one that does not pickle, or does not unpickle) is sent back as a :class:`WorkerError`
-    with its type, message and traceback, so the pool is not broken by it. The worker ends
-    when its parent is gone (:func:`watch_parent`)."""
-    watch_parent()
+    with its type, message and traceback, so the pool is not broken by it."""
     try:
         return run_job(job)
     except Exception as exc:
@@ -253,7 +225,7 @@ def run_campaign(
 def _run_processes(jobs: list[Job], workers: int, done: Callable[[int, JobResult], None]) -> None:
     ctx = multiprocessing.get_context("spawn")
     pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx,
-                               initializer=quiet_worker)  # fmt: skip
+                               initializer=worker_initializer)  # fmt: skip
     try:
         with sigint_blocked():  # Ctrl-C is the parent's: the workers start without it
             futures = {pool.submit(_run_job_in_worker, job): i for i, job in enumerate(jobs)}
