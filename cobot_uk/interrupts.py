@@ -7,6 +7,7 @@ the wait) and leave the pool broken under the parent, which stops the workers it
 around the calls that start them: they inherit the mask) and ignore it from their first line
 on (:func:`quiet_worker`, from the pool's ``initializer``). A worker also ends when the process
 that started it is gone, however that died (:func:`watch_parent`, from the same initializer).
+:func:`worker_pool` is the one place such a pool is made.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import signal
 import threading
 import time
 from collections.abc import Iterator
+from concurrent.futures import Future, ProcessPoolExecutor
 
 
 def quiet_worker() -> None:
@@ -56,6 +58,26 @@ def watch_parent(period_s: float = 0.5) -> None:
 
 
 _WATCHING = False
+
+
+class _WorkerPool(ProcessPoolExecutor):
+    """A :class:`ProcessPoolExecutor` whose workers (started as jobs are submitted) start with
+    Ctrl-C blocked."""
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:
+        with sigint_blocked():
+            return super().submit(fn, *args, **kwargs)
+
+
+def worker_pool(workers: int) -> ProcessPoolExecutor:
+    """The pool of worker processes a campaign or a tune runs on: ``spawn``ed (no state
+    inherited from the caller, threads included), Ctrl-C the parent's (the workers start with
+    it blocked and ignore it), each worker ending when its parent is gone."""
+    return _WorkerPool(
+        max_workers=max(1, workers),
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=worker_initializer,
+    )
 
 
 @contextlib.contextmanager

@@ -19,13 +19,9 @@ ROOT = Path(__file__).resolve().parents[1]
 # the worker is still starting, before its initializer and any job.
 KILLED_BEFORE_ANY_JOB = """
 import os
-from concurrent.futures import ProcessPoolExecutor
-import multiprocessing
-from cobot_uk.interrupts import sigint_blocked, worker_initializer
-pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
-                           initializer=worker_initializer)
-with sigint_blocked():
-    pool.submit(os.getpid)
+from cobot_uk.interrupts import worker_pool
+pool = worker_pool(1)
+pool.submit(os.getpid)
 print(*[p.pid for p in pool._processes.values()], flush=True)
 os._exit(0)
 """
@@ -58,3 +54,30 @@ def test_a_worker_whose_parent_died_before_its_first_job_ends():
         with contextlib.suppress(ProcessLookupError):
             os.kill(pids[0], signal.SIGKILL)
         proc.stdout.close()
+
+
+@pytest.mark.slow
+def test_a_tune_killed_with_sigkill_leaves_no_worker_running(tmp_path):
+    psutil = pytest.importorskip("psutil")
+    target = tmp_path / "step.toml"
+    target.write_text((ROOT / "scenarios" / "paper_step.toml").read_text())
+    cmd = [sys.executable, str(ROOT / "scripts" / "tune_gains.py"), "--tune-on", str(target),
+           "--budget", "200", "--workers", "2"]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
+                            start_new_session=True)  # fmt: skip
+    try:
+        end, workers = time.monotonic() + 30.0, []
+        while time.monotonic() < end and len(workers) < 2:  # both workers started
+            time.sleep(0.2)
+            workers = [c for c in psutil.Process(proc.pid).children() if "python" in c.name()]
+        assert len(workers) >= 2
+        time.sleep(2.0)  # (working: past their initializer)
+        children = psutil.Process(proc.pid).children(recursive=True)
+        proc.kill()
+        proc.wait()
+        _, alive = psutil.wait_procs(children, timeout=5.0)
+        assert not alive, f"left running 5 s after the tune was killed: {alive}"
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)  # (whatever is left of its group)

@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import math
-import multiprocessing
 import os
 import signal
 import stat
@@ -45,7 +44,7 @@ from cobot_uk.cli.common import (
 from cobot_uk.controllers import CONTROLLERS
 from cobot_uk.errors import CobotUKError, ControllerError, ScenarioError
 from cobot_uk.experiments.campaign import default_workers
-from cobot_uk.interrupts import quiet_worker, sigint_blocked
+from cobot_uk.interrupts import worker_pool
 from cobot_uk.outputs.folder import deferred_interrupt
 from cobot_uk.scenario import Scenario, load_scenario, scenario_from_mapping
 from cobot_uk.tuning import Objective, SearchResult, space_for, tune
@@ -352,16 +351,12 @@ def tune_all(tune_on: Path, names: list[str], budget: int, seed: int, workers: i
 
     A worker's :class:`CobotUKError` is bad input (exit 2), any other error or a worker that
     died a failed run (exit 1), each with its own message naming the controller."""
-    ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(
-        max_workers=min(workers, len(names)), mp_context=ctx, initializer=quiet_worker
-    )
+    pool = worker_pool(min(workers, len(names)))
     try:
-        with sigint_blocked():  # the workers start with Ctrl-C blocked: it is the parent's
-            futures: dict[str, Future] = {
-                name: pool.submit(_tune_one, (tune_on, name, budget, seed, plants, plant_seed))
-                for name in names
-            }
+        futures: dict[str, Future] = {
+            name: pool.submit(_tune_one, (tune_on, name, budget, seed, plants, plant_seed))
+            for name in names
+        }
         results = []
         for name, future in futures.items():
             try:

@@ -18,7 +18,6 @@ controller, the exception and where it was raised.
 from __future__ import annotations
 
 import contextlib
-import multiprocessing
 import os
 import pickle
 import traceback
@@ -38,7 +37,7 @@ from cobot_uk.errors import (
     WorkerError,
     raised_at,
 )
-from cobot_uk.interrupts import sigint_blocked, worker_initializer
+from cobot_uk.interrupts import worker_pool
 from cobot_uk.scenario import Scenario, build_simulation
 from cobot_uk.simulation.result import RunResult
 
@@ -223,12 +222,9 @@ def run_campaign(
 
 
 def _run_processes(jobs: list[Job], workers: int, done: Callable[[int, JobResult], None]) -> None:
-    ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx,
-                               initializer=worker_initializer)  # fmt: skip
+    pool = worker_pool(min(workers, len(jobs)))
     try:
-        with sigint_blocked():  # Ctrl-C is the parent's: the workers start without it
-            futures = {pool.submit(_run_job_in_worker, job): i for i, job in enumerate(jobs)}
+        futures = {pool.submit(_run_job_in_worker, job): i for i, job in enumerate(jobs)}
         for fut in as_completed(futures):
             i = futures[fut]
             try:
