@@ -115,6 +115,19 @@ class SingularityWarning(UserWarning):
     the weak directions and goes on."""
 
 
+ONE_LINE_CHARS = 300
+
+
+def one_line(exc: BaseException, limit: int = ONE_LINE_CHARS) -> str:
+    """``exc`` in one line, "Type: message": its message's whitespace (newlines included)
+    collapsed, cut to ``limit`` characters ending "..." where longer, "(no message)" where it
+    has none. The one form every message that quotes an exception uses."""
+    text = " ".join(str(exc).split()) or "(no message)"
+    if len(text) > limit:
+        text = text[: limit - 3] + "..."
+    return f"{type(exc).__name__}: {text}"
+
+
 def raised_at(exc: BaseException, owner: type | None = None) -> str:
     """Where ``exc`` was raised, "file:line in function": the innermost frame in the file
     that defines ``owner`` (a controller's class) where it passed through one, else the

@@ -27,7 +27,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import NoReturn
 
 from cobot_uk import validation
-from cobot_uk.errors import CobotUKError, ControllerError, raised_at
+from cobot_uk.errors import CobotUKError, ControllerError, one_line, raised_at
 from cobot_uk.outputs.folder import deferred_interrupt
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_STATUS_HELP",
@@ -96,8 +96,7 @@ def _statuses(main: Callable[[list[str] | None], int], argv: list[str] | None) -
         error(f"{where}{exc.strerror or exc} (the run could not write its results)")
         return EXIT_FAILED
     except Exception as exc:  # nobody foresaw it: still one line, the exception named
-        text = " ".join(str(exc).split())
-        error(f"{type(exc).__name__}{': ' * bool(text)}{text} (unexpected: raised at "
+        error(f"{one_line(exc)} (unexpected: raised at "
               f"{raised_at(exc) or 'an unknown place'}; please report it with the command "
               "that gave it)")  # fmt: skip
         return EXIT_FAILED

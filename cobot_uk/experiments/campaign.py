@@ -35,6 +35,7 @@ from cobot_uk.errors import (
     InvalidParameterError,
     SimulationDivergedError,
     WorkerError,
+    one_line,
     raised_at,
 )
 from cobot_uk.interrupts import worker_pool
@@ -130,10 +131,7 @@ def failure_message(job: Job, exc: BaseException) -> str:
         return str(exc)
     where = raised_at(exc)
     where = f" (at {where})" if where else ""
-    text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-    return (
-        f"controller {job.name!r} failed: {type(exc).__name__}{': ' + text if text else ''}{where}"
-    )
+    return f"controller {job.name!r} failed: {one_line(exc)}{where}"
 
 
 def _failed_result(job: Job, sim, exc: BaseException) -> RunResult:

@@ -15,7 +15,13 @@ from cobot_uk.actuators.joint_module import JointModuleActuator
 from cobot_uk.constraints.base import Constraint, check_constraint, check_dimensions
 from cobot_uk.controllers.base import Controller
 from cobot_uk.dynamics.model import NominalModel
-from cobot_uk.errors import CobotUKError, ControllerError, SimulationDivergedError, raised_at
+from cobot_uk.errors import (
+    CobotUKError,
+    ControllerError,
+    SimulationDivergedError,
+    one_line,
+    raised_at,
+)
 from cobot_uk.kernel_cache import compile_note
 from cobot_uk.sensors.encoder import Encoders
 from cobot_uk.simulation.compiled import (
@@ -387,10 +393,7 @@ class Simulation:
         """The error of a run whose controller's ``method`` raised ``exc`` at step ``k``; its
         log keeps the ``k`` finished steps."""
         where = raised_at(exc, type(self.controller))
-        text = " ".join(str(exc).split()) or "(no message)"
-        if len(text) > 300:
-            text = text[:297] + "..."
-        message = (f"{self._stopped_at(k)}: its {method} raised {type(exc).__name__}: {text}"
+        message = (f"{self._stopped_at(k)}: its {method} raised {one_line(exc)}"
                    + (f" (at {where})" if where else ""))  # fmt: skip
         return ControllerError(message, result=log.truncated(k, message), where=where,
                                traceback="".join(traceback.format_exception(exc)))  # fmt: skip
@@ -431,8 +434,7 @@ class Simulation:
                 what = " ".join(str(exc).split())
             else:
                 where = raised_at(exc, type(self.task))
-                text = " ".join(str(exc).split()) or "(no message)"
-                what = (f"its evaluate raised {type(exc).__name__}: {text[:300]}"
+                what = (f"its evaluate raised {one_line(exc)}"
                         + (f" (at {where})" if where else ""))  # fmt: skip
                 trace = "".join(traceback.format_exception(exc))
         message = (f"{self.task_owner} failed at t = {k * self.dt:.4f} s (step {k}) under "
