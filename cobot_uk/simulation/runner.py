@@ -252,7 +252,7 @@ class Simulation:
                 progress(1.0)
             return log
         self.last_path = "python"
-        shape = (len(self.joint_names),)
+        n = len(self.joint_names)
         k = 0
         try:
             for k in range(steps):
@@ -309,8 +309,9 @@ class Simulation:
                     if isinstance(exc, CobotUKError):
                         raise
                     raise self._failed(log, k, "compute", exc) from exc
-                if type(tau_cmd) is not np.ndarray or tau_cmd.shape != shape or (
-                        tau_cmd.dtype != _F64):  # fmt: skip
+                # (ndim and shape[0], not shape == (n,): no tuple made a step)
+                if type(tau_cmd) is not np.ndarray or tau_cmd.ndim != 1 or (
+                        tau_cmd.shape[0] != n or tau_cmd.dtype != _F64):  # fmt: skip
                     tau_cmd = self._command(tau_cmd, log, k)
                 beyond = command_fault_compiled(tau_cmd, over_limit)  # -1 non-finite, 1 beyond, 0
                 if beyond < 0:
