@@ -39,6 +39,7 @@ from cobot_uk.scenario.schema import (
     TaskSpec,
 )
 from cobot_uk.simulation.disturbance import Disturbance
+from cobot_uk.simulation.runner import command_problem
 
 SETTINGS = dict(
     deadline=None,
@@ -852,12 +853,15 @@ def test_a_controller_of_ones_own_that_misbehaves_is_a_failed_run_with_its_resul
         ]
     )
     _check(code, err, out)  # fmt: skip
-    assert code in (0, 1), err  # never bad input: the input was good
+    what, _, value = behaviour
+    # a failed run, but where its compute returns a finite torque command of the arm's 1 joint
+    valid = what == "return" and command_problem(value, 1) is None and np.isfinite(value).all()
+    assert code == (0 if valid else 1), err  # never bad input: the input was good
     doc = json.loads((out / "metrics.json").read_text())
     assert list(doc["controllers"]) == ["pid", "drawn_controller:Drawn"]  # both kept
     assert doc["controllers"]["pid"]["completed"] and doc["controllers"]["pid"]["steps"] == 50
     drawn = doc["controllers"]["drawn_controller:Drawn"]
-    if code == 1:
+    if not valid:
         (line,) = [x for x in err.splitlines() if x.startswith("error:")]
         assert "drawn_controller:Drawn" in line
         assert drawn["completed"] is False and drawn["steps"] in (0, 20)
