@@ -291,6 +291,15 @@ CASES = [
             "GB allowed",
         ),
     ),
+    Case(  # the fields the user sets, not the Simulation's own max_log_bytes
+        "duration-beyond-the-log-limit",
+        ["--robot", "panda", "--task", "circle", *FAST, "--duration", "1e6"],
+        (
+            "a run of 1e+06 s at dt = 0.001 s needs a log of",
+            "GB allowed; shorten the run (task.duration_s, --duration) or raise "
+            "simulation.max_log_gb",
+        ),
+    ),
     # issue 19: a key given for a task kind it does not apply to
     Case(
         "plane-on-a-step-task",

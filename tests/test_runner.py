@@ -213,3 +213,13 @@ def test_a_shipped_controller_keeps_the_compiled_path_and_its_reset_is_checked()
     assert sim.path()[0] == "compiled"
     with pytest.raises(ControllerError, match=r"\(step 0\): its reset raised RuntimeError"):
         sim.run(0.05)
+
+
+def test_a_run_beyond_the_log_limit_is_refused_naming_the_scenarios_fields():
+    # the run's own check (its diagnostics' columns included), as run_arm and campaigns call it
+    sim = build_simulation(default_scenario("joint_module", "sine"), "uk-arc")
+    with pytest.raises(InvalidParameterError) as info:
+        sim.check_memory(1e7)
+    message = str(info.value)
+    assert "shorten the run (task.duration_s, --duration) or raise simulation.max_log_gb" in message
+    assert "max_log_bytes" not in message

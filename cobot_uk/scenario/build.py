@@ -40,6 +40,9 @@ from cobot_uk.simulation.runner import Simulation, check_log_bytes, log_bytes
 from cobot_uk.trajectories import MinimumJerkTrajectory, SineTrajectory, StepTrajectory
 from cobot_uk.trajectories.base import Trajectory
 
+# what a scenario's user sets a run's duration and its log's limit with (a refusal names them)
+LOG_FIELDS = ("task.duration_s, --duration", "simulation.max_log_gb")
+
 
 def _per_joint_deg(name: str, value, n: int) -> np.ndarray:
     arr = np.atleast_1d(np.asarray(value, dtype=float))
@@ -304,7 +307,8 @@ def build_simulation(
     if scenario.task.recorded:  # its duration may be the file's span: say so
         origin = (f" (task.duration_s, with {scenario.task.reference} played at task.time_scale "
                   f"{scenario.task.time_scale:g})")  # fmt: skip
-    check_log_bytes(log_bytes(steps, robot.n), duration, sim.dt, sim.max_log_gb * 1e9, origin)
+    check_log_bytes(log_bytes(steps, robot.n), duration, sim.dt, sim.max_log_gb * 1e9, origin,
+                    LOG_FIELDS)  # fmt: skip
     true_base, drive_modules = module_data(scenario, robot)
     true_modules = [
         m.with_deviation(
@@ -439,6 +443,7 @@ def build_simulation(
         max_task_error=sim.max_task_error_mm / 1000.0,  # an end-effector task's position
         max_log_bytes=sim.max_log_gb * 1e9,
         task_owner=owner,
+        log_fields=LOG_FIELDS,
     )
 
 

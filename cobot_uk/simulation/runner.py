@@ -68,7 +68,8 @@ class Simulation:
 
     Ctrl-C stops it with :class:`SimulationInterruptedError` (a ``KeyboardInterrupt``) that
     carries the finished steps the same way. A log that would need more than
-    ``max_log_bytes`` is refused before it is allocated.
+    ``max_log_bytes`` is refused before it is allocated, the refusal naming what sets the
+    duration and the limit (``log_fields``: the scenario's fields, where it was built from one).
 
     A run takes the compiled fast path (:mod:`cobot_uk.simulation.compiled`) where every part
     has a compiled form (a joint trajectory task, a registered controller, the shipped sensors,
@@ -102,6 +103,7 @@ class Simulation:
         max_log_bytes: float = MAX_LOG_BYTES,
         compiled: bool | None = None,
         task_owner: str | None = None,
+        log_fields: tuple[str, str] = ("duration", "max_log_bytes"),
     ):
         self.robot_name = robot_name
         self.joint_names = tuple(joint_names)
@@ -127,6 +129,7 @@ class Simulation:
         self.max_task_error = (None if max_task_error is None
                                else v.positive("max_task_error", max_task_error))  # fmt: skip
         self.max_log_bytes = v.positive("max_log_bytes", max_log_bytes)
+        self.log_fields = log_fields  # (what sets the duration, the limit), as the user names them
         # the fast path where every part has a compiled form (cobot_uk.simulation.compiled);
         # None: unless the environment sets COBOT_UK_COMPILED=0 (every run on the Python path)
         if compiled is None:
@@ -167,7 +170,8 @@ class Simulation:
 
     def check_memory(self, duration: float) -> None:
         """Refuse a run of ``duration`` [s] whose log would need more than ``max_log_bytes``."""
-        check_log_bytes(self.log_bytes(duration), duration, self.dt, self.max_log_bytes)
+        check_log_bytes(self.log_bytes(duration), duration, self.dt, self.max_log_bytes,
+                        fields=self.log_fields)  # fmt: skip
 
     def run(self, duration: float, progress: Callable[[float], None] | None = None) -> RunResult:
         """``duration`` [s] from the start, a fresh run (plant, sensors, actuator and controller
@@ -463,16 +467,18 @@ def log_bytes(steps: int, n: int, extra_columns: int = 0) -> int:
 
 
 def check_log_bytes(need: int, duration: float, dt: float, max_log_bytes: float,
-                    origin: str = "") -> None:  # fmt: skip
+                    origin: str = "",
+                    fields: tuple[str, str] = ("duration", "max_log_bytes")) -> None:  # fmt: skip
     """Refuse a log of ``need`` bytes (a run of ``duration`` [s] at ``dt``; ``origin`` where
     that duration comes from, said after it) beyond ``max_log_bytes``, before anything is
-    allocated."""
+    allocated; ``fields``: what the user sets the duration and the limit with, as the refusal
+    names them (a scenario's: ``task.duration_s, --duration``, ``simulation.max_log_gb``)."""
     if need > max_log_bytes:
+        duration_field, limit_field = fields
         raise v.InvalidParameterError(
             f"a run of {duration:g} s{origin} at dt = {dt:g} s needs a log of "
-            f"{need / 1e9:.2f} GB, "
-            f"more than the {max_log_bytes / 1e9:.2f} GB allowed; shorten the duration (or "
-            "raise the limit with max_log_bytes)"
+            f"{need / 1e9:.2f} GB, more than the {max_log_bytes / 1e9:.2f} GB allowed; shorten "
+            f"the run ({duration_field}) or raise {limit_field}"
         )
 
 
