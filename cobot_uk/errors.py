@@ -87,6 +87,12 @@ class ControllerError(CobotUKError, RuntimeError):
         self.traceback = traceback
 
 
+class PackageBugError(ControllerError):
+    """cobot_uk's own code failed during a run (a built-in controller's, the runner's): not a
+    failed run of the user's input, which is never recorded as one, but a bug to report; the
+    campaign stops, its finished runs kept."""
+
+
 class ViewerUnavailableError(CobotUKError, RuntimeError):
     """The live meshcat viewer could not be started or reached in time, or stopped answering.
 
@@ -126,6 +132,34 @@ def one_line(exc: BaseException, limit: int = ONE_LINE_CHARS) -> str:
     if len(text) > limit:
         text = text[: limit - 3] + "..."
     return f"{type(exc).__name__}: {text}"
+
+
+_PACKAGE_DIR = os.path.dirname(os.path.realpath(__file__))
+
+
+def _source(owner: type | None) -> str | None:
+    if owner is None:
+        return None
+    with contextlib.suppress(TypeError, OSError):
+        return os.path.realpath(inspect.getfile(owner))
+    return None
+
+
+def is_users(owner: type | None) -> bool:
+    """Whether ``owner`` (a controller's or a constraint's class) is a user's: defined in a
+    file outside the cobot_uk package."""
+    source = _source(owner)
+    return source is not None and not source.startswith(_PACKAGE_DIR + os.sep)
+
+
+def raised_in_users_code(exc: BaseException, owner: type | None) -> bool:
+    """Whether ``exc`` was raised in, or passed through, the file that defines ``owner`` where
+    that is a user's (:func:`is_users`): the user's code failed, not the package's."""
+    if not is_users(owner):
+        return False
+    source = _source(owner)
+    frames = traceback.extract_tb(exc.__traceback__)
+    return any(os.path.realpath(f.filename) == source for f in frames)
 
 
 def raised_at(exc: BaseException, owner: type | None = None) -> str:

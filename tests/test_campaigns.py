@@ -964,6 +964,81 @@ def test_the_command_exits_0_past_a_controller_that_raises_or_exits(tmp_path, mo
         raises: 2, exits: 2, "pid": 0}  # fmt: skip
 
 
+SYSTEM_FAULTS = '''"""A user's controller that meets the system failing (written by the test)."""
+import errno
+import os
+
+from cobot_uk.controllers.pid import PIDController as PID
+
+
+class Faults(PID):
+    name = "faults"
+    error = None
+
+    def compute(self, state, t, task):
+        if t > 0.05:
+            raise {error}
+        return super().compute(state, t, task)
+'''
+
+
+@pytest.mark.parametrize(
+    ("error", "said"),
+    [("MemoryError('Unable to allocate 8 GiB')", "out of memory (MemoryError: Unable to allocate"),
+     ("OSError(errno.EMFILE, os.strerror(errno.EMFILE))", "Too many open files")],
+    ids=["MemoryError", "OSError-EMFILE"],
+)  # fmt: skip
+def test_the_system_failing_under_a_users_controller_stops_the_campaign_recording_no_failed_run(
+    error, said, tmp_path, monkeypatch, capsys, request
+):
+    from cobot_uk.cli.campaign import main
+
+    module = f"userlab_{request.node.callspec.id.replace('-', '_')}"
+    (tmp_path / f"{module}.py").write_text(SYSTEM_FAULTS.format(error=error))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    out = tmp_path / "c"
+    code = main(["--robot", "joint_module", "--controller", f"pid,{module}:Faults", "--samples",
+                 "2", "--duration", "0.2", "--backend", "serial", "--no-plots", "--out",
+                 str(out)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 1, err
+    (line,) = [x for x in err.splitlines() if x.startswith("error:")]
+    assert said in line and "finished runs are kept" in line and "to resume" in line, line
+    records = RunStore(out).records()
+    assert records and all(r["controller"] == "pid" and r["completed"] for r in records)
+
+
+def test_a_built_in_controller_raising_is_a_package_bug_not_a_failed_run(
+    tmp_path, monkeypatch, capsys
+):
+    from cobot_uk.cli.campaign import main
+    from cobot_uk.controllers.pid import PIDController
+
+    compute = PIDController.compute
+
+    def broken(self, state, t, task):  # a bug in the package's own controller
+        if t > 0.05:
+            raise ZeroDivisionError("a bug of the package")
+        return compute(self, state, t, task)
+
+    monkeypatch.setattr(PIDController, "compute", broken)
+    monkeypatch.setenv("COBOT_UK_COMPILED", "0")  # (its Python compute is the one run)
+    out = tmp_path / "c"
+    code = main(["--robot", "joint_module", "--controller", "pid", "--samples", "2",
+                 "--duration", "0.2", "--backend", "serial", "--no-plots", "--out",
+                 str(out)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 1, err
+    (line,) = [x for x in err.splitlines() if x.startswith("error:")]
+    assert (
+        "controller 'pid': cobot_uk's own code failed (ZeroDivisionError: a bug of the package"
+        in line
+    )
+    assert "please report it" in line and "finished runs are kept" in line, line
+    assert "Traceback" not in err
+    assert not [r for r in RunStore(out).records() if not r["completed"]]  # none recorded failed
+
+
 @pytest.mark.slow
 def test_a_campaign_killed_with_sigkill_leaves_no_worker_running(tmp_path):
     psutil = pytest.importorskip("psutil")

@@ -154,23 +154,33 @@ def _plan_folder(out: Path, asked, grown):
 
 @contextlib.contextmanager
 def _runs_kept(out: Path):
-    """A write that fails while the campaign runs (a full disk) is the campaign failing (exit
-    1), with one line that says where its finished runs are and how to go on; the lock is
-    released all the same (it is taken outside this block)."""
+    """A write that fails while the campaign runs (a full disk), memory running out and a bug
+    of the package's own code (:class:`~cobot_uk.errors.PackageBugError`) are the campaign
+    failing (exit 1), with one line that says where its finished runs are and how to go on;
+    the lock is released all the same (it is taken outside this block)."""
+    from cobot_uk.errors import PackageBugError
+
     try:
         yield
-    except OSError as exc:
+    except (OSError, MemoryError, PackageBugError) as exc:
         from cobot_uk.campaigns.store import STORE_FILE, RunStore
         from cobot_uk.cli.common import RunFailedError
+        from cobot_uk.errors import one_line
 
         try:
             kept = f"the {len(RunStore(out).records())} finished runs are kept"
         except OSError:
             kept = "the finished runs are kept"
+        kept = f"{kept} in {out / STORE_FILE}"
+        resume = "run the same command to resume (nothing finished is redone)"
+        if isinstance(exc, PackageBugError):
+            raise RunFailedError(f"{exc}; {kept}") from exc
+        if isinstance(exc, MemoryError):
+            raise RunFailedError(f"out of memory ({one_line(exc)}); {kept}: free memory (or "
+                                 f"use fewer --workers) and {resume}") from exc  # fmt: skip
         what = f" writing {exc.filename}" if exc.filename else ""
         raise RunFailedError(
-            f"--out {out}: {exc.strerror or exc}{what}; {kept} in {out / STORE_FILE}: make room "
-            "and run the same command to resume (nothing finished is redone)"
+            f"--out {out}: {exc.strerror or exc}{what}; {kept}: make room and {resume}"
         ) from exc
 
 

@@ -8,11 +8,15 @@ the campaign, whichever engine ran it: the exception reaches the caller with its
 message and attributes (not as a ``BrokenProcessPool`` or a ``RayTaskError``), with a note
 naming the job (scenario and controller), and the jobs still running or queued are stopped.
 A diverged run is not an error: its :class:`JobResult` keeps the partial log and the message.
-Nor is a run whose own code failed (a user's controller or module that raises anything but
-Ctrl-C, a ``SystemExit`` included, while it is built or run): it is a failed run, on every
+Nor is a run whose own code failed (a user's controller or constraint that raises anything
+but Ctrl-C, a ``SystemExit`` included, while it is built or run): it is a failed run, on every
 engine, its :class:`JobResult` holding the steps that finished (none where the exception
 carries no log), ``raised`` the exception's type and ``error`` one line naming the
-controller, the exception and where it was raised.
+controller, the exception and where it was raised. What is not the run's own doing stops the
+campaign instead, so that no run is recorded as failed for it (a resume redoes it): the
+system failing (a ``MemoryError``, an ``OSError``: a full disk, too many open files), raised
+as itself, and the package's own code failing (a built-in controller's exception), raised as
+a :class:`~cobot_uk.errors.PackageBugError` that names it.
 """
 
 from __future__ import annotations
@@ -33,10 +37,13 @@ from cobot_uk.errors import (
     CobotUKError,
     ControllerError,
     InvalidParameterError,
+    PackageBugError,
     SimulationDivergedError,
     WorkerError,
+    is_users,
     one_line,
     raised_at,
+    raised_in_users_code,
 )
 from cobot_uk.interrupts import worker_pool
 from cobot_uk.scenario import Scenario, build_simulation
@@ -91,6 +98,7 @@ def run_job(job: Job) -> JobResult:
     except BaseException as exc:
         if not is_run_failure(exc):
             raise
+        _check_whose(job, sim, exc)
         result, error, raised = _failed_result(job, sim, exc), failure_message(job, exc), (
             _raised_type(exc))  # fmt: skip
     ref_end = None
@@ -116,6 +124,41 @@ def is_run_failure(exc: BaseException) -> bool:
     if isinstance(exc, KeyboardInterrupt):
         return False
     return not isinstance(exc, CobotUKError) or getattr(exc, "result", None) is not None
+
+
+def _check_whose(job: Job, sim, exc: BaseException) -> None:
+    """Raise what stops the campaign where ``exc`` (a run failure by :func:`is_run_failure`)
+    is not the user's code failing: the system's fault (``MemoryError``, ``OSError``) as
+    itself, the package's own code's as a :class:`PackageBugError`."""
+    cause = exc.__cause__ if isinstance(exc, ControllerError) else None
+    raised = cause if cause is not None else exc
+    if isinstance(raised, (MemoryError, OSError)):
+        raise raised
+    if sim is not None:
+        owners = [type(sim.controller), type(sim.task)]
+    else:  # failed while built: the controller named by the job, where it is a user's
+        owners = [_users_class(job.controller)]
+    if isinstance(exc, ControllerError) and (cause is None or isinstance(cause, CobotUKError)):
+        users = any(is_users(o) for o in owners)  # a wrong command, or its terms refused
+    else:
+        users = any(raised_in_users_code(raised, o) for o in owners)
+    if not users:
+        where = raised_at(raised)
+        raise PackageBugError(
+            f"controller {job.name!r}: cobot_uk's own code failed ({one_line(raised)}"
+            f"{' at ' + where if where else ''}): a bug in the package, not a failed run; please "
+            "report it with the command that gave it"
+        ) from raised
+
+
+def _users_class(spec: str) -> type | None:
+    if ":" not in spec:  # a registered controller: the package's
+        return None
+    with contextlib.suppress(Exception):
+        from cobot_uk.imports import load_object
+
+        return load_object(spec, "--controller")
+    return None
 
 
 def _raised_type(exc: BaseException) -> str:
