@@ -20,7 +20,7 @@ from cobot_uk.campaigns.report import summary, write_report
 from cobot_uk.campaigns.run import plan, run_robustness
 from cobot_uk.campaigns.spec import DEFAULTS, campaign_from_mapping
 from cobot_uk.campaigns.store import RunStore
-from cobot_uk.errors import CobotUKError, ScenarioError
+from cobot_uk.errors import CobotUKError, InvalidParameterError, ScenarioError
 from cobot_uk.robots import ROBOTS
 from cobot_uk.scenario.build import build_simulation, resolve_robot
 from cobot_uk.scenario.defaults import default_scenario
@@ -1147,3 +1147,19 @@ def test_gains_json_cannot_hold_are_refused_naming_the_gain_before_any_run(
         run_robustness(spec, tmp_path / "c", engine="serial")
     assert str(err.value).startswith(f"controller 'userlab_odd:{name}': {expected}")
     assert not (tmp_path / "c").exists()  # refused before the folder, not after the runs
+
+
+def test_the_memory_check_after_planning_does_not_count_the_plan_twice(monkeypatch):
+    from cobot_uk.campaigns import size
+    from cobot_uk.campaigns.size import RunCost, check, estimate
+
+    costs = [RunCost(1000, 10**6, 10**4, 0.1)] * 200_000
+    made = estimate(costs, 100_000, 2, workers=4, planned=True)
+    assert made.resident_bytes == size.parent_bytes(200_000) > 0
+    # MemAvailable, read with the plan held: less than the plan and the workers, but enough
+    # for the workers' share
+    monkeypatch.setattr(size, "available_memory",
+                        lambda: made.memory_bytes - made.resident_bytes / 2)  # fmt: skip
+    check(made, None)  # not refused
+    with pytest.raises(InvalidParameterError, match="of memory"):
+        check(estimate(costs, 100_000, 2, workers=4), None)  # before planning: all of it counts

@@ -208,7 +208,7 @@ def campaign_size(planned: list[PlannedRun], plants: int, folder: Path, *, worke
     controllers = len({p.controller for p in planned})
     return estimate([p.cost for p in planned if p.cost is not None], plants, controllers,
                     new=new, workers=1 if engine == "serial" else workers,
-                    local_workers=not (engine == "ray" and address))  # fmt: skip
+                    local_workers=not (engine == "ray" and address), planned=True)  # fmt: skip
 
 
 @dataclass

@@ -72,6 +72,8 @@ class CampaignSize:
     memory_bytes: float  # the parent and every worker at once
     disk_bytes: float  # what the new runs add and the tables take
     seconds: float  # the new runs on the workers (the plan included)
+    # of memory_bytes, what is held already: the plan, once it is made (MemAvailable without it)
+    resident_bytes: float = 0.0
 
     def describe(self) -> str:
         return (f"about {_bytes(self.memory_bytes)} of memory, {_bytes(self.disk_bytes)} on "
@@ -84,10 +86,12 @@ def parent_bytes(runs: int) -> float:
 
 
 def estimate(costs: list[RunCost], plants: int, controllers: int, *, new: int | None = None,
-             workers: int = 1, local_workers: bool = True) -> CampaignSize:  # fmt: skip
+             workers: int = 1, local_workers: bool = True,
+             planned: bool = False) -> CampaignSize:  # fmt: skip
     """The size of a campaign whose runs cost ``costs`` (one per run), ``new`` of them still to
     run (default: all); ``local_workers`` False for workers on other machines (a Ray cluster's:
-    their memory is theirs)."""
+    their memory is theirs); ``planned``: its plan is made (held already: :func:`check` does
+    not count it against the memory available again)."""
     runs = len(costs)
     new = runs if new is None else new
     per_run = max(costs, key=lambda c: c.seconds) if costs else RunCost(0, 0, 0, 0.0)
@@ -99,7 +103,8 @@ def estimate(costs: list[RunCost], plants: int, controllers: int, *, new: int | 
     seconds = runs * PLAN_SECONDS_PER_RUN
     if new:
         seconds += WORKER_START_SECONDS + new * per_run.seconds / min(workers, new)
-    return CampaignSize(plants, controllers, runs, new, workers, memory, disk, seconds)
+    resident = parent_bytes(runs) if planned else 0.0
+    return CampaignSize(plants, controllers, runs, new, workers, memory, disk, seconds, resident)
 
 
 def available_memory() -> float | None:
@@ -152,10 +157,12 @@ def check(size: CampaignSize, folder: Path | None) -> None:
     naming the numbers; the time is said with them."""
     problems = []
     have = available_memory()
-    if have is not None and size.memory_bytes > have:
+    need = size.memory_bytes - size.resident_bytes  # (what is held already is not available)
+    if have is not None and need > have:
+        held = f", {_bytes(size.resident_bytes)} of it held already" if size.resident_bytes else ""
         problems.append(f"about {_bytes(size.memory_bytes)} of memory (the plan, and "
-                        f"{min(size.workers, size.new)} worker(s) each with a run's log), more "
-                        f"than the {_bytes(have)} this machine has available")  # fmt: skip
+                        f"{min(size.workers, size.new)} worker(s) each with a run's log{held}), "
+                        f"more than the {_bytes(have)} this machine has available")  # fmt: skip
     free = free_disk(folder) if folder is not None else None
     if free is not None and size.disk_bytes > free:
         problems.append(f"about {_bytes(size.disk_bytes)} on disk, more than the "
