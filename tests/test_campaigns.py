@@ -1163,3 +1163,34 @@ def test_the_memory_check_after_planning_does_not_count_the_plan_twice(monkeypat
     check(made, None)  # not refused
     with pytest.raises(InvalidParameterError, match="of memory"):
         check(estimate(costs, 100_000, 2, workers=4), None)  # before planning: all of it counts
+
+
+def test_the_time_and_disk_estimate_sum_each_new_runs_own_cost():
+    from cobot_uk.campaigns.size import (
+        PLAN_SECONDS_PER_RUN,
+        WORKER_START_SECONDS,
+        RunCost,
+        estimate,
+    )
+
+    fast, slow = RunCost(1000, 10**6, 4000, 0.1), RunCost(1000, 10**6, 1000, 1.0)  # disk: fast's
+    costs = [fast, slow] * 10  # 10 plants x a compiled built-in and a Python-path law
+    size = estimate(costs, 10, 2, workers=2, new_costs=costs)
+    assert size.seconds == pytest.approx(
+        20 * PLAN_SECONDS_PER_RUN + WORKER_START_SECONDS + 10 * (0.1 + 1.0) / 2
+    )  # not 20 runs at the slowest's 1.0 s
+    assert size.disk_bytes >= 10 * (4000 + 1000)  # each run's own record, not the slowest's
+    only_fast = estimate(costs, 10, 2, workers=2, new_costs=[fast] * 10)  # the rest done
+    assert only_fast.new == 10 and only_fast.seconds < size.seconds - 4
+
+
+def test_a_long_plan_is_said_before_any_plant_is_drawn(monkeypatch, capsys):
+    from cobot_uk.campaigns import size
+
+    monkeypatch.setattr(size, "available_memory", lambda: None)
+    assert size.check_plan(1_000_000, 2) == pytest.approx(2e6 * size.PLAN_SECONDS_PER_RUN)
+    err = capsys.readouterr().err
+    assert "planning campaign.samples = 1000000: 1000000 plants x 2 controllers" in err
+    assert "before the first run" in err and err.count("\n") == 1
+    size.check_plan(10, 2)  # a short one: nothing said
+    assert capsys.readouterr().err == ""

@@ -203,11 +203,11 @@ def campaign_size(planned: list[PlannedRun], plants: int, folder: Path, *, worke
     into ``folder``: the runs its store does not hold yet (of those asked, ``only``) on
     ``workers`` workers of ``engine`` (a Ray cluster's at ``address`` are not this machine's)."""
     done = RunStore(folder).done() if Path(folder).is_dir() else set()
-    new = sum(p.key not in done and (only is None or (p.plant.index, p.controller) in only)
-              for p in planned)  # fmt: skip
+    new = [p.cost for p in planned if p.cost is not None and p.key not in done
+           and (only is None or (p.plant.index, p.controller) in only)]  # fmt: skip
     controllers = len({p.controller for p in planned})
     return estimate([p.cost for p in planned if p.cost is not None], plants, controllers,
-                    new=new, workers=1 if engine == "serial" else workers,
+                    new_costs=new, workers=1 if engine == "serial" else workers,
                     local_workers=not (engine == "ray" and address), planned=True)  # fmt: skip
 
 

@@ -18,11 +18,15 @@ machine (2 cores, 2026-12-17), with a margin:
   :data:`BUILD_SECONDS` to build and about :func:`step_seconds` per control step (the closed
   loop's cost in the README's ``bench`` table: 12-15 us for the joint module, 19-46 us for the
   arms on the compiled path, 160-250 us on the Python path); the time is good to a factor of
-  two or so, and the progress lines give the time left from the runs that finished.
+  two or so, and the progress lines give the time left from the runs that finished. The new
+runs' time and disk are summed, each at its own controller's cost (a compiled built-in and a
+Python-path law of one's own differ tenfold).
 
-:func:`check` refuses a campaign whose memory or disk would not fit (this machine's available
-memory, the free space where the folder is), naming the numbers and what would fit; the time
-is said, not judged.
+:func:`check_plan` refuses a plan that would not fit in memory and says how long a long one
+takes, before a single plant is drawn; :func:`check` refuses a campaign whose memory or disk
+would not fit (this machine's available memory, not counting the plan it already holds; the
+free space where the folder is), naming the numbers and what would fit; the time is said, not
+judged.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ from __future__ import annotations
 import math
 import os
 import shutil
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -86,23 +91,31 @@ def parent_bytes(runs: int) -> float:
 
 
 def estimate(costs: list[RunCost], plants: int, controllers: int, *, new: int | None = None,
-             workers: int = 1, local_workers: bool = True,
-             planned: bool = False) -> CampaignSize:  # fmt: skip
+             workers: int = 1, local_workers: bool = True, planned: bool = False,
+             new_costs: list[RunCost] | None = None) -> CampaignSize:  # fmt: skip
     """The size of a campaign whose runs cost ``costs`` (one per run), ``new`` of them still to
     run (default: all); ``local_workers`` False for workers on other machines (a Ray cluster's:
     their memory is theirs); ``planned``: its plan is made (held already: :func:`check` does
-    not count it against the memory available again)."""
+    not count it against the memory available again); ``new_costs``: the new runs' own costs
+    (their time and disk summed, each controller's at its own cost; default: ``new`` runs at
+    the runs' mean cost)."""
     runs = len(costs)
-    new = runs if new is None else new
-    per_run = max(costs, key=lambda c: c.seconds) if costs else RunCost(0, 0, 0, 0.0)
+    if new_costs is not None:
+        new = len(new_costs)
+        work = sum(c.seconds for c in new_costs)
+        new_disk = sum(c.disk_bytes for c in new_costs)
+    else:
+        new = runs if new is None else new
+        work = new * sum(c.seconds for c in costs) / runs if runs else 0.0
+        new_disk = new * sum(c.disk_bytes for c in costs) / runs if runs else 0.0
     largest_log = max((c.log_bytes for c in costs), default=0)
     memory = parent_bytes(runs)
     if local_workers:
         memory += min(workers, new) * (WORKER_BYTES + largest_log)
-    disk = new * per_run.disk_bytes + 2 * runs * DISK_BYTES_PER_RUN  # the tables, and a copy
+    disk = new_disk + 2 * runs * DISK_BYTES_PER_RUN  # the tables, and a copy
     seconds = runs * PLAN_SECONDS_PER_RUN
     if new:
-        seconds += WORKER_START_SECONDS + new * per_run.seconds / min(workers, new)
+        seconds += WORKER_START_SECONDS + work / min(workers, new)
     resident = parent_bytes(runs) if planned else 0.0
     return CampaignSize(plants, controllers, runs, new, workers, memory, disk, seconds, resident)
 
@@ -139,9 +152,15 @@ def _campaign(plants: int, controllers: int) -> str:
             f"{plants * controllers} runs")  # fmt: skip
 
 
-def check_plan(plants: int, controllers: int) -> None:
+PLAN_SAID_SECONDS = 10.0  # a plan longer than this is said before it is made
+
+
+def check_plan(plants: int, controllers: int) -> float:
     """Refuse a campaign whose plan alone would not fit in this machine's memory (before a
-    single plant is drawn), naming the numbers and how many plants would fit."""
+    single plant is drawn), naming the numbers and how many plants would fit; a plan that
+    takes longer than :data:`PLAN_SAID_SECONDS` to make is said (one line on stderr) before
+    it starts. Returns the plan's time [s]."""
+    seconds = plants * controllers * PLAN_SECONDS_PER_RUN
     need, have = parent_bytes(plants * controllers), available_memory()
     if have is not None and need > have:
         fit = max(0, int((have - PARENT_BYTES) // (PARENT_BYTES_PER_RUN * controllers)))
@@ -150,6 +169,11 @@ def check_plan(plants: int, controllers: int) -> None:
             f"collect, more than the {_bytes(have)} this machine has available; at most about "
             f"{fit} plants fit"
         )
+    if seconds > PLAN_SAID_SECONDS:
+        said = (f"planning {_campaign(plants, controllers)} (drawing each plant): about "
+                f"{_duration(seconds)} before the first run")  # fmt: skip
+        print(said, file=sys.stderr, flush=True)
+    return seconds
 
 
 def check(size: CampaignSize, folder: Path | None) -> None:
