@@ -20,7 +20,7 @@ from cobot_uk.campaigns.report import summary, write_report
 from cobot_uk.campaigns.run import plan, run_robustness
 from cobot_uk.campaigns.spec import DEFAULTS, campaign_from_mapping
 from cobot_uk.campaigns.store import RunStore
-from cobot_uk.errors import CobotUKError, ScenarioError
+from cobot_uk.errors import CobotUKError, InvalidParameterError, ScenarioError
 from cobot_uk.robots import ROBOTS
 from cobot_uk.scenario.build import build_simulation, resolve_robot
 from cobot_uk.scenario.defaults import default_scenario
@@ -964,6 +964,81 @@ def test_the_command_exits_0_past_a_controller_that_raises_or_exits(tmp_path, mo
         raises: 2, exits: 2, "pid": 0}  # fmt: skip
 
 
+SYSTEM_FAULTS = '''"""A user's controller that meets the system failing (written by the test)."""
+import errno
+import os
+
+from cobot_uk.controllers.pid import PIDController as PID
+
+
+class Faults(PID):
+    name = "faults"
+    error = None
+
+    def compute(self, state, t, task):
+        if t > 0.05:
+            raise {error}
+        return super().compute(state, t, task)
+'''
+
+
+@pytest.mark.parametrize(
+    ("error", "said"),
+    [("MemoryError('Unable to allocate 8 GiB')", "out of memory (MemoryError: Unable to allocate"),
+     ("OSError(errno.EMFILE, os.strerror(errno.EMFILE))", "Too many open files")],
+    ids=["MemoryError", "OSError-EMFILE"],
+)  # fmt: skip
+def test_the_system_failing_under_a_users_controller_stops_the_campaign_recording_no_failed_run(
+    error, said, tmp_path, monkeypatch, capsys, request
+):
+    from cobot_uk.cli.campaign import main
+
+    module = f"userlab_{request.node.callspec.id.replace('-', '_')}"
+    (tmp_path / f"{module}.py").write_text(SYSTEM_FAULTS.format(error=error))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    out = tmp_path / "c"
+    code = main(["--robot", "joint_module", "--controller", f"pid,{module}:Faults", "--samples",
+                 "2", "--duration", "0.2", "--backend", "serial", "--no-plots", "--out",
+                 str(out)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 1, err
+    (line,) = [x for x in err.splitlines() if x.startswith("error:")]
+    assert said in line and "finished runs are kept" in line and "to resume" in line, line
+    records = RunStore(out).records()
+    assert records and all(r["controller"] == "pid" and r["completed"] for r in records)
+
+
+def test_a_built_in_controller_raising_is_a_package_bug_not_a_failed_run(
+    tmp_path, monkeypatch, capsys
+):
+    from cobot_uk.cli.campaign import main
+    from cobot_uk.controllers.pid import PIDController
+
+    compute = PIDController.compute
+
+    def broken(self, state, t, task):  # a bug in the package's own controller
+        if t > 0.05:
+            raise ZeroDivisionError("a bug of the package")
+        return compute(self, state, t, task)
+
+    monkeypatch.setattr(PIDController, "compute", broken)
+    monkeypatch.setenv("COBOT_UK_COMPILED", "0")  # (its Python compute is the one run)
+    out = tmp_path / "c"
+    code = main(["--robot", "joint_module", "--controller", "pid", "--samples", "2",
+                 "--duration", "0.2", "--backend", "serial", "--no-plots", "--out",
+                 str(out)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 1, err
+    (line,) = [x for x in err.splitlines() if x.startswith("error:")]
+    assert (
+        "controller 'pid': cobot_uk's own code failed (ZeroDivisionError: a bug of the package"
+        in line
+    )
+    assert "please report it" in line and "finished runs are kept" in line, line
+    assert "Traceback" not in err
+    assert not [r for r in RunStore(out).records() if not r["completed"]]  # none recorded failed
+
+
 @pytest.mark.slow
 def test_a_campaign_killed_with_sigkill_leaves_no_worker_running(tmp_path):
     psutil = pytest.importorskip("psutil")
@@ -1072,3 +1147,50 @@ def test_gains_json_cannot_hold_are_refused_naming_the_gain_before_any_run(
         run_robustness(spec, tmp_path / "c", engine="serial")
     assert str(err.value).startswith(f"controller 'userlab_odd:{name}': {expected}")
     assert not (tmp_path / "c").exists()  # refused before the folder, not after the runs
+
+
+def test_the_memory_check_after_planning_does_not_count_the_plan_twice(monkeypatch):
+    from cobot_uk.campaigns import size
+    from cobot_uk.campaigns.size import RunCost, check, estimate
+
+    costs = [RunCost(1000, 10**6, 10**4, 0.1)] * 200_000
+    made = estimate(costs, 100_000, 2, workers=4, planned=True)
+    assert made.resident_bytes == size.parent_bytes(200_000) > 0
+    # MemAvailable, read with the plan held: less than the plan and the workers, but enough
+    # for the workers' share
+    monkeypatch.setattr(size, "available_memory",
+                        lambda: made.memory_bytes - made.resident_bytes / 2)  # fmt: skip
+    check(made, None)  # not refused
+    with pytest.raises(InvalidParameterError, match="of memory"):
+        check(estimate(costs, 100_000, 2, workers=4), None)  # before planning: all of it counts
+
+
+def test_the_time_and_disk_estimate_sum_each_new_runs_own_cost():
+    from cobot_uk.campaigns.size import (
+        PLAN_SECONDS_PER_RUN,
+        WORKER_START_SECONDS,
+        RunCost,
+        estimate,
+    )
+
+    fast, slow = RunCost(1000, 10**6, 4000, 0.1), RunCost(1000, 10**6, 1000, 1.0)  # disk: fast's
+    costs = [fast, slow] * 10  # 10 plants x a compiled built-in and a Python-path law
+    size = estimate(costs, 10, 2, workers=2, new_costs=costs)
+    assert size.seconds == pytest.approx(
+        20 * PLAN_SECONDS_PER_RUN + WORKER_START_SECONDS + 10 * (0.1 + 1.0) / 2
+    )  # not 20 runs at the slowest's 1.0 s
+    assert size.disk_bytes >= 10 * (4000 + 1000)  # each run's own record, not the slowest's
+    only_fast = estimate(costs, 10, 2, workers=2, new_costs=[fast] * 10)  # the rest done
+    assert only_fast.new == 10 and only_fast.seconds < size.seconds - 4
+
+
+def test_a_long_plan_is_said_before_any_plant_is_drawn(monkeypatch, capsys):
+    from cobot_uk.campaigns import size
+
+    monkeypatch.setattr(size, "available_memory", lambda: None)
+    assert size.check_plan(1_000_000, 2) == pytest.approx(2e6 * size.PLAN_SECONDS_PER_RUN)
+    err = capsys.readouterr().err
+    assert "planning campaign.samples = 1000000: 1000000 plants x 2 controllers" in err
+    assert "before the first run" in err and err.count("\n") == 1
+    size.check_plan(10, 2)  # a short one: nothing said
+    assert capsys.readouterr().err == ""

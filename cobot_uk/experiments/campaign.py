@@ -8,21 +8,22 @@ the campaign, whichever engine ran it: the exception reaches the caller with its
 message and attributes (not as a ``BrokenProcessPool`` or a ``RayTaskError``), with a note
 naming the job (scenario and controller), and the jobs still running or queued are stopped.
 A diverged run is not an error: its :class:`JobResult` keeps the partial log and the message.
-Nor is a run whose own code failed (a user's controller or module that raises anything but
-Ctrl-C, a ``SystemExit`` included, while it is built or run): it is a failed run, on every
+Nor is a run whose own code failed (a user's controller or constraint that raises anything
+but Ctrl-C, a ``SystemExit`` included, while it is built or run): it is a failed run, on every
 engine, its :class:`JobResult` holding the steps that finished (none where the exception
 carries no log), ``raised`` the exception's type and ``error`` one line naming the
-controller, the exception and where it was raised.
+controller, the exception and where it was raised. What is not the run's own doing stops the
+campaign instead, so that no run is recorded as failed for it (a resume redoes it): the
+system failing (a ``MemoryError``, an ``OSError``: a full disk, too many open files), raised
+as itself, and the package's own code failing (a built-in controller's exception), raised as
+a :class:`~cobot_uk.errors.PackageBugError` that names it.
 """
 
 from __future__ import annotations
 
 import contextlib
-import multiprocessing
 import os
 import pickle
-import threading
-import time
 import traceback
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -36,11 +37,15 @@ from cobot_uk.errors import (
     CobotUKError,
     ControllerError,
     InvalidParameterError,
+    PackageBugError,
     SimulationDivergedError,
     WorkerError,
+    is_users,
+    one_line,
     raised_at,
+    raised_in_users_code,
 )
-from cobot_uk.interrupts import quiet_worker, sigint_blocked
+from cobot_uk.interrupts import worker_pool
 from cobot_uk.scenario import Scenario, build_simulation
 from cobot_uk.simulation.result import RunResult
 
@@ -93,6 +98,7 @@ def run_job(job: Job) -> JobResult:
     except BaseException as exc:
         if not is_run_failure(exc):
             raise
+        _check_whose(job, sim, exc)
         result, error, raised = _failed_result(job, sim, exc), failure_message(job, exc), (
             _raised_type(exc))  # fmt: skip
     ref_end = None
@@ -120,6 +126,41 @@ def is_run_failure(exc: BaseException) -> bool:
     return not isinstance(exc, CobotUKError) or getattr(exc, "result", None) is not None
 
 
+def _check_whose(job: Job, sim, exc: BaseException) -> None:
+    """Raise what stops the campaign where ``exc`` (a run failure by :func:`is_run_failure`)
+    is not the user's code failing: the system's fault (``MemoryError``, ``OSError``) as
+    itself, the package's own code's as a :class:`PackageBugError`."""
+    cause = exc.__cause__ if isinstance(exc, ControllerError) else None
+    raised = cause if cause is not None else exc
+    if isinstance(raised, (MemoryError, OSError)):
+        raise raised
+    if sim is not None:
+        owners = [type(sim.controller), type(sim.task)]
+    else:  # failed while built: the controller named by the job, where it is a user's
+        owners = [_users_class(job.controller)]
+    if isinstance(exc, ControllerError) and (cause is None or isinstance(cause, CobotUKError)):
+        users = any(is_users(o) for o in owners)  # a wrong command, or its terms refused
+    else:
+        users = any(raised_in_users_code(raised, o) for o in owners)
+    if not users:
+        where = raised_at(raised)
+        raise PackageBugError(
+            f"controller {job.name!r}: cobot_uk's own code failed ({one_line(raised)}"
+            f"{' at ' + where if where else ''}): a bug in the package, not a failed run; please "
+            "report it with the command that gave it"
+        ) from raised
+
+
+def _users_class(spec: str) -> type | None:
+    if ":" not in spec:  # a registered controller: the package's
+        return None
+    with contextlib.suppress(Exception):
+        from cobot_uk.imports import load_object
+
+        return load_object(spec, "--controller")
+    return None
+
+
 def _raised_type(exc: BaseException) -> str:
     """The type of the user's own exception: the one a :class:`ControllerError` wraps (its
     cause), else ``exc``'s (a wrong command, which wraps none, is the ControllerError)."""
@@ -133,10 +174,7 @@ def failure_message(job: Job, exc: BaseException) -> str:
         return str(exc)
     where = raised_at(exc)
     where = f" (at {where})" if where else ""
-    text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-    return (
-        f"controller {job.name!r} failed: {type(exc).__name__}{': ' + text if text else ''}{where}"
-    )
+    return f"controller {job.name!r} failed: {one_line(exc)}{where}"
 
 
 def _failed_result(job: Job, sim, exc: BaseException) -> RunResult:
@@ -153,36 +191,10 @@ def _failed_result(job: Job, sim, exc: BaseException) -> RunResult:
     return empty
 
 
-def watch_parent(period_s: float = 0.5) -> None:
-    """In a worker process: end it (``os._exit``) within ``period_s`` of the process that
-    started it being gone, however that died (``kill -9`` included: no worker goes on running
-    the campaign's queue, and the resource tracker the workers hold ends with them). Started
-    once per process, by its first job; a worker whose parent is already gone ends at once.
-    Only in a process that :mod:`multiprocessing` started (a Ray worker's life is Ray's; a
-    job run in the caller's own process is left alone)."""
-    global _WATCHING
-    if _WATCHING or multiprocessing.parent_process() is None:
-        return
-    _WATCHING = True
-    parent = os.getppid()
-
-    def watch() -> None:
-        while os.getppid() == parent:  # an orphan is given another parent (init, a subreaper)
-            time.sleep(period_s)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="cobot-uk-parent-watch", daemon=True).start()
-
-
-_WATCHING = False
-
-
 def _run_job_in_worker(job: Job) -> JobResult:
     """:func:`run_job` in a worker process: an exception that would not come back as itself
     (one that does not pickle, or does not unpickle) is sent back as a :class:`WorkerError`
-    with its type, message and traceback, so the pool is not broken by it. The worker ends
-    when its parent is gone (:func:`watch_parent`)."""
-    watch_parent()
+    with its type, message and traceback, so the pool is not broken by it."""
     try:
         return run_job(job)
     except Exception as exc:
@@ -251,12 +263,9 @@ def run_campaign(
 
 
 def _run_processes(jobs: list[Job], workers: int, done: Callable[[int, JobResult], None]) -> None:
-    ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx,
-                               initializer=quiet_worker)  # fmt: skip
+    pool = worker_pool(min(workers, len(jobs)))
     try:
-        with sigint_blocked():  # Ctrl-C is the parent's: the workers start without it
-            futures = {pool.submit(_run_job_in_worker, job): i for i, job in enumerate(jobs)}
+        futures = {pool.submit(_run_job_in_worker, job): i for i, job in enumerate(jobs)}
         for fut in as_completed(futures):
             i = futures[fut]
             try:

@@ -15,7 +15,13 @@ from cobot_uk.actuators.joint_module import JointModuleActuator
 from cobot_uk.constraints.base import Constraint, check_constraint, check_dimensions
 from cobot_uk.controllers.base import Controller
 from cobot_uk.dynamics.model import NominalModel
-from cobot_uk.errors import CobotUKError, ControllerError, SimulationDivergedError, raised_at
+from cobot_uk.errors import (
+    CobotUKError,
+    ControllerError,
+    SimulationDivergedError,
+    one_line,
+    raised_at,
+)
 from cobot_uk.kernel_cache import compile_note
 from cobot_uk.sensors.encoder import Encoders
 from cobot_uk.simulation.compiled import (
@@ -62,7 +68,8 @@ class Simulation:
 
     Ctrl-C stops it with :class:`SimulationInterruptedError` (a ``KeyboardInterrupt``) that
     carries the finished steps the same way. A log that would need more than
-    ``max_log_bytes`` is refused before it is allocated.
+    ``max_log_bytes`` is refused before it is allocated, the refusal naming what sets the
+    duration and the limit (``log_fields``: the scenario's fields, where it was built from one).
 
     A run takes the compiled fast path (:mod:`cobot_uk.simulation.compiled`) where every part
     has a compiled form (a joint trajectory task, a registered controller, the shipped sensors,
@@ -96,6 +103,7 @@ class Simulation:
         max_log_bytes: float = MAX_LOG_BYTES,
         compiled: bool | None = None,
         task_owner: str | None = None,
+        log_fields: tuple[str, str] = ("duration", "max_log_bytes"),
     ):
         self.robot_name = robot_name
         self.joint_names = tuple(joint_names)
@@ -121,6 +129,7 @@ class Simulation:
         self.max_task_error = (None if max_task_error is None
                                else v.positive("max_task_error", max_task_error))  # fmt: skip
         self.max_log_bytes = v.positive("max_log_bytes", max_log_bytes)
+        self.log_fields = log_fields  # (what sets the duration, the limit), as the user names them
         # the fast path where every part has a compiled form (cobot_uk.simulation.compiled);
         # None: unless the environment sets COBOT_UK_COMPILED=0 (every run on the Python path)
         if compiled is None:
@@ -161,7 +170,8 @@ class Simulation:
 
     def check_memory(self, duration: float) -> None:
         """Refuse a run of ``duration`` [s] whose log would need more than ``max_log_bytes``."""
-        check_log_bytes(self.log_bytes(duration), duration, self.dt, self.max_log_bytes)
+        check_log_bytes(self.log_bytes(duration), duration, self.dt, self.max_log_bytes,
+                        fields=self.log_fields)  # fmt: skip
 
     def run(self, duration: float, progress: Callable[[float], None] | None = None) -> RunResult:
         """``duration`` [s] from the start, a fresh run (plant, sensors, actuator and controller
@@ -246,7 +256,7 @@ class Simulation:
                 progress(1.0)
             return log
         self.last_path = "python"
-        shape = (len(self.joint_names),)
+        n = len(self.joint_names)
         k = 0
         try:
             for k in range(steps):
@@ -303,8 +313,9 @@ class Simulation:
                     if isinstance(exc, CobotUKError):
                         raise
                     raise self._failed(log, k, "compute", exc) from exc
-                if type(tau_cmd) is not np.ndarray or tau_cmd.shape != shape or (
-                        tau_cmd.dtype != _F64):  # fmt: skip
+                # (ndim and shape[0], not shape == (n,): no tuple made a step)
+                if type(tau_cmd) is not np.ndarray or tau_cmd.ndim != 1 or (
+                        tau_cmd.shape[0] != n or tau_cmd.dtype != _F64):  # fmt: skip
                     tau_cmd = self._command(tau_cmd, log, k)
                 beyond = command_fault_compiled(tau_cmd, over_limit)  # -1 non-finite, 1 beyond, 0
                 if beyond < 0:
@@ -387,10 +398,7 @@ class Simulation:
         """The error of a run whose controller's ``method`` raised ``exc`` at step ``k``; its
         log keeps the ``k`` finished steps."""
         where = raised_at(exc, type(self.controller))
-        text = " ".join(str(exc).split()) or "(no message)"
-        if len(text) > 300:
-            text = text[:297] + "..."
-        message = (f"{self._stopped_at(k)}: its {method} raised {type(exc).__name__}: {text}"
+        message = (f"{self._stopped_at(k)}: its {method} raised {one_line(exc)}"
                    + (f" (at {where})" if where else ""))  # fmt: skip
         return ControllerError(message, result=log.truncated(k, message), where=where,
                                traceback="".join(traceback.format_exception(exc)))  # fmt: skip
@@ -431,8 +439,7 @@ class Simulation:
                 what = " ".join(str(exc).split())
             else:
                 where = raised_at(exc, type(self.task))
-                text = " ".join(str(exc).split()) or "(no message)"
-                what = (f"its evaluate raised {type(exc).__name__}: {text[:300]}"
+                what = (f"its evaluate raised {one_line(exc)}"
                         + (f" (at {where})" if where else ""))  # fmt: skip
                 trace = "".join(traceback.format_exception(exc))
         message = (f"{self.task_owner} failed at t = {k * self.dt:.4f} s (step {k}) under "
@@ -460,16 +467,18 @@ def log_bytes(steps: int, n: int, extra_columns: int = 0) -> int:
 
 
 def check_log_bytes(need: int, duration: float, dt: float, max_log_bytes: float,
-                    origin: str = "") -> None:  # fmt: skip
+                    origin: str = "",
+                    fields: tuple[str, str] = ("duration", "max_log_bytes")) -> None:  # fmt: skip
     """Refuse a log of ``need`` bytes (a run of ``duration`` [s] at ``dt``; ``origin`` where
     that duration comes from, said after it) beyond ``max_log_bytes``, before anything is
-    allocated."""
+    allocated; ``fields``: what the user sets the duration and the limit with, as the refusal
+    names them (a scenario's: ``task.duration_s, --duration``, ``simulation.max_log_gb``)."""
     if need > max_log_bytes:
+        duration_field, limit_field = fields
         raise v.InvalidParameterError(
             f"a run of {duration:g} s{origin} at dt = {dt:g} s needs a log of "
-            f"{need / 1e9:.2f} GB, "
-            f"more than the {max_log_bytes / 1e9:.2f} GB allowed; shorten the duration (or "
-            "raise the limit with max_log_bytes)"
+            f"{need / 1e9:.2f} GB, more than the {max_log_bytes / 1e9:.2f} GB allowed; shorten "
+            f"the run ({duration_field}) or raise {limit_field}"
         )
 
 

@@ -1,0 +1,83 @@
+"""cobot_uk.interrupts: the worker processes of a campaign or a tune end with their parent,
+however and whenever that died."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# The parent starts a worker (submitting a job starts it), prints its pid and dies at once:
+# the worker is still starting, before its initializer and any job.
+KILLED_BEFORE_ANY_JOB = """
+import os
+from cobot_uk.interrupts import worker_pool
+pool = worker_pool(1)
+pool.submit(os.getpid)
+print(*[p.pid for p in pool._processes.values()], flush=True)
+os._exit(0)
+"""
+
+
+def _gone(pid: int, timeout_s: float) -> bool:
+    psutil = pytest.importorskip("psutil")
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        try:
+            if psutil.Process(pid).status() == psutil.STATUS_ZOMBIE:
+                return True
+        except psutil.NoSuchProcess:
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def test_a_worker_whose_parent_died_before_its_first_job_ends():
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen([sys.executable, "-c", KILLED_BEFORE_ANY_JOB], env=env,
+                            stdout=subprocess.PIPE, text=True)  # fmt: skip
+    line = proc.stdout.readline()  # (not to its end: the worker holds the pipe too)
+    proc.wait(timeout=30)
+    pids = [int(p) for p in line.split()]
+    assert len(pids) == 1, line
+    try:
+        assert _gone(pids[0], 15.0), "the orphaned worker is still running 15 s on"
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pids[0], signal.SIGKILL)
+        proc.stdout.close()
+
+
+@pytest.mark.slow
+def test_a_tune_killed_with_sigkill_leaves_no_worker_running(tmp_path):
+    psutil = pytest.importorskip("psutil")
+    target = tmp_path / "step.toml"
+    target.write_text((ROOT / "scenarios" / "paper_step.toml").read_text())
+    cmd = [sys.executable, str(ROOT / "scripts" / "tune_gains.py"), "--tune-on", str(target),
+           "--budget", "200", "--workers", "2"]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
+                            start_new_session=True)  # fmt: skip
+    try:
+        end, workers = time.monotonic() + 30.0, []
+        while time.monotonic() < end and len(workers) < 2:  # both workers started
+            time.sleep(0.2)
+            workers = [c for c in psutil.Process(proc.pid).children() if "python" in c.name()]
+        assert len(workers) >= 2
+        time.sleep(2.0)  # (working: past their initializer)
+        children = psutil.Process(proc.pid).children(recursive=True)
+        proc.kill()
+        proc.wait()
+        _, alive = psutil.wait_procs(children, timeout=5.0)
+        assert not alive, f"left running 5 s after the tune was killed: {alive}"
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)  # (whatever is left of its group)
