@@ -816,7 +816,7 @@ returned = st.one_of(
 
 
 @pytest.mark.filterwarnings("ignore")
-@settings(max_examples=60, **SETTINGS)
+@settings(max_examples=30, **SETTINGS)  # each example is a run of two controllers (~1 s)
 @given(
     behaviour=st.one_of(
         st.tuples(st.just("raise"), st.sampled_from([0.0, 0.02]), errors),

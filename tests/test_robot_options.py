@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from cobot_uk.constraints import Constraint, ConstraintTerms
-from cobot_uk.errors import CobotUKError, InvalidParameterError, ScenarioError
+from cobot_uk.errors import CobotUKError, ControllerError, InvalidParameterError, ScenarioError
 from cobot_uk.scenario import build_simulation, scenario_from_mapping
 
 
@@ -64,10 +64,12 @@ def test_the_every_step_check_catches_a_task_that_goes_wrong_later():
         build_simulation(sc, "uk-arc", task=_Shrinks(1)).run(0.02)
     with pytest.raises(ScenarioError, match="check_task_every_step must be true or false"):
         _sc({"name": "joint_module"}, check_task_every_step="yes")
-    # without it only the first step is checked and the bad shape reaches the controller
-    with pytest.raises(ValueError) as info:
+    # without it only the first step is checked and the bad shape reaches the controller,
+    # whose compute fails on it (a failed run: the controller's error, the ValueError its cause)
+    with pytest.raises(ControllerError, match="its compute raised ValueError") as info:
         build_simulation(_sc({"name": "joint_module"}), "uk-arc", task=_Shrinks(1)).run(0.02)
     assert "expected A of shape" not in str(info.value)
+    assert isinstance(info.value.__cause__, ValueError) and info.value.result.steps == 1
 
 
 def test_frames_of_a_one_joint_robot_have_a_6_by_1_jacobian():
