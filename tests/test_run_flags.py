@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -12,6 +13,7 @@ import numpy as np
 import pytest
 
 from cobot_uk.cli.run_arm import main
+from cobot_uk.errors import ScenarioError
 from tests.conftest import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -612,3 +614,32 @@ def test_a_bracketed_joint_column_is_an_unknown_column_not_a_traceback(tmp_path,
     code, lines, _ = _run(["--task", "file", "--reference", str(path), "--out",
                            str(tmp_path / "o")], tmp_path, capsys)  # fmt: skip
     assert code == 2 and "column 'q[panda_joint1]': unknown column" in lines[0], lines
+
+
+@pytest.mark.parametrize(
+    ("encoding", "declared", "error"),
+    [("latin-1", "ISO-8859-1", None), ("utf-16", None, None), ("utf-8", None, None),
+     ("latin-1", None, "byte 0xe9 on line 2 is not UTF-8"),
+     ("utf-8", "no-such-codec", "names the encoding 'no-such-codec'")],
+    ids=["latin1-declared", "utf16-bom", "utf8", "latin1-undeclared", "unknown-codec"],
+)  # fmt: skip
+def test_a_urdf_is_decoded_as_xml_says_or_refused_naming_the_file(encoding, declared, error,
+                                                                   tmp_path):  # fmt: skip
+    """A URDF's bytes are read as XML reads them (its byte order mark, else its declared
+    encoding, else UTF-8): a Latin-1 file that says so runs; one that does not is bad input
+    naming the file and the line, never a UnicodeDecodeError."""
+    from cobot_uk.robots.custom import urdf_robot
+    from tests.conftest import three_link_urdf
+
+    text = three_link_urdf().replace("<robot ", "<!-- caf\xe9 -->\n<robot ", 1)
+    text = text.split("?>", 1)[-1].lstrip() if text.startswith("<?xml") else text
+    head = f'<?xml version="1.0" encoding="{declared}"?>\n' if declared else ""
+    path = tmp_path / "arm.urdf"
+    path.write_bytes((head + ("" if head else "\n") + text).encode(encoding))
+    if error is None:
+        robot = urdf_robot(path)
+        assert len(robot.joint_names) == 3
+    else:
+        with pytest.raises(ScenarioError, match=re.escape(error)) as info:
+            urdf_robot(path)
+        assert str(path) in str(info.value)
