@@ -498,7 +498,7 @@ def _arrays(draw, header, rows) -> dict:
         elif fault == "2-D":
             out[name] = col.reshape(-1, 1)
         elif fault == "scalar":
-            out[name] = col[:1].reshape(())
+            out[name] = (col[:1] if len(col) else np.zeros(1)).reshape(())  # a table of no row too
         else:  # the joints as a matrix q, maybe named
             joints = [h for h in out if h.startswith("panda_joint") and not h.endswith("_vel")]
             if joints and all(out[h].dtype.kind == "f" for h in joints):
