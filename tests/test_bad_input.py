@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from cobot_uk.cli.run_arm import main
-from cobot_uk.errors import CobotUKError
+from cobot_uk.errors import CobotUKError, InvalidParameterError
 from cobot_uk.scenario import Scenario, build_simulation, scenario_from_mapping
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -605,6 +605,12 @@ CASES = [
         _file(),
         ("{scenario}", "simulation.plant_substeps"),
         GOOD_FILE + "[simulation]\nplant_substeps = 2.5\n",
+    ),
+    Case(
+        "scenario-substeps-beyond-any-run",
+        _file(),
+        ("{scenario}", "simulation.plant_substeps must be at most 1000"),
+        GOOD_FILE + "[simulation]\nplant_substeps = 1180591620717411303424\n",  # 2**70: hung
     ),
     Case(
         "scenario-max-log-gb-huge",
@@ -1397,3 +1403,13 @@ def test_the_table_has_a_case_for_every_class_of_the_issue():
                    "modules-negative", "modules-file-missing-table", "duration-1e6-circle",
                    "duration-1e308", "plane-on-a-step-task", "nominal-payload-1e308"):  # fmt: skip
         assert needed in ids
+
+
+def test_plant_substeps_are_bounded_where_the_schema_reads_them():
+    """2**70 MuJoCo steps a control period never end (the run hung): refused at once."""
+    from cobot_uk.scenario.schema import MAX_PLANT_SUBSTEPS, SimulationSpec
+
+    assert SimulationSpec(plant_substeps=MAX_PLANT_SUBSTEPS).plant_substeps == 1000
+    for bad in (MAX_PLANT_SUBSTEPS + 1, 2**70):
+        with pytest.raises(InvalidParameterError, match="plant_substeps must be at most 1000"):
+            SimulationSpec(plant_substeps=bad)

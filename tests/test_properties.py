@@ -184,8 +184,8 @@ anything = st.recursive(
 def value_for(section: str, key: str):
     """A value for ``section.key``: often its default or a near one, else anything."""
     if key == "plant_substeps":
-        # a huge integer is a valid number of substeps that would take hours to simulate
-        return st.integers(-2, 4) | floats | strings | st.booleans()
+        # at most 1000 (a huge integer is refused; below that a run takes long: few drawn)
+        return st.integers(-2, 4) | st.integers(1001, 2**80) | floats | strings | st.booleans()
     default = SECTIONS.get(section, {}).get(key)
     options = [anything, scalars]
     if default is not None:

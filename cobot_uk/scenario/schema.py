@@ -410,8 +410,17 @@ class SimulationSpec:
                 f"{self.check_task_every_step!r}"
             )
         v.in_range("simulation.dt", self.dt, 0.0, 0.01, low_open=True)
-        v.positive_int("simulation.plant_substeps", self.plant_substeps)
+        substeps = v.positive_int("simulation.plant_substeps", self.plant_substeps)
+        if substeps > MAX_PLANT_SUBSTEPS:  # each is a MuJoCo step: 2**70 would never end
+            raise InvalidParameterError(
+                f"simulation.plant_substeps must be at most {MAX_PLANT_SUBSTEPS} (a MuJoCo step "
+                f"of dt / {MAX_PLANT_SUBSTEPS}: 1 us at dt = 1 ms; more only multiplies the "
+                f"run's time), got {substeps}"
+            )
         v.positive("simulation.max_speed", self.max_speed)
+
+
+MAX_PLANT_SUBSTEPS = 1000  # MuJoCo steps per control period at most
 
 
 @dataclass(frozen=True)
