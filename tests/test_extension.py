@@ -1048,3 +1048,27 @@ def test_a_users_constraint_whose_first_evaluate_changes_m_is_refused_at_build(
                 r"constraint's rows m and joints n are fixed")  # fmt: skip
     with pytest.raises(InvalidParameterError, match=expected):
         build_simulation(_scenario(JOINT, task=task), "uk-arc")
+
+
+NO_SUPER = """
+from cobot_uk.controllers.pid import PIDController
+
+
+class NoSuper(PIDController):
+    name = "nosuper"
+
+    def __init__(self, context, gains=None):  # forgets super().__init__(context, gains)
+        self.extra = 1
+"""
+
+
+def test_a_users_controller_that_skips_the_base_init_is_bad_input(tmp_path, monkeypatch):
+    """Its run would fail later on a missing attribute ("unexpected AttributeError", exit 1):
+    refused as it is built, naming the controller and what to call."""
+    (tmp_path / "nosuper_ctl.py").write_text(NO_SUPER)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    sc = scenario_from_mapping({"robot": {"name": "joint_module"}, "task": {"kind": "sine"}})
+    with pytest.raises(InvalidParameterError, match=re.escape(
+            "controllers.nosuper_ctl:NoSuper: its __init__ did not call super().__init__(context, "
+            "gains)")):  # fmt: skip
+        build_simulation(sc, "nosuper_ctl:NoSuper")

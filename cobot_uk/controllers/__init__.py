@@ -77,7 +77,13 @@ def make_controller(
             return cls(context, gains)
         # a user's class: its own code failing is bad input, named with its line
         with user_code(f"controller {name!r}", f"{cls.__qualname__}(context, gains)"):
-            return cls(context, gains)
+            ctrl = cls(context, gains)
+        if not isinstance(getattr(ctrl, "gains", None), Gains) or not hasattr(ctrl, "context"):
+            raise InvalidParameterError(
+                f"controllers.{name}: its __init__ did not call super().__init__(context, "
+                "gains) (the controller has no gains, context or joint count); call it first"
+            )
+        return ctrl
     except InvalidParameterError as exc:
         if str(exc).startswith(f"controllers.{name}"):
             raise
