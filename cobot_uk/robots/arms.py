@@ -91,9 +91,10 @@ def arm_robot(
     root = robots_dir()
     path = root / cfg["urdf"]
     try:
-        text = path.read_text()
+        raw = path.read_bytes()
     except OSError as exc:
         raise ModelError(f"cannot read the URDF of {name!r}: {path}") from exc
+    text = urdf_tools.decode_xml(raw, path)  # as a user's URDF is read
     text = text.replace(PACKAGE_PREFIX, f"{root.as_posix()}/")
     if cfg["fixed_joints"]:
         text = urdf_tools.fix_joints(text, cfg["fixed_joints"])

@@ -6,13 +6,16 @@ reaches both models identically.
 
 from __future__ import annotations
 
+import codecs
+import re
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Mapping
+from pathlib import Path
 
 import numpy as np
 
 from cobot_uk import validation as v
-from cobot_uk.errors import ModelError
+from cobot_uk.errors import ModelError, ScenarioError
 
 # MuJoCo keeps only collision geometry (it cannot read the visual .dae meshes; meshcat shows
 # those); every link stays a body so its inertia is exactly the URDF's.
@@ -240,3 +243,46 @@ def joint_limits(urdf: str, names: Iterable[str]) -> tuple[np.ndarray, np.ndarra
             lower.append(float(limit.get("lower", "-inf")))
             upper.append(float(limit.get("upper", "inf")))
     return np.array(lower), np.array(upper)
+
+
+_XML_DECLARATION = re.compile(
+    rb"""^<\?xml[^>]*?\sencoding\s*=\s*["']([A-Za-z0-9._-]+)["'][^>]*\?>"""
+)
+_BOMS = ((codecs.BOM_UTF32_LE, "utf-32"), (codecs.BOM_UTF32_BE, "utf-32"),
+         (codecs.BOM_UTF8, "utf-8-sig"), (codecs.BOM_UTF16_LE, "utf-16"),
+         (codecs.BOM_UTF16_BE, "utf-16"))  # fmt: skip
+
+
+def decode_xml(raw: bytes, path: Path | str) -> str:
+    """The text of the XML file ``path`` (its bytes ``raw``), decoded as XML says: by its byte
+    order mark, else the encoding its ``<?xml ... encoding="..."?>`` declaration names, else
+    UTF-8. The declaration's encoding is taken out of the text (the text is decoded now, and
+    is handed on as such). Anything else is a :class:`ScenarioError` naming the file."""
+    encoding, declared = "utf-8", None
+    for bom, name in _BOMS:
+        if raw.startswith(bom):
+            encoding = name
+            break
+    else:
+        found = _XML_DECLARATION.match(raw.lstrip()[:200])
+        if found:
+            declared = found.group(1).decode("ascii")
+            try:
+                encoding = codecs.lookup(declared).name
+            except LookupError:
+                raise ScenarioError(
+                    f"the URDF {path}: its XML declaration names the encoding {declared!r}, "
+                    "which Python does not know; save it as UTF-8"
+                ) from None
+    try:
+        text = raw.decode(encoding)
+    except UnicodeDecodeError as exc:
+        said = f"the {declared!r} its XML declaration names" if declared else encoding.upper()
+        line = raw[: exc.start].count(b"\n") + 1
+        raise ScenarioError(
+            f"the URDF {path}: byte {raw[exc.start]:#04x} on line {line} is not {said}; "
+            'save it as UTF-8 (or declare its encoding: <?xml version="1.0" '
+            'encoding="ISO-8859-1"?>)'
+        ) from None
+    return re.sub(r"""^(\ufeff?\s*<\?xml[^>]*?)\sencoding\s*=\s*["'][^"']*["']""", r"\1",
+                  text.lstrip("\ufeff"), count=1)  # fmt: skip
