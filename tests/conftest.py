@@ -101,3 +101,15 @@ def run_cli(main, argv, folder, capsys):
     assert "Traceback" not in err
     lines = [ln for ln in err.splitlines() if ln.startswith("error:")]
     return code, lines, err, {p.name for p in folder.iterdir()} - before
+
+
+def kill_and_wait_for_children(proc, timeout_s: float = 5.0) -> tuple[list, list]:
+    """SIGKILL ``proc`` (a campaign, a tune) and give its children ``timeout_s`` to end with
+    it: (its children when it was killed, those still alive after). Needs psutil."""
+    import psutil
+
+    children = psutil.Process(proc.pid).children(recursive=True)
+    proc.kill()
+    proc.wait()
+    _, alive = psutil.wait_procs(children, timeout=timeout_s)
+    return children, alive

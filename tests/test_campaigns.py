@@ -24,7 +24,7 @@ from cobot_uk.errors import CobotUKError, InvalidParameterError, ScenarioError
 from cobot_uk.robots import ROBOTS
 from cobot_uk.scenario.build import build_simulation, resolve_robot
 from cobot_uk.scenario.defaults import default_scenario
-from tests.conftest import sigint_default
+from tests.conftest import kill_and_wait_for_children, sigint_default
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -1041,7 +1041,7 @@ def test_a_built_in_controller_raising_is_a_package_bug_not_a_failed_run(
 
 @pytest.mark.slow
 def test_a_campaign_killed_with_sigkill_leaves_no_worker_running(tmp_path):
-    psutil = pytest.importorskip("psutil")
+    pytest.importorskip("psutil")
     cmd = [sys.executable, str(ROOT / "scripts" / "campaign.py"), "--robot", "joint_module",
            "--controller", "pid,ctc", "--samples", "8", "--duration", "2", "--backend",
            "process", "--workers", "2", "--no-plots", "--out", str(tmp_path / "c")]  # fmt: skip
@@ -1052,11 +1052,8 @@ def test_a_campaign_killed_with_sigkill_leaves_no_worker_running(tmp_path):
         for line in proc.stderr:  # the first finished run: the workers are up and working
             if line.startswith("[1/"):
                 break
-        children = psutil.Process(proc.pid).children(recursive=True)
+        children, alive = kill_and_wait_for_children(proc)
         assert len(children) >= 2  # the workers (and multiprocessing's resource tracker)
-        proc.kill()
-        proc.wait()
-        _, alive = psutil.wait_procs(children, timeout=5.0)
         assert not alive, f"left running 5 s after the campaign was killed: {alive}"
     finally:
         with contextlib.suppress(ProcessLookupError):

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.conftest import kill_and_wait_for_children
+
 ROOT = Path(__file__).resolve().parents[1]
 
 # The parent starts a worker (submitting a job starts it), prints its pid and dies at once:
@@ -73,10 +75,7 @@ def test_a_tune_killed_with_sigkill_leaves_no_worker_running(tmp_path):
             workers = [c for c in psutil.Process(proc.pid).children() if "python" in c.name()]
         assert len(workers) >= 2
         time.sleep(2.0)  # (working: past their initializer)
-        children = psutil.Process(proc.pid).children(recursive=True)
-        proc.kill()
-        proc.wait()
-        _, alive = psutil.wait_procs(children, timeout=5.0)
+        _, alive = kill_and_wait_for_children(proc)
         assert not alive, f"left running 5 s after the tune was killed: {alive}"
     finally:
         with contextlib.suppress(ProcessLookupError):
