@@ -167,6 +167,17 @@ def _reference_files(case_dir: Path) -> None:
     (case_dir / "truncated.npz").write_bytes((case_dir / "good.npz").read_bytes()[:900])
     np.savez(case_dir / "pickle.npz", **{**cols, "panda_joint1": np.array([{}] * 40, object)})
     (case_dir / "zero.npz").write_bytes(b"")
+    import zipfile
+
+    with zipfile.ZipFile(case_dir / "not_npy.npz", "w") as archive:  # members not .npy arrays
+        archive.writestr("time.npy", b"x")
+    with zipfile.ZipFile(case_dir / "text_member.npz", "w") as archive:
+        archive.writestr("readme.txt", "hello")
+    vel = ",".join(f"{j}_acc" for j in panda.joint_names)
+    lines = text.splitlines()
+    (case_dir / "acc_only.csv").write_text(  # accelerations without the velocities
+        "\n".join([lines[0] + "," + vel] + [r + ",0" * 7 for r in lines[1:]]) + "\n"
+    )
     (case_dir / "latin1.csv").write_bytes(text.replace("panda_joint7", "gelenk_\xfc7").encode(
         "latin-1"))  # fmt: skip
     row = ",".join(["1"] * 200_007) + "\n"  # 200 000 columns more than the arm's
@@ -916,6 +927,24 @@ CASES = [
         "reference-npz-zero-length",
         [*REFERENCE, "{dir}/zero.npz"],
         ("{dir}/zero.npz", "the file is empty"),
+        setup=_reference_files,
+    ),
+    Case(
+        "reference-npz-member-not-npy",
+        [*REFERENCE, "{dir}/not_npy.npz"],
+        ("{dir}/not_npy.npz", "member 'time.npy' is not a .npy array"),
+        setup=_reference_files,
+    ),
+    Case(
+        "reference-npz-text-member",
+        [*REFERENCE, "{dir}/text_member.npz"],
+        ("{dir}/text_member.npz", "member 'readme.txt' is not a .npy array"),
+        setup=_reference_files,
+    ),
+    Case(
+        "reference-csv-accelerations-without-velocities",
+        [*REFERENCE, "{dir}/acc_only.csv"],
+        ("{dir}/acc_only.csv", "'panda_joint1_acc'", "give panda_joint1_vel", "panda_joint7_vel"),
         setup=_reference_files,
     ),
     Case(

@@ -375,6 +375,10 @@ def _npz_arrays(path: str) -> dict[str, np.ndarray]:
                             "unpickling it, which a reference file never is); save numbers",
                             name) from None  # fmt: skip
                     raise ReferenceFileError(path, f"cannot read the array: {exc}", name) from exc
+                if not isinstance(arrays[name], np.ndarray):  # np.load gives a non-.npy's bytes
+                    raise ReferenceFileError(
+                        path, f"the zip's member {_member(name)!r} is not a .npy array (an .npz "
+                        "holds only arrays, as np.savez writes them)")  # fmt: skip
     except ReferenceFileError:
         raise
     except (OSError, ValueError, EOFError, MemoryError, RuntimeError, NotImplementedError,
@@ -383,6 +387,11 @@ def _npz_arrays(path: str) -> dict[str, np.ndarray]:
             path, f"cannot read it as .npz, the zip is damaged or cut short ({exc})"
         ) from exc
     return arrays
+
+
+def _member(name: str) -> str:
+    """The zip member that ``np.load`` names ``name`` (it drops the suffix .npy)."""
+    return name if "." in name else name + ".npy"
 
 
 def _floats(path: str, key: str, arr: np.ndarray) -> np.ndarray:

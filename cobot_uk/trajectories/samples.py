@@ -106,6 +106,13 @@ def joint_samples(
     q = _block(table, list(joints), "positions")
     qdot = _block(table, [j + VELOCITY for j in joints], "velocities")
     qddot = _block(table, [j + ACCELERATION for j in joints], "accelerations")
+    if qddot is not None and qdot is None:  # a fit takes qddot only beside qdot
+        raise table.error(
+            "accelerations need the velocities beside them: give "
+            f"{', '.join(j + VELOCITY for j in joints)} too, or leave out the accelerations "
+            "(both are then derived from the positions)",
+            joints[0] + ACCELERATION,
+        )
     check_finite(table, [c for c in allowed if c in table.columns])
     if angle_unit not in ANGLE_UNITS:
         raise ValueError(f"angle_unit must be one of {ANGLE_UNITS}, got {angle_unit!r}")
