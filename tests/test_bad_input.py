@@ -1128,6 +1128,101 @@ def _no_job(job):
     raise AssertionError("a job ran before its input was checked")
 
 
+CAMPAIGN_TOP = ('[campaign]\nrobot = "joint_module"\ncontrollers = ["pid"]\nsamples = 2\n'
+                "duration_s = 0.2\n")  # fmt: skip
+# a campaign file's refusals (fuzz class M): each names the file and the key at fault
+CAMPAIGN_FILE_CASES = [
+    pytest.param(
+        "[distributions]\nfriction_scale = { low = 0.5, high = 1.5 }\n",
+        [],
+        ("needs the table [campaign]",),
+        id="no-campaign-table",
+    ),
+    pytest.param(
+        CAMPAIGN_TOP.replace("joint_module", "r2d2"),
+        [],
+        ("campaign.robot: unknown robot 'r2d2'",),
+        id="unknown-robot",
+    ),
+    pytest.param(
+        CAMPAIGN_TOP + 'task = "dance"\n',
+        [],
+        ("campaign.task: unknown task 'dance'",),
+        id="unknown-task",
+    ),
+    pytest.param(
+        CAMPAIGN_TOP.replace('"pid"', '"nosuch"'),
+        [],
+        ("campaign.controllers: unknown controller 'nosuch'",),
+        id="unknown-controller",
+    ),
+    pytest.param(
+        CAMPAIGN_TOP.replace("0.2", "0.2004"),
+        [],
+        ("campaign.duration_s = 0.2004 s", "whole number"),
+        id="duration-not-multiple",
+    ),
+    pytest.param(
+        CAMPAIGN_TOP.replace("samples = 2", "samples = 1180591620717411303424"),
+        [],
+        ("campaign.samples = 1180591620717411303424", "memory"),
+        id="samples-2**70",
+    ),
+    pytest.param(
+        CAMPAIGN_TOP + "[distributions]\npayload_kg = [0.0, 1000.0]\n",
+        [],
+        ("distributions.payload_kg.high = 1000 kg", "rated payload"),
+        id="payload-beyond-rating",
+    ),
+    pytest.param(
+        CAMPAIGN_TOP + "[distributions]\nfriction_scale = [0.5, 1e308]\n",
+        [],
+        ("distributions.friction_scale.high = 1e+308", "of joint1 to inf"),
+        id="scale-overflows",
+    ),
+]
+
+
+@pytest.mark.parametrize(("text", "flags", "expected"), CAMPAIGN_FILE_CASES)
+def test_a_campaign_file_refusal_names_the_file_and_the_key(
+    text, flags, expected, tmp_path, monkeypatch, capsys, recwarn
+):
+    from cobot_uk.cli.campaign import main as campaign_main
+    from cobot_uk.experiments import campaign as engines
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(engines, "run_job", _no_job)
+    path = tmp_path / "c.toml"
+    path.write_text(text)
+    code = run_with(campaign_main, ["--campaign", str(path), *flags, "--no-plots", "--backend",
+                                    "serial", "--out", str(tmp_path / "out")])  # fmt: skip
+    assert code == 2
+    line = assert_one_error(capsys.readouterr().err, expected)
+    assert line.startswith(f"error: {path}: "), line
+    assert tree(tmp_path) == {"c.toml"}  # no campaign.json, no lock
+    assert not [w for w in recwarn if "overflow" in str(w.message)]  # no RuntimeWarning
+
+
+def test_a_flag_that_overrides_a_campaign_file_is_named_in_place_of_the_file(
+    tmp_path, monkeypatch, capsys
+):
+    from cobot_uk.cli.campaign import main as campaign_main
+    from cobot_uk.experiments import campaign as engines
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(engines, "run_job", _no_job)
+    path = tmp_path / "c.toml"
+    path.write_text(CAMPAIGN_TOP)
+    for flags, expected in (
+        (["--robot", "r2d2"], "error: --robot: campaign.robot: unknown robot"),
+        (["--duration", "0.2004"], "error: --duration: campaign.duration_s"),
+    ):
+        code = run_with(campaign_main, ["--campaign", str(path), *flags, "--no-plots",
+                                        "--out", str(tmp_path / "out")])  # fmt: skip
+        assert code == 2
+        assert assert_one_error(capsys.readouterr().err, ()).startswith(expected)
+
+
 def test_reproduce_refuses_a_file_that_is_not_a_fronts_file_before_its_first_job(
     tmp_path, monkeypatch, capsys
 ):

@@ -39,6 +39,24 @@ def _uniform(rng: np.random.Generator, bounds: tuple[float, float], size: int | 
     return rng.uniform(low, high, size) if high > low else np.full(size or (), low)
 
 
+# a module's value drawn -> the distribution that scales it
+SCALED_BY = {"f_c": "friction_scale", "f_s": "friction_scale", "f_v": "friction_scale",
+             "R": "R_scale", "L": "L_scale", "k_t": "k_t_scale"}  # fmt: skip
+
+
+def _check_finite(modules: dict[str, list], d: dict, joints) -> None:
+    """Refuse a drawn module value that is not finite (a scale's high of 1e308 times the
+    nominal value), naming the distribution that drew it."""
+    for key, values in modules.items():
+        bad = next((j for j, x in enumerate(values) if not np.isfinite(x)), None)
+        if bad is not None:
+            name = SCALED_BY[key]
+            raise InvalidParameterError(
+                f"distributions.{name}.high = {d[name].high:g} scales {key} of {joints[bad]} "
+                f"to {values[bad]:g}, not a finite number; give a scale a module can have"
+            )
+
+
 def sample_plants(spec: CampaignSpec, base: Scenario, robot: RobotDescription,
                   samples: int | None = None) -> list[PlantSample]:  # fmt: skip
     """The first ``samples`` (default ``spec.samples``) plants of the campaign."""
@@ -72,14 +90,16 @@ def sample_plants(spec: CampaignSpec, base: Scenario, robot: RobotDescription,
         # recorded factors are those of the plant against the nominal module
         friction = friction * base.plant.friction_scale
         k_scale = k_scale * base.plant.k_t_scale
-        modules = {
-            "f_c": [m.friction.f_c * s for m, s in zip(truth, friction, strict=True)],
-            "f_s": [m.friction.f_s * s for m, s in zip(truth, friction, strict=True)],
-            "f_v": [m.friction.f_v * s for m, s in zip(truth, friction, strict=True)],
-            "R": [m.motor.R * s for m, s in zip(truth, r_scale, strict=True)],
-            "L": [m.motor.L * s for m, s in zip(truth, l_scale, strict=True)],
-            "k_t": [m.motor.k_t * s for m, s in zip(truth, k_scale, strict=True)],
-        }
+        with np.errstate(over="ignore"):  # an overflow is refused below, naming its range
+            modules = {
+                "f_c": [m.friction.f_c * s for m, s in zip(truth, friction, strict=True)],
+                "f_s": [m.friction.f_s * s for m, s in zip(truth, friction, strict=True)],
+                "f_v": [m.friction.f_v * s for m, s in zip(truth, friction, strict=True)],
+                "R": [m.motor.R * s for m, s in zip(truth, r_scale, strict=True)],
+                "L": [m.motor.L * s for m, s in zip(truth, l_scale, strict=True)],
+                "k_t": [m.motor.k_t * s for m, s in zip(truth, k_scale, strict=True)],
+            }
+        _check_finite(modules, d, joints)
         modules = {**base.plant.modules, **{k: tuple(map(float, v)) for k, v in modules.items()}}
         plant = replace(
             base.plant,

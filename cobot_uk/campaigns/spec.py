@@ -190,7 +190,13 @@ def campaign_from_mapping(data: dict[str, Any], where: str = "") -> CampaignSpec
 def load_campaign(path: str | Path) -> CampaignSpec:
     """Read a campaign TOML file (``[campaign]`` and ``[distributions]``)."""
     path = Path(path)
-    spec = campaign_from_mapping(v.read_toml(path, "campaign"), where=str(path))
+    data = v.read_toml(path, "campaign")
+    if "campaign" not in data:  # a file of [distributions] only ran the default campaign
+        raise ScenarioError(
+            f"{path}: a campaign file needs the table [campaign] (robot, task, controllers, "
+            "samples, ...; defaults are not guessed for a file)"
+        )
+    spec = campaign_from_mapping(data, where=str(path))
     if spec.scenario is not None and not Path(spec.scenario).is_absolute():
         from dataclasses import replace
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import re
 import shutil
 import sys
 import time
@@ -98,6 +99,54 @@ def resolve_spec(a: argparse.Namespace):
     if a.address and a.backend != "ray":
         raise ScenarioError("--address goes with --backend ray")
     return spec
+
+
+# the campaign's keys that a flag sets (the flag overrides the campaign file's key)
+FLAGS = {"robot": "--robot", "task": "--task", "controllers": "--controller",
+         "samples": "--samples", "seed": "--seed", "duration_s": "--duration",
+         "error_bound": "--error-bound"}  # fmt: skip
+_KEY = re.compile(r"\b(campaign|distributions)\.([A-Za-z_]+)")
+
+
+def flags_given(a: argparse.Namespace) -> set[str]:
+    """The campaign's keys set by a flag of this call (see :data:`FLAGS`)."""
+    dest = {"duration_s": "duration", "error_bound": "error_bound"}
+    return {key for key in FLAGS if getattr(a, dest.get(key, key)) is not None}
+
+
+@contextlib.contextmanager
+def named_origin(campaign: Path | None, flags: set[str]):
+    """A refusal raised in this block (bad input: exit 2) that concerns a key of the
+    campaign (``campaign.samples``, ``distributions.payload_kg``, an unknown robot, task or
+    controller) says where that key was given: the flag that set it, else the campaign
+    file (``campaign``, None where the campaign is the flags' and the defaults')."""
+    from cobot_uk.errors import InvalidParameterError, UnknownNameError
+
+    try:
+        yield
+    except (ScenarioError, InvalidParameterError, UnknownNameError) as exc:
+        text = str(exc)
+        if campaign is not None and text.startswith(f"{campaign}:"):
+            raise  # it names the file already
+        kind = getattr(exc, "kind", None)
+        named = {"robot": "robot", "task": "task", "controller": "controllers"}.get(kind)
+        found = _KEY.search(text)
+        key = named or (found and f"{found[1]}.{found[2]}")
+        if not key:
+            raise
+        if named:  # the message names the value, not the key
+            text = f"campaign.{key}: {text}"
+            key = f"campaign.{key}"
+        table, field = key.split(".")
+        if table == "campaign" and field in flags:
+            where = FLAGS[field]
+        elif campaign is not None:
+            where = str(campaign)
+        elif named:
+            where = "campaign"  # the defaults' robot, task or controllers (never unknown)
+        else:
+            raise
+        raise ScenarioError(f"{where}: {text}") from exc
 
 
 def prepare_folder(out: Path, spec, overwrite: bool):
@@ -194,12 +243,13 @@ def main(argv: list[str] | None = None) -> int:
     from cobot_uk.campaigns.store import RunStore
 
     spec = resolve_spec(a)
-    spec, plants, planned = plan(spec)  # every name, distribution and plant checked first
-    unit = "mm" if planned and planned[0].plant.scenario.task.task_space else "deg"
-    check_target(a.out, overwrite=True)  # before the lock makes the folder's parents
-    size = campaign_size(planned, len(plants), a.out, workers=a.workers, engine=a.backend,
-                         address=a.address)  # fmt: skip
-    check_size(size, a.out)  # the memory and the disk it needs fit, before anything is written
+    with named_origin(a.campaign, flags_given(a)):  # a refusal names the file or flag
+        spec, plants, planned = plan(spec)  # every name, distribution and plant checked first
+        unit = "mm" if planned and planned[0].plant.scenario.task.task_space else "deg"
+        check_target(a.out, overwrite=True)  # before the lock makes the folder's parents
+        size = campaign_size(planned, len(plants), a.out, workers=a.workers, engine=a.backend,
+                             address=a.address)  # fmt: skip
+        check_size(size, a.out)  # the memory and disk it needs fit, before anything is written
     with FolderLock(a.out), _runs_kept(a.out):
         mode, grown_spec, notes = prepare_folder(a.out, spec, a.overwrite)
         # the runs this call asks for, by plant and controller: only those are run
