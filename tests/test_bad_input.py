@@ -1242,6 +1242,142 @@ def test_reproduce_refuses_a_file_that_is_not_a_fronts_file_before_its_first_job
     assert tree(tmp_path) == {"in", "in/README.md", "in/list.json", "in/dir"}
 
 
+def _shipped_fronts() -> dict:
+    import json
+
+    from cobot_uk.paper.fronts import FRONTS_FILE
+
+    return json.loads(FRONTS_FILE.read_text())
+
+
+def _edit(change):
+    """The shipped fronts file's JSON with ``change(doc)`` applied (it edits in place, or
+    returns the new document)."""
+
+    def make():
+        doc = _shipped_fronts()
+        out = change(doc)
+        return doc if out is None else out
+
+    return make
+
+
+_PID = ("fronts", "paper_step", "pid")
+# a fronts file that is not one (fuzz class Q): refused naming the file and the key
+FRONTS_CASES = [
+    pytest.param(_edit(lambda d: []), ("the file: must be a JSON object",), id="a-list"),
+    pytest.param(_edit(lambda d: {}), ("fronts: missing",), id="empty-object"),
+    pytest.param(_edit(lambda d: d.pop("tuned") and None), ("tuned: missing",), id="no-tuned"),
+    pytest.param(
+        _edit(lambda d: d.update(fronts=[])),
+        ("fronts: must be a table, got a list",),
+        id="fronts-a-list",
+    ),
+    pytest.param(
+        _edit(lambda d: d.update(fronts={})),
+        ("fronts.paper_step.uk-arc: missing", "fronts command"),
+        id="fronts-empty",
+    ),
+    pytest.param(
+        _edit(lambda d: d["fronts"]["paper_sine"].pop("pid") and None),
+        ("fronts.paper_sine.pid: missing",),
+        id="no-pid-on-sine",
+    ),
+    pytest.param(
+        _edit(lambda d: d["tuned"]["paper_sine"].pop("smc") and None),
+        ("tuned.paper_sine.smc: missing",),
+        id="no-tuned-smc",
+    ),
+    pytest.param(
+        _edit(
+            lambda d: d["fronts"]["paper_step"]["pid"]["evaluations"][3].update(values=[1.0, 2.0])
+        ),
+        ("fronts.paper_step.pid.evaluations[3].values", "must be 3 numbers", "[1.0, 2.0]"),
+        id="values-of-two",
+    ),
+    pytest.param(
+        _edit(
+            lambda d: d["fronts"]["paper_step"]["pid"]["evaluations"][0].update(
+                values=[float("nan")] * 3
+            )
+        ),
+        (
+            "fronts.paper_step.pid.evaluations[0].values",
+            "[NaN, NaN, NaN] of a completed run",
+            "finite",
+        ),
+        id="nan-values",
+    ),
+    pytest.param(
+        _edit(lambda d: d["tuned"]["paper_step"]["pid"].update(values=None)),
+        ("tuned.paper_step.pid.values", "got null"),
+        id="values-null",
+    ),
+    pytest.param(
+        _edit(lambda d: d["fronts"]["paper_step"]["pid"].update(evaluations={})),
+        ("fronts.paper_step.pid.evaluations: must be a list",),
+        id="evaluations-table",
+    ),
+    pytest.param(
+        _edit(lambda d: d["fronts"]["paper_step"]["pid"]["evaluations"][1]["gains"].update(kp="x")),
+        ("fronts.paper_step.pid.evaluations[1].gains.kp", "finite number"),
+        id="gain-a-string",
+    ),
+    pytest.param(
+        _edit(
+            lambda d: d["fronts"]["paper_step"]["pid"].update(
+                evaluations=[
+                    {**e, "completed": False}
+                    for e in d["fronts"]["paper_step"]["pid"]["evaluations"]
+                ]
+            )
+        ),
+        ("fronts.paper_step.pid.evaluations: no completed run",),
+        id="no-completed-run",
+    ),
+    pytest.param(
+        lambda: "[" * 200_000 + "]" * 200_000, ("its JSON nests too deep",), id="200k-deep"
+    ),
+]
+
+
+@pytest.mark.parametrize(("make", "expected"), FRONTS_CASES)
+def test_reproduce_refuses_a_bad_fronts_file_naming_the_key_before_its_first_job(
+    make, expected, tmp_path, monkeypatch, capsys
+):
+    import json
+
+    from cobot_uk.cli.reproduce_paper import main as reproduce_main
+    from cobot_uk.experiments import campaign as engines
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(engines, "run_job", _no_job)
+    doc = make()
+    path = tmp_path / "fronts.json"
+    path.write_text(doc if isinstance(doc, str) else json.dumps(doc))
+    code = run_with(reproduce_main, ["--fronts", str(path), "--out", str(tmp_path / "out"),
+                                     "--engine", "serial"])  # fmt: skip
+    assert code == 2
+    line = assert_one_error(capsys.readouterr().err, expected)
+    assert line.startswith(f"error: --fronts {path}: "), line
+    assert tree(tmp_path) == {"fronts.json"}  # no --out, no INCOMPLETE
+
+
+def test_the_shipped_fronts_file_covers_the_claims_and_a_diverged_run_may_be_nan(tmp_path):
+    import json
+
+    from cobot_uk.paper.fronts import FRONTS_FILE, FrontSet
+    from cobot_uk.paper.reproduce import PAPER_SCENARIOS
+
+    FrontSet.load(FRONTS_FILE).check_covers(PAPER_SCENARIOS, FRONTS_FILE)
+    doc = _shipped_fronts()
+    doc["fronts"]["paper_step"]["pid"]["evaluations"][0].update(values=[float("nan")] * 3,
+                                                                completed=False)  # fmt: skip
+    path = tmp_path / "f.json"
+    path.write_text(json.dumps(doc))  # NaN, as FrontSet.save writes a diverged run
+    FrontSet.load(path).check_covers(PAPER_SCENARIOS, path)
+
+
 def run_with(entry, argv: list[str]) -> int:
     """``entry(argv)``'s exit status; argparse's errors (SystemExit) included."""
     try:

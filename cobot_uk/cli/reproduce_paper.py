@@ -37,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     from cobot_uk.analysis.metrics import json_default, tracking_metrics
     from cobot_uk.paper.fronts import FRONTS_FILE, FrontSet
-    from cobot_uk.paper.reproduce import reproduce, write_outputs
+    from cobot_uk.paper.reproduce import PAPER_SCENARIOS, reproduce, write_outputs
     from cobot_uk.paper.verdict import DEPENDS, NO, TIE, YES
 
     fronts = a.fronts or FRONTS_FILE
@@ -46,6 +46,7 @@ def main(argv: list[str] | None = None) -> int:
                             "cobot-uk fronts, or scripts/fronts.py in a clone)")  # fmt: skip
     try:  # read now: a file that is not a fronts file is refused before the first job
         front_set = FrontSet.load(Path(fronts))
+        front_set.check_covers(PAPER_SCENARIOS, fronts)  # all the claims are judged on
     except OSError as exc:
         raise ScenarioError(f"--fronts {fronts}: cannot be read ({exc.strerror or exc})") from None
     except CobotUKError as exc:

@@ -8,6 +8,7 @@ of the single-score tuned gains, so the claims can be judged on it without re-ru
 from __future__ import annotations
 
 import json
+import math
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -26,6 +27,97 @@ from cobot_uk.tuning.fronts import Evaluation, Front
 
 FRONTS_FILE = fronts_file()  # docs/fronts/fronts.json of the clone, else the installed copy
 TV_LEVELS = (5.0, 10.0, 20.0, 50.0, 100.0, 300.0)  # A/s, the table's matched-chattering levels
+
+
+# the controllers whose fronts and tuned points the claims are judged on, in every paper
+# scenario (cobot_uk.paper.claims: on_fronts compares the UK law or its variant with these)
+JUDGED_CONTROLLERS = ("uk-arc", "uk-arc-bl", "pid", "smc", "asmc")
+_EVALUATION_KEYS = ("gains", "values", "completed")
+_FRONT_KEYS = ("controller", "scenario", "meta", "evaluations")
+
+
+def _fault(path, key: str, message: str) -> ScenarioError:
+    return ScenarioError(f"{path}: {key}: {message}")
+
+
+def _table(path, key: str, x, what: str = "a table") -> dict:
+    if not isinstance(x, dict):
+        raise _fault(path, key, f"must be {what}, got {_json_kind(x)}")
+    return x
+
+
+def _json_kind(x) -> str:
+    kinds = {dict: "a table", list: "a list", str: "a string", bool: "a boolean",
+             type(None): "null", int: "a number", float: "a number"}  # fmt: skip
+    text = json.dumps(x) if not isinstance(x, (dict, list, type(None))) else ""
+    return kinds.get(type(x), type(x).__name__) + (f" ({text})" if text else "")
+
+
+def _known(path, key: str, d: dict, allowed: Sequence[str], required: Sequence[str]) -> None:
+    unknown = [k for k in d if k not in allowed]
+    if unknown:
+        raise _fault(path, f"{key}.{unknown[0]}" if key else unknown[0],
+                     f"unknown key; allowed: {', '.join(allowed)}")  # fmt: skip
+    missing = [k for k in required if k not in d]
+    if missing:
+        raise _fault(path, f"{key}.{missing[0]}" if key else missing[0], "missing")
+
+
+def _number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _check_evaluation(path, key: str, e) -> None:
+    """One evaluation: ``gains`` (names to finite numbers), ``values`` (3 numbers: steady,
+    rms [deg], TV [A/s], finite where ``completed``; a diverged run's are NaN), ``completed``."""
+    _table(path, key, e)
+    _known(path, key, e, _EVALUATION_KEYS, _EVALUATION_KEYS)
+    gains = _table(path, f"{key}.gains", e["gains"])
+    for name, g in gains.items():
+        if not _number(g) or not math.isfinite(g):
+            raise _fault(path, f"{key}.gains.{name}", f"must be a finite number, got "
+                         f"{_json_kind(g)}")  # fmt: skip
+    if not isinstance(e["completed"], bool):
+        raise _fault(path, f"{key}.completed", f"must be true or false, got "
+                     f"{_json_kind(e['completed'])}")  # fmt: skip
+    values = e["values"]
+    if not isinstance(values, list) or len(values) != 3 or not all(map(_number, values)):
+        raise _fault(path, f"{key}.values", "must be 3 numbers (steady error, rms error [deg], "
+                     f"current TV [A/s]), got {json.dumps(values)[:80]}")  # fmt: skip
+    if e["completed"] and not all(math.isfinite(x) for x in values):
+        raise _fault(path, f"{key}.values", f"{json.dumps(values)} of a completed run: every "
+                     "value must be finite (a diverged run has completed = false)")  # fmt: skip
+
+
+def check_fronts_doc(doc, path) -> None:
+    """Refuse a fronts file's content (``doc``, its JSON) that is not what
+    :meth:`FrontSet.to_dict` writes, naming the file and the key: ``fronts`` (scenario ->
+    controller -> ``{controller, scenario, meta, evaluations}``), ``tuned`` (scenario ->
+    controller -> evaluation), ``meta``; every evaluation as :func:`_check_evaluation`."""
+    _table(path, "the file", doc, "a JSON object (meta, fronts, tuned)")
+    _known(path, "", doc, ("meta", "fronts", "tuned"), ("fronts", "tuned"))
+    if "meta" in doc:
+        _table(path, "meta", doc["meta"])
+    for part in ("fronts", "tuned"):
+        for s, per in _table(path, part, doc[part]).items():
+            for c, x in _table(path, f"{part}.{s}", per).items():
+                key = f"{part}.{s}.{c}"
+                if part == "tuned":
+                    _check_evaluation(path, key, x)
+                    continue
+                _table(path, key, x)
+                _known(path, key, x, _FRONT_KEYS, ("evaluations",))
+                for k in ("controller", "scenario"):
+                    if k in x and not isinstance(x[k], str):
+                        raise _fault(path, f"{key}.{k}", f"must be a name, got {_json_kind(x[k])}")
+                if "meta" in x:
+                    _table(path, f"{key}.meta", x["meta"])
+                evaluations = x["evaluations"]
+                if not isinstance(evaluations, list):
+                    raise _fault(path, f"{key}.evaluations",
+                                 f"must be a list, got {_json_kind(evaluations)}")  # fmt: skip
+                for k, e in enumerate(evaluations):
+                    _check_evaluation(path, f"{key}.evaluations[{k}]", e)
 
 
 class FrontSet:
@@ -63,6 +155,26 @@ class FrontSet:
             "tuned": {s: {c: e.to_dict() for c, e in per.items()} for s, per in self.tuned.items()},
         }
 
+    def check_covers(self, scenarios: Sequence[str], path,
+                     controllers: Sequence[str] = JUDGED_CONTROLLERS) -> None:  # fmt: skip
+        """Refuse a set that lacks a front (of at least one completed run) or a tuned point
+        of one of ``controllers`` on one of ``scenarios``, naming ``path`` and the key: the
+        claims are judged on those, and would fail only after every job had run."""
+        for s in scenarios:
+            for c in controllers:
+                front = self.fronts.get(s, {}).get(c)
+                if front is None:
+                    raise _fault(path, f"fronts.{s}.{c}", "missing: the claims are judged on "
+                                 f"the fronts of {', '.join(controllers)} in every paper "
+                                 f"scenario ({', '.join(scenarios)}); make them with the "
+                                 "fronts command")  # fmt: skip
+                if not any(e.completed for e in front.evaluations):
+                    raise _fault(path, f"fronts.{s}.{c}.evaluations", "no completed run: "
+                                 "the front is empty; make it with the fronts command")  # fmt: skip
+                if c not in self.tuned.get(s, {}):
+                    raise _fault(path, f"tuned.{s}.{c}", "missing: the claims are judged at "
+                                 "the tuned point of every controller they compare")  # fmt: skip
+
     @classmethod
     def from_dict(cls, d: dict) -> FrontSet:
         fronts = {
@@ -83,13 +195,17 @@ class FrontSet:
     @classmethod
     def load(cls, path: Path = FRONTS_FILE) -> FrontSet:
         try:
-            return cls.from_dict(json.loads(Path(path).read_text()))
+            doc = json.loads(Path(path).read_text())
         except FileNotFoundError as exc:
             raise ScenarioError(
                 f"fronts file not found: {path} (make it: scripts/fronts.py)"
             ) from exc
-        except (KeyError, TypeError, ValueError) as exc:
+        except RecursionError:  # json's parser recurses once a level
+            raise ScenarioError(f"{path}: not a fronts file: its JSON nests too deep") from None
+        except ValueError as exc:  # not JSON, not UTF-8
             raise ScenarioError(f"{path}: not a fronts file: {exc}") from exc
+        check_fronts_doc(doc, path)  # every key named where it is wrong
+        return cls.from_dict(doc)
 
 
 def figure(
