@@ -100,6 +100,71 @@ def test_a_line_cut_by_a_kill_is_reported_and_the_run_is_redone(tmp_path):
     assert len(RunStore(tmp_path).records()) == 4 and again.complete
 
 
+def _lines_whole(path: Path) -> list[dict]:
+    """Every line of ``path`` as JSON: the file ends with a newline and holds no torn line."""
+    data = path.read_bytes()
+    assert not data or data.endswith(b"\n"), data[-80:]
+    return [json.loads(line) for line in data.decode().splitlines()]
+
+
+def test_a_failed_append_and_a_torn_tail_leave_whole_lines_only(tmp_path, monkeypatch):
+    """Fuzz class P: a full disk mid-write kept half a line in runs.jsonl, even after the
+    resume. A write that fails is cut back to the lines before it; a torn last line (a kill)
+    is cut off by repair(), which the next append and a resume call."""
+    import errno
+
+    from cobot_uk.campaigns import store as store_module
+
+    store = RunStore(tmp_path)
+    store.append({"key": "a", "n": 1})
+    real_write = os.write
+
+    def half_then_full(fd, data):  # the disk fills after half the line is written
+        real_write(fd, bytes(data[: len(data) // 2]))
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(store_module.os, "write", half_then_full)
+    with pytest.raises(OSError, match="No space"):
+        store.append({"key": "b", "n": 2, "pad": "x" * 200})
+    monkeypatch.setattr(store_module.os, "write", real_write)
+    assert [r["key"] for r in _lines_whole(store.path)] == ["a"]
+    with store.path.open("ab") as fh:  # a kill mid-write: a torn last line
+        fh.write(b'{"key": "c", "n"')
+    assert RunStore(tmp_path).repair() == 1
+    assert [r["key"] for r in _lines_whole(store.path)] == ["a"]
+    with store.path.open("ab") as fh:
+        fh.write(b'{"key": "c"')
+    store.append({"key": "d"})  # the append cuts the torn tail first
+    assert [r["key"] for r in _lines_whole(store.path)] == ["a", "d"]
+    assert RunStore(tmp_path).repair() == 0  # whole lines: nothing cut
+    (tmp_path / "runs.jsonl").write_bytes(b'{"key": "only a torn line')
+    assert RunStore(tmp_path).repair() == 1 and store.path.read_bytes() == b""
+
+
+IS_ROOT = hasattr(os, "geteuid") and os.geteuid() == 0
+
+
+@pytest.mark.skipif(not IS_ROOT or not sys.platform.startswith("linux"),
+                    reason="a small tmpfs (a disk that fills) needs root on Linux")  # fmt: skip
+def test_appends_on_a_disk_that_fills_keep_whole_lines(tmp_path):
+    mnt = tmp_path / "mnt"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=16k", "tmpfs", str(mnt)],
+                      capture_output=True).returncode:  # fmt: skip
+        pytest.skip("mount -t tmpfs failed (a container without the capability)")
+    try:
+        store = RunStore(mnt)
+        written = 0
+        with pytest.raises(OSError):
+            for k in range(10_000):
+                store.append({"key": f"k{k}", "pad": "x" * 300})
+                written += 1
+        assert [r["key"] for r in _lines_whole(store.path)] == [f"k{k}" for k in range(written)]
+        assert written > 10
+    finally:
+        subprocess.run(["umount", str(mnt)], capture_output=True)
+
+
 def test_failures_are_counted_and_listed_not_dropped(tmp_path):
     spec = _spec(error_bound=1e-3)  # no run tracks a 60 deg sine within a thousandth of a degree
     run = run_robustness(spec, tmp_path, engine="serial")

@@ -252,6 +252,7 @@ def run_robustness(
     check_size(size, Path(folder))
     Path(folder).mkdir(parents=True, exist_ok=True)
     store = RunStore(folder)
+    store.repair()  # a torn last line (a kill, a full disk) is cut off: whole lines only
     done = store.done()
     asked = (lambda p: True) if only is None else (lambda p: (p.plant.index, p.controller) in only)
     todo = [p for p in planned if p.key not in done and asked(p)]
@@ -281,7 +282,8 @@ def run_robustness(
         run_campaign(jobs, engine=engine, workers=workers, progress=finished, address=address)
     records = [r for r in store.records() if r["key"] in {p.key for p in planned}]
     return CampaignRun(spec, plants, planned, records, count[0], time.perf_counter() - t0,
-                       workers, store.skipped_lines, store.repeated_lines)  # fmt: skip
+                       workers, store.skipped_lines + store.repaired_lines,
+                       store.repeated_lines)  # fmt: skip
 
 
 class Throughput(NamedTuple):

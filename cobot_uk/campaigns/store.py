@@ -6,9 +6,11 @@ package's source) and the source of every module of the user's that the run impo
 controller, a constraint factory named by import path: :func:`cobot_uk.imports.sources_digest`),
 so that a resumed campaign redoes nothing that finished and never mixes in a run made by other
 code (the library's or the user's), other gains or another plant.
-A line cut short by a kill is ignored (and said so) when the store is read back, and a run
-appended twice (two campaigns that wrote into one folder at once) is read once: the first of
-its lines.
+Every append is one whole line, synced: a write that fails (a full disk) is cut back to the
+lines before it, and a torn last line (a kill mid-write) is cut off before the next append or
+when a campaign resumes (and said so). A line cut short anywhere else is ignored (and said so)
+when the store is read back, and a run appended twice (two campaigns that wrote into one
+folder at once) is read once: the first of its lines.
 """
 
 from __future__ import annotations
@@ -103,6 +105,7 @@ class RunStore:
         self.path = Path(folder) / STORE_FILE
         self.skipped_lines = 0  # lines cut short by a kill (ignored)
         self.repeated_lines = 0  # lines of a run already read (ignored: each run counts once)
+        self.repaired_lines = 0  # torn last lines cut off the file (:meth:`repair`)
 
     def records(self) -> list[dict]:
         """The finished runs, one per key (the first line of each), in the order written."""
@@ -127,15 +130,57 @@ class RunStore:
     def done(self) -> set[str]:
         return {r["key"] for r in self.records()}
 
+    def repair(self) -> int:
+        """Cut a torn last line (a write that a kill or a full disk cut short) off the file,
+        so that it holds whole lines only; the number of lines cut (0 or 1), also counted in
+        :attr:`repaired_lines`. Truncating needs no free space: it works on a full disk."""
+        if not self.path.exists():
+            return 0
+        fd = os.open(self.path, os.O_RDWR)
+        try:
+            size = os.fstat(fd).st_size
+            whole = _whole_lines_end(fd, size)
+            if whole == size:
+                return 0
+            os.ftruncate(fd, whole)
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        self.repaired_lines += 1
+        return 1
+
     def append(self, record: dict) -> None:
-        line = json.dumps(record, allow_nan=False) + "\n"
+        """Append ``record`` as one whole line, synced to disk: a torn last line is cut off
+        first (:meth:`repair`), and a write that fails (a full disk) is cut back to the lines
+        before it, so the file never keeps half a line."""
+        line = (json.dumps(record, allow_nan=False) + "\n").encode()
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        if self.path.exists() and self.path.stat().st_size:
-            with self.path.open("rb") as fh:  # a line cut by a kill: start on a fresh line
-                fh.seek(-1, os.SEEK_END)
-                if fh.read(1) != b"\n":
-                    line = "\n" + line
-        with self.path.open("a") as fh:
-            fh.write(line)
-            fh.flush()
-            os.fsync(fh.fileno())
+        self.repair()
+        fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+        try:
+            start = os.fstat(fd).st_size
+            try:
+                view = memoryview(line)
+                while view:
+                    view = view[os.write(fd, view) :]
+                os.fsync(fd)
+            except OSError:
+                with contextlib.suppress(OSError):
+                    os.ftruncate(fd, start)  # back to the whole lines before it
+                raise
+        finally:
+            os.close(fd)
+
+
+def _whole_lines_end(fd: int, size: int, chunk: int = 1 << 16) -> int:
+    """The size of the file ``fd`` (``size`` bytes) up to and with its last newline: what of it
+    is whole lines (0 where it holds none)."""
+    end = size
+    while end > 0:
+        start = max(0, end - chunk)
+        block = os.pread(fd, end - start, start)
+        k = block.rfind(b"\n")
+        if k >= 0:
+            return start + k + 1
+        end = start
+    return 0

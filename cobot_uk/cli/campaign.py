@@ -310,8 +310,8 @@ def main(argv: list[str] | None = None) -> int:
             raise
         wall = time.perf_counter() - t0
         if run.cut_lines:
-            print(f"note: {run.cut_lines} line(s) of runs.jsonl cut short by a kill were ignored "
-                  "and their runs redone", file=sys.stderr)  # fmt: skip
+            print(f"note: {run.cut_lines} line(s) of runs.jsonl cut short (by a kill or a full "
+                  "disk) were dropped and their runs redone", file=sys.stderr)  # fmt: skip
         if run.repeated_lines:
             print(f"note: {run.repeated_lines} line(s) of runs.jsonl repeat a run it already "
                   "holds (two campaigns wrote into the folder at once): each run is counted "
