@@ -80,3 +80,62 @@ def test_a_tune_killed_with_sigkill_leaves_no_worker_running(tmp_path):
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)  # (whatever is left of its group)
+
+
+# A worker started inside sigint_blocked() meets a Ctrl-C while it starts (its interpreter
+# loading, before any initializer): it must not raise KeyboardInterrupt ("Process
+# SpawnProcess-1: Traceback ..."), and the parent's own Ctrl-C, held meanwhile, arrives after.
+CTRL_C_WHILE_A_WORKER_STARTS = """
+import multiprocessing, os, signal, sys, time
+from cobot_uk.interrupts import sigint_blocked
+
+if __name__ == "__main__":
+    ctx = multiprocessing.get_context("spawn")
+    try:
+        with sigint_blocked():
+            worker = ctx.Process(target=time.sleep, args=(1.0,))  # Ctrl-C lands in it
+            worker.start()
+            os.kill(os.getpid(), signal.SIGINT)  # held for the parent while it starts workers
+        for _ in range(10**6):
+            pass
+        print("the parent lost its Ctrl-C", flush=True)
+    except KeyboardInterrupt:  # on leaving the block
+        print("the parent's Ctrl-C arrived", flush=True)
+    time.sleep(0.2)
+    os.kill(worker.pid, signal.SIGINT)  # Ctrl-C to the worker as it starts
+    worker.join()
+    print("worker exit", worker.exitcode, flush=True)
+"""
+
+
+def test_a_worker_ignores_ctrl_c_from_its_start_and_the_parent_keeps_its_own():
+    """Fuzz class O: SIGINT to the whole group while spawn workers start printed "Process
+    SpawnProcess-1: Traceback ..." (the workers got KeyboardInterrupt before their
+    initializer made them ignore it: the mask they were started with does not survive a
+    spawn)."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = subprocess.run([sys.executable, "-c", CTRL_C_WHILE_A_WORKER_STARTS], env=env,
+                         capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert "Traceback" not in out.stderr and "KeyboardInterrupt" not in out.stderr, out.stderr
+    assert out.stdout.splitlines() == ["the parent's Ctrl-C arrived", "worker exit 0"], out
+
+
+def test_an_interrupted_campaign_says_interrupted_once(tmp_path, monkeypatch, capsys):
+    """Fuzz class O: the campaign's line (what is kept, how to resume) and then the guard's
+    "interrupted" were both printed; one line, exit 130."""
+    from cobot_uk.campaigns import run as campaign_run
+    from cobot_uk.cli.campaign import main
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(campaign_run, "run_robustness", interrupted)
+    code = main(["--robot", "joint_module", "--controller", "pid", "--samples", "1",
+                 "--duration", "0.2", "--no-plots", "--backend", "serial",
+                 "--out", str(tmp_path / "out")])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 130
+    assert [line for line in err.splitlines() if "interrupted" in line] == [
+        f"interrupted: 0 of 1 runs are kept in {tmp_path / 'out'}/runs.jsonl; run the same "
+        "command to resume"
+    ], err

@@ -27,7 +27,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from cobot_uk.cli.common import description, guarded, positive_int
+from cobot_uk.cli.common import InterruptSaid, description, guarded, positive_int
 from cobot_uk.errors import ScenarioError
 from cobot_uk.outputs import FolderLock, check_target, resolved, write_text_atomic
 
@@ -307,7 +307,7 @@ def main(argv: list[str] | None = None) -> int:
                 write_report(partial, a.out, unit, plots=False)
             print(f"\ninterrupted: {len(records)} of {len(planned)} runs are kept in {a.out}/"
                   "runs.jsonl; run the same command to resume", file=sys.stderr)  # fmt: skip
-            raise
+            raise InterruptSaid from None  # one line
         wall = time.perf_counter() - t0
         if run.cut_lines:
             print(f"note: {run.cut_lines} line(s) of runs.jsonl cut short (by a kill or a full "

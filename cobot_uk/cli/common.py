@@ -77,9 +77,16 @@ def guarded(main: Callable[[list[str] | None], int]) -> Callable[[list[str] | No
     return wrapper
 
 
+class InterruptSaid(KeyboardInterrupt):
+    """Ctrl-C, whose line the command has printed already (what it kept, how to go on): the
+    exit status 130 without a second line "interrupted"."""
+
+
 def _statuses(main: Callable[[list[str] | None], int], argv: list[str] | None) -> int:
     try:
         return main(argv)
+    except InterruptSaid:
+        return EXIT_INTERRUPTED
     except KeyboardInterrupt:
         print("\ninterrupted", file=sys.stderr, flush=True)
         return EXIT_INTERRUPTED

@@ -15,7 +15,13 @@ import time
 from pathlib import Path
 
 from cobot_uk import data
-from cobot_uk.cli.common import EXIT_STATUS_HELP, description, guarded, positive_int
+from cobot_uk.cli.common import (
+    EXIT_STATUS_HELP,
+    InterruptSaid,
+    description,
+    guarded,
+    positive_int,
+)
 from cobot_uk.errors import CobotUKError, ScenarioError
 from cobot_uk.experiments.campaign import ENGINES, default_workers
 from cobot_uk.outputs import OutputFolder
@@ -79,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
                               "holds the metrics of those that finished")  # fmt: skip
             print(f"\ninterrupted: {count[0]} finished jobs kept in {a.out}/jobs.jsonl",
                   file=sys.stderr)  # fmt: skip
-            raise
+            raise InterruptSaid from None  # one line
         finished.close()
         written = write_outputs(rep, tmp)
     n = {v: sum(c.verdict == v for c in rep.claims) for v in (YES, NO, TIE, DEPENDS)}

@@ -16,6 +16,7 @@ from pathlib import Path
 from cobot_uk.cli.common import (
     EXIT_OK,
     EXIT_STATUS_HELP,
+    InterruptSaid,
     deferred_interrupt,
     guarded,
     seed_int,
@@ -456,6 +457,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"\ninterrupted: what finished is in {folder.placed}/"
                   + (f" (marked {INCOMPLETE_FILE})" if marked else " (whole: it had all been "
                      "written)"), file=sys.stderr)  # fmt: skip
+            raise InterruptSaid from None  # one line
         raise
     print_table(doc)
     print(f"\nresults written to {folder.placed}/")
