@@ -54,7 +54,10 @@ def main(argv: list[str]) -> int:
         elif command == "test":
             _call(PY, "-m", "ruff", "check", ".")
             _call(PY, "-m", "ruff", "format", "--check", ".")
-            _call(PY, "-m", "pytest", "-m", "slow or not slow", *rest)
+            # one worker per core (pytest-xdist); the tests of one xdist_group (the Ray
+            # ones: one local cluster at a time) share a worker
+            _call(PY, "-m", "pytest", "-m", "slow or not slow", "-n", "auto", "--dist", "loadgroup",
+                  *rest)  # fmt: skip
     except subprocess.CalledProcessError as exc:
         return exc.returncode or 1
     return 0

@@ -31,6 +31,7 @@ def test_unknown_engine():
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("ray")  # one local Ray cluster at a time under xdist
 def test_ray_engine_matches_serial():
     """Ray started by the engine (when none runs) and left as it was found."""
     ray = pytest.importorskip(

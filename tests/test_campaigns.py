@@ -127,6 +127,7 @@ def test_process_and_serial_give_the_same_numbers(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("ray")  # one local Ray cluster at a time under xdist
 def test_ray_gives_the_same_numbers_as_local_processes(tmp_path):
     pytest.importorskip("ray", reason="Ray is the optional engine")
     spec = _spec(samples=2)

@@ -164,6 +164,7 @@ def test_process_engine_stops_the_other_jobs():
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("ray")  # one local Ray cluster at a time under xdist
 def test_ray_engine_raises_the_workers_own_error():
     pytest.importorskip("ray", reason="Ray is the optional engine")
     start = time.monotonic()
