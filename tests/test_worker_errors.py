@@ -154,12 +154,20 @@ def _workers(wait_s: float = 5.0) -> set[int]:
 
 def test_process_engine_stops_the_other_jobs():
     sc = default_scenario("joint_module", "sine")
-    jobs = [Job(sc, "nosuch", duration_s=0.2)] + [Job(sc, "pid", duration_s=600.0)] * 3
+    failing = Job(sc, "nosuch", duration_s=0.2)
+    jobs = [failing] + [Job(sc, "pid", duration_s=600.0)] * 3
     before = _workers()
+    # the same pool of two with nothing else to do: its start, the failure and the stop, timed
+    # on this machine as it is now (the suite's other workers, other users' load)
+    start = time.monotonic()
+    with pytest.raises(UnknownNameError):
+        run_campaign([failing] * 2, engine="process", workers=2)
+    alone = time.monotonic() - start
     start = time.monotonic()
     with pytest.raises(UnknownNameError):
         run_campaign(jobs, engine="process", workers=2)
-    assert time.monotonic() - start < 20.0  # the runs of about a minute each were not awaited
+    # the runs of about a minute each were not awaited: at most 20 s more than the pool alone
+    assert time.monotonic() - start < alone + 20.0
     assert _workers() - before == set()
 
 
