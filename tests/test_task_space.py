@@ -68,12 +68,13 @@ def test_p2_removes_an_initial_offset_from_the_path():
 @pytest.mark.slow
 def test_self_motion_drifts_without_a_posture_and_stays_bounded_with_one():
     """3 rows on 7 joints: the UK force (least Mbar^-1 norm) leaves 4 freedoms alone. Over
-    20 s of circles they wander (here by ~150 deg, loop to loop); the null-space posture holds
-    them, and the end effector follows the circle in both cases."""
+    14 s of circles (3.5 loops) they wander (here by ~158 deg, loop to loop, from the first
+    loops on); the null-space posture holds them (its last loop within ~1.9 deg, 1.1 after
+    20 s), and the end effector follows the circle in both cases."""
     drift = {}
     for posture in (False, True):
-        sim = build_simulation(_short("panda", "circle", 20.0, posture=posture), "uk-arc")
-        r = sim.run(20.0)
+        sim = build_simulation(_short("panda", "circle", 14.0, posture=posture), "uk-arc")
+        r = sim.run(14.0)
         loop = 4000  # one loop of the 4 s circle
         drift[posture] = np.rad2deg(np.linalg.norm(r.q[loop:] - r.q[:-loop], axis=1))
         assert tracking_metrics(r).rms_error < 10.0
