@@ -164,20 +164,29 @@ def _cli(*args, **kw):
                           capture_output=True, text=True, **kw)  # fmt: skip
 
 
-def test_the_cli_runs_resumes_and_refuses_another_campaign_in_the_folder(tmp_path):
+def test_the_cli_runs_resumes_and_refuses_another_campaign_in_the_folder(tmp_path, capsys):
+    """campaign.py's main in this process, on its default backend (the process pool): the
+    script is that main and its exit status (tests/test_commands.py)."""
+    from cobot_uk.cli.campaign import main
+
+    def cli(*args):
+        code = main(list(args))
+        out, err = capsys.readouterr()
+        return code, out, err
+
     out = tmp_path / "c"
     common = ["--robot", "panda", "--samples", "2", "--duration", "0.3", "--controllers",
               "uk-arc,pid", "--out", str(out), "--no-plots"]  # fmt: skip
-    first = _cli(*common)
-    assert first.returncode == 0, first.stderr
-    assert "plant-runs per minute" in first.stdout
+    code, stdout, stderr = cli(*common)
+    assert code == 0, stderr
+    assert "plant-runs per minute" in stdout
     assert {"runs.jsonl", "runs.csv", "runs.parquet", "summary.md", "campaign.json"} <= {
         p.name for p in out.iterdir()}  # fmt: skip
-    second = _cli(*common)
-    assert second.returncode == 0 and "nothing to run" in second.stdout
-    other = _cli(*[x if x != "panda" else "ur5" for x in common])
-    assert other.returncode == 2
-    assert "another campaign (it differs in robot ('panda' there, 'ur5' asked))" in other.stderr
+    code, stdout, _ = cli(*common)
+    assert code == 0 and "nothing to run" in stdout
+    code, _, stderr = cli(*[x if x != "panda" else "ur5" for x in common])
+    assert code == 2
+    assert "another campaign (it differs in robot ('panda' there, 'ur5' asked))" in stderr
     assert len((out / "runs.jsonl").read_text().splitlines()) == 4
 
 
