@@ -3,8 +3,8 @@
 A terminal's Ctrl-C goes to every process of its group: a pool's workers too. A worker that
 handled it would print a traceback of its own (one waiting for work has no ``try`` around
 the wait) and leave the pool broken under the parent, which stops the workers itself
-(it ends them). So a pool's workers are started with Ctrl-C ignored (:func:`sigint_blocked`
-around the calls that start them: they inherit the disposition) and ignore it from their first line
+(it ends them). So a pool's workers are started with Ctrl-C blocked (:func:`sigint_blocked`
+around the calls that start them: they inherit the mask) and ignore it from their first line
 on (:func:`quiet_worker`, from the pool's ``initializer``). A worker also ends when the process
 that started it is gone, however that died (:func:`watch_parent`, from the same initializer).
 :func:`worker_pool` is the one place such a pool is made.
@@ -83,13 +83,12 @@ def worker_pool(workers: int) -> ProcessPoolExecutor:
 @contextlib.contextmanager
 def sigint_blocked() -> Iterator[None]:
     """Ctrl-C held back (not lost: it arrives on leaving) while worker processes are started,
-    and ignored for them: a ``spawn``ed worker does not keep the mask (multiprocessing's
-    resource tracker, started with the first process, unblocks SIGINT), but an ignored
-    signal stays ignored across ``exec`` and the interpreter keeps it so, so a worker meets no
-    Ctrl-C before its initializer and never prints a traceback of its own ("Process
-    SpawnProcess-1: ... KeyboardInterrupt"). The resource tracker is started before SIGINT is
-    blocked, so that it cannot unblock it here; a Ctrl-C already held when this starts is
-    not ignored (that would discard it)."""
+    so that they inherit a mask without it and never print a traceback of their own.
+    multiprocessing's resource tracker is started first: starting it unblocks SIGINT (its
+    launch blocks it and then unblocks it), which inside this block would start the workers
+    with Ctrl-C unblocked. (The disposition is not set to ignore it here: it is the whole
+    process's, and a Ctrl-C delivered meanwhile to another thread, a BLAS thread, would be
+    lost to the parent.)"""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -98,13 +97,7 @@ def sigint_blocked() -> Iterator[None]:
     with contextlib.suppress(Exception):  # (it starts a process: a failure shows in the pool)
         resource_tracker.ensure_running()
     before = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    handler = signal.getsignal(signal.SIGINT)  # None: set from C, not restorable: kept
-    ignore = handler is not None and signal.SIGINT not in signal.sigpending()
     try:
-        if ignore:
-            signal.signal(signal.SIGINT, signal.SIG_IGN)  # a Ctrl-C from now on stays pending
         yield
     finally:
-        if ignore:
-            signal.signal(signal.SIGINT, handler)
         signal.pthread_sigmask(signal.SIG_SETMASK, before)  # a held Ctrl-C arrives now
