@@ -116,6 +116,14 @@ def control_steps(duration: float, dt: float, name: str = "duration", dt_name: s
     return steps
 
 
+def distinct(name: str, values: Iterable[Any]) -> None:
+    """Refuse a list that holds a value twice, naming ``name`` and the value."""
+    values = list(values)
+    twice = sorted({str(x) for x in values if values.count(x) > 1})
+    if twice:
+        raise InvalidParameterError(f"{name} names {', '.join(twice)} more than once")
+
+
 def check_keys(where: str, data: Mapping[str, Any], allowed: Iterable[str]) -> None:
     """Reject keys of ``data`` that are not in ``allowed``, listing the valid ones."""
     allowed = sorted(allowed)
@@ -171,6 +179,11 @@ def read_toml(path: str | Path, what: str) -> dict[str, Any]:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML: {exc}") from exc
+    except RecursionError:  # tomllib parses nested inline tables and arrays recursively
+        raise ScenarioError(
+            f"{path}: tables or arrays nested too deeply to read (hundreds of levels); a "
+            f"{what} file nests a few"
+        ) from None
     if not data:
         raise ScenarioError(f"{path}: the {what} file is empty")
     return data

@@ -121,6 +121,24 @@ USER_MODULES = {
         "    def compute(self, state, t, task):\n"
         "        return state.G\n"
     ),
+    "bad_gains": (
+        "from dataclasses import dataclass\n"
+        "from cobot_uk.controllers import Controller, Gains\n"
+        "@dataclass(frozen=True)\n"
+        "class G(Gains):\n"
+        "    kp: float = 1.0\n"
+        "    kd: float | tuple[float, ...] = 0.1\n"
+        "    mode: str = 'plain'\n"
+        "@dataclass(frozen=True)\n"
+        "class NanG(Gains):\n"
+        "    kp: float = float('nan')\n"
+        "class PD(Controller):\n"
+        "    name, Gains = 'bad-gains-pd', G\n"
+        "    def compute(self, state, t, task):\n"
+        "        return state.G\n"
+        "class NanDefault(PD):\n"
+        "    Gains = NanG\n"
+    ),
     "bad_constraints": (
         "from cobot_uk.constraints.base import Constraint\n"
         "class EvaluateFails(Constraint):\n"
@@ -179,6 +197,83 @@ def _reference_files(case_dir: Path) -> None:
 
 
 REFERENCE = ["--task", "file", *FAST, "--reference"]
+
+# a user's two-link arm (the fuzz's), and copies of it with one element changed
+ARM_URDF = """<?xml version="1.0"?>
+<robot name="arm">
+  <link name="base"><inertial><mass value="2"/>
+    <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="l1"><inertial><mass value="1"/><origin xyz="0 0 0.15"/>
+    <inertia ixx="0.01" iyy="0.01" izz="0.002" ixy="0" ixz="0" iyz="0"/></inertial>COLLISION</link>
+  <link name="l2"><inertial><mass value="0.5"/><origin xyz="0 0 0.1"/>
+    <inertia ixx="0.005" iyy="0.005" izz="0.001" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+    <origin xyz="0 0 0.05"/><axis xyz="0 0 1"/>
+    <limit lower="-2.9" upper="2.9" effort="40" velocity="2"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0 0 0.3"/><axis xyz="0 1 0"/>
+    <limit lower="-2" upper="2" effort="20" velocity="2.5"/></joint>
+</robot>
+"""
+BAD_URDFS = {  # file stem: (the text replaced, by what)
+    "mass_nan": ('<mass value="0.5"/>', '<mass value="nan"/>'),
+    "mass_inf": ('<mass value="0.5"/>', '<mass value="inf"/>'),
+    "mass_huge": ('<mass value="0.5"/>', '<mass value="1e30"/>'),
+    "mass_negative": ('<mass value="0.5"/>', '<mass value="-1"/>'),
+    "inertia_nan": ('ixx="0.005"', 'ixx="nan"'),
+    "inertia_not_pd": ('ixx="0.005"', 'ixx="-0.005"'),
+    "inertia_triangle": (
+        'ixx="0.005" iyy="0.005" izz="0.001"',
+        'ixx="0.001" iyy="0.001" izz="0.5"',
+    ),
+    "effort_text": ('effort="40"', 'effort="forty"'),
+    "effort_zero": ('effort="40"', 'effort="0"'),
+    "axis_zero": ('<axis xyz="0 0 1"/>', '<axis xyz="0 0 0"/>'),
+    "origin_nan": ('<origin xyz="0 0 0.3"/>', '<origin xyz="0 nan 0.3"/>'),
+    "two_links_l1": ('<link name="l2">', '<link name="l1">'),
+    "spherical": ('name="j2" type="revolute"', 'name="j2" type="spherical"'),
+    "orphan": ("</robot>", '<link name="orphan"/></robot>'),
+    "truncated": ("</robot>", "</rob"),
+    "ascii_stl": (
+        "COLLISION",
+        '<collision><geometry><mesh filename="ascii.stl"/></geometry></collision>',
+    ),
+}
+
+
+def _urdfs(case_dir: Path) -> None:
+    """The arm's URDF, its broken copies, a scenario folder-free mesh (an ASCII STL, which
+    MuJoCo does not read)."""
+    (case_dir / "arm.urdf").write_text(ARM_URDF.replace("COLLISION", ""))
+    for stem, (old, new) in BAD_URDFS.items():
+        text = ARM_URDF.replace(old, new)
+        assert text != ARM_URDF, stem
+        (case_dir / f"{stem}.urdf").write_text(text.replace("COLLISION", ""))
+    (case_dir / "ascii.stl").write_text(
+        "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n"
+        "vertex 0 1 0\nendloop\nendfacet\nendsolid t\n"
+    )
+
+
+URDF_ARM = [*FAST, "--duration", "0.2", "--robot"]
+URDF_REFUSALS = {  # file stem: what its error line names besides the file
+    "mass_nan": ("link 'l2' <inertial> <mass", "finite"),
+    "mass_inf": ("link 'l2' <inertial> <mass", "finite"),
+    "mass_huge": ("link 'l2' <inertial> <mass", "[0, 10000]"),
+    "mass_negative": ("link 'l2' <inertial> <mass", "[0, 10000]"),
+    "inertia_nan": ("link 'l2' <inertial> <inertia ixx", "finite"),
+    "inertia_not_pd": ("link 'l2' <inertial> <inertia>", "not positive semi-definite"),
+    "inertia_triangle": ("link 'l2' <inertial> <inertia>", "triangle inequality", "no rigid body"),
+    "effort_text": ("joint 'j1' <limit effort", "number"),
+    "effort_zero": ("joint 'j1' <limit effort=\"0\">", "> 0"),
+    "axis_zero": ("joint 'j1' <axis", "zero axis"),
+    "origin_nan": ("joint 'j2' <origin xyz", "finite"),
+    "two_links_l1": ("<link name='l1'>", "more than once"),
+    "spherical": ("joint 'j2' type='spherical'", "revolute"),
+    "orphan": ("2 trees", "'orphan'"),
+    "truncated": ("not valid XML",),
+    "ascii_stl": ("MuJoCo could not build the URDF", "ascii.stl"),
+}
 
 
 CUSTOM = ["--robot", "joint_module", "--task", "custom", "--no-plots", "--no-animation",
@@ -955,6 +1050,123 @@ CASES = [
         '[robot]\nname = "panda"\n[task]\nkind = "file"\nreference = "good.csv"\ncutoff_hz = 1e6\n',
         setup=_reference_files,
     ),
+    # ---- fuzz classes D, F1, I, J, L, R (issue 19): a user's gains, absurd values, URDFs ----
+    Case(
+        "user-gains-default-nan",
+        [*JM, "--controller", "bad_gains:NanDefault"],
+        ("controllers.bad_gains:NanDefault", "kp must be finite"),
+        setup=_user_modules,
+    ),
+    *(
+        Case(
+            f"user-gains-set-{label}",
+            [
+                *JM,
+                "--controller",
+                "bad_gains:PD",
+                "--set",
+                f'controllers."bad_gains:PD".kp={value}',
+            ],
+            ('--set controllers."bad_gains:PD".kp', "controllers.bad_gains:PD", *expected),
+            setup=_user_modules,
+        )
+        for label, value, expected in (
+            ("nan", "nan", ("kp must be finite",)),
+            ("inf", "-inf", ("kp must be finite",)),
+            ("string", "'x'", ("kp must be a real number", "'x'")),
+            ("list", "[1, 2]", ("kp must be a number", "one number", "[1, 2]")),
+        )
+    ),
+    Case(
+        "user-gains-list-of-strings-in-a-file",
+        _file("--controller", "bad_gains:PD"),
+        ("{scenario}", "controllers.bad_gains:PD", "kd must be a number or a list of numbers"),
+        GOOD_FILE + '[controllers."bad_gains:PD"]\nkd = ["a", "b"]\n',
+        setup=_user_modules,
+    ),
+    Case(
+        "module-ratio-1e308",
+        [*JM, "--set", "plant.modules.ratio=1e308"],
+        ("plant.modules", "reducer.ratio must be in (0.0, 10000.0]"),
+    ),
+    Case(
+        "module-k_t-1e308-nominal",
+        [*JM, "--set", "nominal.modules.k_t=1e308"],
+        ("nominal.modules", "motor.k_t must be in (0.0, 100.0]"),
+    ),
+    Case(
+        "module-k_t-scaled-beyond-its-range",
+        [*JM, "--set", "plant.modules.k_t=50", "--set", "plant.k_t_scale=10"],
+        ("plant.k_t_scale = 10", "joint 'joint1'", "motor.k_t must be in (0.0, 100.0]"),
+    ),
+    Case(
+        "plant-scale-1e308",
+        [*JM, "--set", "plant.friction_scale=1e308"],
+        ("plant.friction_scale must be in (0.0, 100.0]",),
+    ),
+    Case(
+        "scenario-500-nested-inline-tables",
+        _file(),
+        ("{scenario}", "nested too deeply"),
+        GOOD_FILE + "x = " + "{a = " * 500 + "1" + "}" * 500 + "\n",
+    ),
+    Case(
+        "time-scale-1e308",
+        [*REFERENCE, "{dir}/good.csv", "--time-scale", "1e308"],
+        ("{dir}/good.csv", "--time-scale", "task.time_scale 1e+308", "more than any run can log"),
+        setup=_reference_files,
+    ),
+    *(
+        Case(
+            f"time-scale-{value}",
+            [*REFERENCE, "{dir}/good.csv", "--time-scale", value],
+            (
+                "{dir}/good.csv",
+                "task.time_scale 1e-",
+                "less than one control period",
+                "give a larger time scale (--time-scale, task.time_scale)",
+            ),
+            setup=_reference_files,
+        )
+        for value in ("1e-6", "1e-308")
+    ),
+    *(
+        Case(
+            f"urdf-{stem}",
+            [*URDF_ARM, f"{{dir}}/{stem}.urdf"],
+            (f"{{dir}}/{stem}.urdf", *parts),
+            setup=_urdfs,
+        )
+        for stem, parts in URDF_REFUSALS.items()
+    ),
+    Case(
+        "scenario-registered-name-and-urdf",
+        _file(),
+        ("{scenario}", "robot.name = 'joint_module'", "robot.urdf", "give one of them"),
+        '[robot]\nname = "joint_module"\nurdf = "arm.urdf"\n[task]\nkind = "sine"\n'
+        "duration_s = 0.2\n",
+        setup=_urdfs,
+    ),
+    Case(
+        "controller-empty-entry",
+        [*JM, "--controller", "pid,,ctc"],
+        ("--controller 'pid,,ctc'", "empty controller name"),
+    ),
+    Case("controller-trailing-comma", [*JM, "--controller", "pid,"], ("--controller 'pid,'",)),
+    Case(
+        "scenario-fixed-joints-twice",
+        _file(),
+        ("{scenario}", "robot.fixed_joints names j1 more than once"),
+        '[robot]\nurdf = "arm.urdf"\nfixed_joints = ["j1", "j1"]\n[task]\nkind = "sine"\n'
+        "duration_s = 0.2\n",
+        setup=_urdfs,
+    ),
+    Case(
+        "package-dir-missing",
+        [*URDF_ARM, "{dir}/arm.urdf", "--set", 'robot.package_dirs=["{dir}/nonexistent"]'],
+        ("robot.package_dirs", "{dir}/nonexistent is not a folder"),
+        setup=_urdfs,
+    ),
     # ---- flags contradicting a file -------------------------------------------------------
     Case("scenario-and-robot-flag", _file("--robot", "panda"), ("--robot", "panda")),
     Case("scenario-and-task-flag", _file("--task", "step"), ("--task", "step")),
@@ -1050,6 +1262,8 @@ FLAG_CASES = [
     (["--centre", "0,0,nan"], "--centre"),
     (["--plane", "0,0"], "--plane"),
     (["--modules", "a,,b"], "--modules"),
+    (["--fixed-joints", "j1,j1"], "--fixed-joints names j1 more than once"),
+    (["--fixed-joints", "j1,,j2"], "--fixed-joints 'j1,,j2': an empty joint name"),
     (["--modules", "j1=a=b"], "--modules"),
     (["--robot", "kuka"], "--robot"),
     (["--task", "spiral"], "--task"),
@@ -1076,6 +1290,7 @@ CAMPAIGN_CASES = [
     (["--duration", "1.0005"], ("campaign.duration_s = 1.0005 s", "whole number", "0.001 s")),
     (["--samples", "1000000000"], ("campaign.samples = 1000000000", "TB of memory", "plants fit")),
     (["--samples", "1000000000", "--controller", "pid,ctc"], ("2000000000 runs",)),
+    (["--controller", "pid,,ctc"], ("--controller 'pid,,ctc'", "empty controller name")),
 ]
 
 

@@ -872,3 +872,87 @@ def test_a_controller_of_ones_own_that_misbehaves_is_a_failed_run_with_its_resul
                     and "shape (1,)" in line) or "diverged" in line  # fmt: skip
     else:
         assert drawn["completed"] and doc["status"] == "complete"
+
+
+# ---- a user's gains, module fields and URDF inertials: refused by their own checks ----------
+
+
+@settings(max_examples=200, deadline=None)
+@given(kp=anything, kd=anything)
+def test_a_users_gains_are_finite_numbers_of_their_annotation_or_refused_naming_the_field(kp, kd):
+    """Gains.from_mapping checks a user's gains as the library's are checked: a ``float`` field
+    holds one finite number, a ``Gain`` field a finite number or a list of them."""
+    from dataclasses import dataclass
+
+    from cobot_uk.controllers import Gains
+    from cobot_uk.controllers.base import Gain
+    from cobot_uk.errors import CobotUKError
+
+    @dataclass(frozen=True)
+    class UserGains(Gains):
+        kp: float = 1.0
+        kd: Gain = 0.1
+
+    UserGains.__module__ = "users_own_controller"  # a user's class, not the library's
+    try:
+        gains = UserGains.from_mapping({"kp": kp, "kd": kd}, where="controllers.mine:PD")
+    except CobotUKError as exc:
+        message = str(exc)
+        assert message.startswith("controllers.mine:PD: "), message
+        assert "kp" in message or "kd" in message, message
+        return
+    assert isinstance(gains.kp, (int, float)) and not isinstance(gains.kp, bool)
+    assert math.isfinite(gains.kp)
+    kd = gains.kd if isinstance(gains.kd, tuple) else (gains.kd,)
+    assert all(isinstance(x, (int, float)) and math.isfinite(x) for x in kd), gains.kd
+
+
+@settings(max_examples=200, deadline=None)
+@given(key=st.sampled_from(sorted(MODULE_FIELDS)), value=floats | ints)
+def test_a_module_field_is_refused_naming_it_or_gives_finite_derived_quantities(key, value):
+    """Every [plant.modules] field is bounded by its physical range: a value either is refused
+    naming the field, or the module's reflected inertia and damping, joint torque constant and
+    torque limit are finite (1e308 once overflowed in N^2 J)."""
+    from cobot_uk.actuators.params import apply_module_overrides, load_module
+    from cobot_uk.errors import CobotUKError
+
+    module = load_module("tbm6025_csf17")
+    try:
+        (out,) = apply_module_overrides([module], {key: value}, "plant.modules", ("j1",))
+    except CobotUKError as exc:
+        part, attr = MODULE_FIELDS[key]
+        assert f"{part}.{attr}" in str(exc) and "plant.modules" in str(exc), str(exc)
+        return
+    derived = (out.reflected_inertia, out.reflected_damping, out.joint_torque_constant,
+               out.torque_limit)  # fmt: skip
+    assert all(math.isfinite(x) for x in derived), (key, value, derived)
+
+
+@settings(max_examples=200, deadline=None)
+@given(mass=floats, moments=st.lists(floats, min_size=6, max_size=6))
+def test_a_urdf_inertial_is_a_rigid_bodys_or_refused_naming_the_link(mass, moments):
+    """check_values accepts a link's mass and inertia only where a rigid body has them: a
+    finite mass in [0, 1e4] kg, a finite, positive semi-definite inertia whose principal
+    moments keep the triangle inequality; else its error names the link and the element."""
+    from cobot_uk.errors import ModelError
+    from cobot_uk.robots.urdf import check_values
+
+    ixx, ixy, ixz, iyy, iyz, izz = moments
+    urdf = (
+        '<robot name="r"><link name="base"/><link name="l2"><inertial>'
+        f'<mass value="{mass!r}"/><inertia ixx="{ixx!r}" ixy="{ixy!r}" ixz="{ixz!r}" '
+        f'iyy="{iyy!r}" iyz="{iyz!r}" izz="{izz!r}"/></inertial></link>'
+        '<joint name="j" type="revolute"><parent link="base"/><child link="l2"/>'
+        '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>'
+    )
+    try:
+        check_values(urdf)
+    except ModelError as exc:
+        assert "link 'l2' <inertial>" in str(exc), str(exc)
+        return
+    assert math.isfinite(mass) and 0.0 <= mass <= 1e4
+    matrix = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    assert np.all(np.isfinite(matrix))
+    low, mid, high = np.linalg.eigvalsh(matrix)
+    scale = max(abs(high), abs(low), 1e-300)
+    assert low >= -1e-8 * scale and low + mid >= high - 1e-5 * scale

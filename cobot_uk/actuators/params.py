@@ -19,6 +19,22 @@ MODELS_DIR = models_dir()  # the repository's models/ in a clone, else the insta
 DEFAULT_MODULES_FILE = MODELS_DIR / "joint_modules.toml"
 
 
+# The largest value each module field may take [SI units]: orders of magnitude beyond the
+# shipped catalogue (models/joint_modules.toml: frameless cobot motors and harmonic drives) and
+# beyond industrial servo drives, so that only a typo or a unit slip is refused, and so that
+# the derived quantities (reflected inertia N^2 (J_m + J_hd), joint torque constant eta N k_t)
+# stay finite.
+MAX_RATIO = 1e4  # reducer ratio N: harmonic drives 30-160, multi-stage gear trains a few 1000
+MAX_INERTIA = 1.0  # rotor / wave-generator inertia [kg m^2] (a cobot rotor: 1e-6 to 1e-3)
+MAX_K_T = 100.0  # torque constant [N m/A] (servo motors 0.01 to 10)
+MAX_V_BUS = 1500.0  # DC bus [V] (cobots 24 to 48 V, industrial drives 600 to 800 V)
+MAX_CURRENT = 1000.0  # current limit [A]
+MAX_JOINT_TORQUE = 1e5  # reducer peak torque and joint friction [N m] (a heavy arm: 1e4)
+MAX_MOTOR_DAMPING = 10.0  # rotor viscous damping, motor side [N m s/rad]
+MAX_STRIBECK_SPEED = 100.0  # Stribeck velocity [rad/s] (typically 0.001 to 0.1)
+MAX_POLE_PAIRS = 100
+
+
 @dataclass(frozen=True)
 class MotorParams:
     """Surface-mounted PMSM, dq frame (paper eqs. 1-4 with L_d = L_q = L)."""
@@ -43,11 +59,15 @@ class MotorParams:
                 "has R <= 1000 ohm and L <= 1 H"
             )
         v.positive_int("motor.pole_pairs", self.pole_pairs)
-        v.positive("motor.k_t", self.k_t)
-        v.positive("motor.J_rotor", self.J_rotor)
-        v.nonnegative("motor.B_rotor", self.B_rotor)
-        v.positive("motor.V_bus", self.V_bus)
-        v.positive("motor.i_max", self.i_max)
+        if self.pole_pairs > MAX_POLE_PAIRS:
+            raise InvalidParameterError(
+                f"motor.pole_pairs must be at most {MAX_POLE_PAIRS}, got {self.pole_pairs}"
+            )
+        v.in_range("motor.k_t", self.k_t, 0.0, MAX_K_T, low_open=True)
+        v.in_range("motor.J_rotor", self.J_rotor, 0.0, MAX_INERTIA, low_open=True)
+        v.in_range("motor.B_rotor", self.B_rotor, 0.0, MAX_MOTOR_DAMPING)
+        v.in_range("motor.V_bus", self.V_bus, 0.0, MAX_V_BUS, low_open=True)
+        v.in_range("motor.i_max", self.i_max, 0.0, MAX_CURRENT, low_open=True)
 
     @property
     def psi_f(self) -> float:
@@ -70,10 +90,10 @@ class ReducerParams:
     peak_torque: float  # repeated peak output torque [N m]
 
     def __post_init__(self) -> None:
-        v.positive("reducer.ratio", self.ratio)
+        v.in_range("reducer.ratio", self.ratio, 0.0, MAX_RATIO, low_open=True)
         v.in_range("reducer.efficiency", self.efficiency, 0.0, 1.0, low_open=True)
-        v.nonnegative("reducer.J_input", self.J_input)
-        v.positive("reducer.peak_torque", self.peak_torque)
+        v.in_range("reducer.J_input", self.J_input, 0.0, MAX_INERTIA)
+        v.in_range("reducer.peak_torque", self.peak_torque, 0.0, MAX_JOINT_TORQUE, low_open=True)
 
 
 @dataclass(frozen=True)
@@ -90,10 +110,10 @@ class FrictionParams:
     smoothing: float = 1e-3  # velocity below which sgn(qdot) is replaced by tanh [rad / s]
 
     def __post_init__(self) -> None:
-        v.nonnegative("friction.f_c", self.f_c)
-        v.nonnegative("friction.f_s", self.f_s)
-        v.nonnegative("friction.f_v", self.f_v)
-        v.positive("friction.qdot_s", self.qdot_s)
+        v.in_range("friction.f_c", self.f_c, 0.0, MAX_JOINT_TORQUE)
+        v.in_range("friction.f_s", self.f_s, 0.0, MAX_JOINT_TORQUE)
+        v.in_range("friction.f_v", self.f_v, 0.0, MAX_JOINT_TORQUE)
+        v.in_range("friction.qdot_s", self.qdot_s, 0.0, MAX_STRIBECK_SPEED, low_open=True)
         v.real("friction.l", self.l)
         v.real("friction.k", self.k)
         v.real("friction.b", self.b)

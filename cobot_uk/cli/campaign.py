@@ -26,7 +26,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from cobot_uk.cli.common import description, guarded, positive_int
+from cobot_uk.cli.common import description, guarded, name_list, positive_int
 from cobot_uk.errors import ScenarioError
 from cobot_uk.outputs import FolderLock, check_target, resolved, write_text_atomic
 
@@ -90,7 +90,7 @@ def resolve_spec(a: argparse.Namespace):
         if getattr(a, flag) is not None:
             changes[key] = getattr(a, flag)
     if a.controllers is not None:
-        changes["controllers"] = tuple(c.strip() for c in a.controllers.split(",") if c.strip())
+        changes["controllers"] = name_list("--controller", a.controllers, "controller name")
     try:
         spec = replace(spec, **changes)
     except Exception as exc:  # the spec's own checks, named by their field

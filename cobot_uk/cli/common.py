@@ -27,12 +27,12 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import NoReturn
 
 from cobot_uk import validation
-from cobot_uk.errors import CobotUKError, ControllerError, one_line, raised_at
+from cobot_uk.errors import CobotUKError, ControllerError, ScenarioError, one_line, raised_at
 from cobot_uk.outputs.folder import deferred_interrupt
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_STATUS_HELP",
            "RunFailedError", "deferred_interrupt", "description", "error", "guarded",
-           "interrupts_not_lost", "leave", "positive_int", "seed_int"]  # fmt: skip
+           "interrupts_not_lost", "leave", "name_list", "positive_int", "seed_int"]  # fmt: skip
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -192,6 +192,23 @@ def positive_int(flag: str, *, minimum: int = 1):
         return value
 
     return parse
+
+
+def name_list(flag: str, text: str, what: str = "name") -> tuple[str, ...]:
+    """A flag's comma-separated names (``pid,ctc``), each stripped: an empty entry (``pid,,ctc``,
+    a trailing comma) or a name given twice is a :class:`~cobot_uk.errors.ScenarioError`
+    naming ``flag``."""
+    names = tuple(part.strip() for part in text.split(","))
+    if not all(names):
+        raise ScenarioError(
+            f"{flag} {text!r}: an empty {what} between commas; give {what}s separated by "
+            "single commas (A,B,C)"
+        )
+    try:
+        validation.distinct(flag, names)
+    except CobotUKError as exc:
+        raise ScenarioError(str(exc)) from None
+    return names
 
 
 def description(doc: str) -> str:

@@ -18,6 +18,7 @@ from cobot_uk.cli.common import (
     EXIT_STATUS_HELP,
     deferred_interrupt,
     guarded,
+    name_list,
     seed_int,
 )
 from cobot_uk.cli.progress import ProgressBar
@@ -159,12 +160,10 @@ def _modules(text: str):
 def _fixed_joints(text: str) -> tuple[str, ...]:
     if text.strip() == "none":
         return ()
-    parts = tuple(p.strip() for p in text.split(","))
-    if not all(parts):
-        raise argparse.ArgumentTypeError(
-            f"--fixed-joints takes joint names J1,J2,... or none, got {text!r}"
-        )
-    return parts
+    try:
+        return name_list("--fixed-joints", text, "joint name")
+    except ScenarioError as exc:
+        raise argparse.ArgumentTypeError(f"{exc} (J1,J2,... or none)") from None
 
 
 def build_parser() -> argparse.ArgumentParser:

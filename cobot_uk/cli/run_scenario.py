@@ -15,6 +15,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import NamedTuple
 
+from cobot_uk.cli.common import name_list
 from cobot_uk.controllers import controller_class
 from cobot_uk.errors import ScenarioError, UnknownNameError
 from cobot_uk.scenario import Scenario, scenario_from_mapping
@@ -338,12 +339,9 @@ def controller_names(
         chosen, flag = alias, "--controllers"
     if chosen is None:
         chosen = ",".join(default or scenario.controllers) or DEFAULT_CONTROLLERS
-    names = [c.strip() for c in chosen.split(",") if c.strip()]
-    if not names:
+    if not chosen.strip():
         raise ScenarioError(f"{flag} needs at least one controller name")
-    repeated = sorted({n for n in names if names.count(n) > 1})
-    if repeated:
-        raise ScenarioError(f"{flag} names {', '.join(repeated)} more than once")
+    names = list(name_list(flag, chosen, "controller name"))
     for name in names:
         controller_class(name)
     for o in getattr(args, "set", None) or []:

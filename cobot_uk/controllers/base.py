@@ -7,6 +7,8 @@ joint torque it commands [N m], keeping its own state (integrators, adaptive gai
 
 from __future__ import annotations
 
+import types
+import typing
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
@@ -71,15 +73,87 @@ class Gains:
         data = {k: tuple(x) if isinstance(x, list) else x for k, x in data.items()}
         try:
             if cls.__module__.partition(".")[0] == "cobot_uk":
-                return cls(**data)
-            # a user's gains: a check of its own failing is bad input, named with its line
-            with user_code(where, f"{cls.__qualname__}(**gains)"):
-                return cls(**data)
+                gains = cls(**data)
+            else:  # a user's gains: a check of its own failing is bad input, named with its line
+                with user_code(where, f"{cls.__qualname__}(**gains)"):
+                    gains = cls(**data)
+        except InvalidParameterError as exc:
+            raise ScenarioError(f"{where}: {exc}") from exc
+        try:
+            gains.check_values()
+            return gains
         except InvalidParameterError as exc:
             raise ScenarioError(f"{where}: {exc}") from exc
 
+    def check_values(self) -> None:
+        """Check every field by its annotation, as the library's gains check theirs
+        (:func:`check_gain`): a ``float`` / ``int`` field holds one finite number, a
+        :data:`Gain` (or ``tuple[float, ...]``) field a finite number or a list of them, and no
+        field of another type holds a non-finite number; ``None`` passes (a default unset).
+        An :class:`InvalidParameterError` names the field and what it takes."""
+        try:
+            hints = typing.get_type_hints(type(self))
+        except Exception:  # an annotation that does not resolve: checked by value only
+            hints = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if value is None:
+                continue
+            scalar, sequence = _numeric_annotation(hints.get(f.name, f.type))
+            if scalar and not sequence:
+                if isinstance(value, (list, tuple, np.ndarray)):
+                    raise InvalidParameterError(
+                        f"{f.name} must be a number (its Gains declares it one number), "
+                        f"got {list(value) if isinstance(value, tuple) else value!r}"
+                    )
+                v.real(f.name, value)
+            elif sequence:
+                if not v.vector(f.name, value).size:
+                    raise InvalidParameterError(
+                        f"{f.name} must be a number or a list of numbers, got []"
+                    )
+            elif _has_number(value):
+                v.vector(f.name, value)  # a number in a field of another type: finite
+
     def as_dict(self) -> dict[str, Any]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def _numeric_annotation(hint: Any) -> tuple[bool, bool]:
+    """(one number allowed, a list of numbers allowed) by a gain field's annotation: both
+    False where it is not a numeric one (``str``, ``bool``, ``Any``, an unresolved name)."""
+    if isinstance(hint, str):  # an annotation that did not resolve: read as written
+        parts = tuple(
+            {"float": float, "int": int, "None": type(None), "Gain": Gain}.get(p.strip(), p)
+            for p in hint.split("|")
+        )
+        parts = tuple(x for p in parts for x in (typing.get_args(p) if p is Gain else (p,)))
+        parts = tuple(tuple if isinstance(p, str) and p.strip().startswith("tuple") else p
+                      for p in parts)  # fmt: skip
+    elif typing.get_origin(hint) in (typing.Union, types.UnionType):
+        parts = typing.get_args(hint)
+    else:
+        parts = (hint,)
+    scalar = sequence = False
+    for part in parts:
+        if part is type(None):
+            continue
+        if part in (float, int):
+            scalar = True
+        elif part is tuple or typing.get_origin(part) is tuple:
+            sequence = True
+        else:
+            return False, False
+    return scalar, sequence
+
+
+def _has_number(value: Any) -> bool:
+    """Whether ``value`` is a number (not a bool) or a list of numbers."""
+    items = value if isinstance(value, (list, tuple)) else (value,)
+    return any(
+        isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool)
+        for x in items
+    )
 
 
 def per_joint(name: str, value: Gain, n: int, *, positive: bool = False) -> np.ndarray:

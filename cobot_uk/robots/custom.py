@@ -18,14 +18,15 @@ robots, against its installed folder. Continuous joints become revolute joints o
 
 from __future__ import annotations
 
+import contextlib
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from cobot_uk.actuators.params import module_library
-from cobot_uk.errors import ModelError, ScenarioError, UnknownNameError
+from cobot_uk.errors import CobotUKError, ModelError, ScenarioError, UnknownNameError
 from cobot_uk.robots import urdf as urdf_tools
 from cobot_uk.robots.arms import module_for_limit, robots_dir
 from cobot_uk.robots.description import RobotDescription
@@ -91,11 +92,52 @@ def urdf_robot(
     given, every other movable joint is frozen too. ``modules`` name modules of the shipped
     catalogue and of ``modules_file`` (whose module of a shipped name replaces it)."""
     path = urdf_path(path)
+    for folder in package_dirs:
+        if not Path(folder).is_dir():
+            raise ScenarioError(
+                f"robot.package_dirs: {folder} is not a folder (a folder that holds the packages "
+                "of the URDF's package:// paths)"
+            )
     try:
         raw = path.read_bytes()
     except OSError as exc:
         raise ScenarioError(f"cannot read the URDF {path}: {exc.strerror or exc}") from exc
-    text = urdf_tools.decode_xml(raw, path)
+    with naming_urdf(path):
+        text = urdf_tools.decode_xml(raw, path)
+        urdf_tools.check_values(text)
+        return _robot(path, text, modules=modules, joints=joints, fixed_joints=fixed_joints,
+                      home=home, flange=flange, torque_limit_from_urdf=torque_limit_from_urdf,
+                      modules_file=modules_file, package_dirs=package_dirs, name=name)  # fmt: skip
+
+
+@contextlib.contextmanager
+def naming_urdf(path: str | Path) -> Iterator[None]:
+    """Within the block, an error of the package's that does not name the URDF file is raised
+    again (the same error) with the file's path in front: every refusal of a user's URDF
+    names it."""
+    try:
+        yield
+    except CobotUKError as exc:
+        if str(path) not in str(exc):
+            exc.args = (f"{path}: {exc}", *exc.args[1:])
+        raise
+
+
+def _robot(
+    path: Path,
+    text: str,
+    *,
+    modules: ModuleChoice,
+    joints: Sequence[str] | None,
+    fixed_joints: Sequence[str] | None,
+    home: Sequence[float] | None,
+    flange: str | None,
+    torque_limit_from_urdf: bool,
+    modules_file: str | Path | None,
+    package_dirs: Sequence[str | Path],
+    name: str | None,
+) -> RobotDescription:
+    """:func:`urdf_robot` of the decoded, checked text of the URDF ``path``."""
     text = _resolve_packages(text, path, package_dirs)
     frozen, notes = _frozen_joints(text, joints, fixed_joints)
     if frozen:
@@ -132,6 +174,7 @@ def urdf_robot(
         home=np.asarray(home, dtype=float),
         flange_link=flange,
         mesh_dirs=(str(path.parent),),
+        source=str(path),
         fixed_joints=tuple(frozen),
         notes=(*notes, *_sliding_notes(text, joints), *library_notes),
     )

@@ -32,6 +32,7 @@ class RobotDescription:
     rated_payload_kg: float | None = None  # the maker's rated payload, where one is known
     fixed_joints: tuple[str, ...] = ()  # movable joints of the source URDF frozen (at zero)
     notes: tuple[str, ...] = ()  # what building it decided for the user (printed by a run)
+    source: str = ""  # the URDF file a user's arm was read from ("": a registered robot)
     lower: np.ndarray = field(init=False)
     upper: np.ndarray = field(init=False)
 

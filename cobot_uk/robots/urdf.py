@@ -224,8 +224,18 @@ def joint_efforts(urdf: str, names: Iterable[str]) -> list[float]:
     for name in names:
         limit = by_name[name].find("limit") if name in by_name else None
         if limit is None or limit.get("effort") is None:
-            raise ModelError(f"joint {name!r} has no effort limit in the URDF")
-        out.append(float(limit.get("effort")))
+            raise ModelError(
+                f'joint {name!r} has no effort limit in the URDF (<limit effort="..."> [N m]); '
+                "a driven joint needs one, its joint module's torque limit"
+            )
+        (effort,) = _numbers(f'joint {name!r} <limit effort="...">', limit.get("effort"), 1)
+        if not effort > 0.0:
+            raise ModelError(
+                f'joint {name!r} <limit effort="{limit.get("effort")}">: a driven joint needs an '
+                "effort limit > 0 [N m], its joint module's torque limit (a continuous joint "
+                "without a <limit> has none)"
+            )
+        out.append(effort)
     return out
 
 
@@ -286,3 +296,150 @@ def decode_xml(raw: bytes, path: Path | str) -> str:
         ) from None
     return re.sub(r"""^(\ufeff?\s*<\?xml[^>]*?)\sencoding\s*=\s*["'][^"']*["']""", r"\1",
                   text.lstrip("\ufeff"), count=1)  # fmt: skip
+
+
+# the heaviest link a URDF may give: a large industrial arm's links weigh hundreds of kg (a
+# KUKA KR 1000 titan, 4.7 t in all); beyond this a mass is a typo or a unit slip
+MAX_LINK_MASS_KG = 1e4
+JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
+
+
+def _numbers(where: str, text: str | None, count: int, default: str | None = None) -> np.ndarray:
+    """The ``count`` finite numbers of an attribute's text (``default`` where it is absent),
+    else a :class:`ModelError` naming ``where``."""
+    if text is None:
+        if default is None:
+            raise ModelError(f"{where} is missing")
+        text = default
+    try:
+        values = np.array([float(x) for x in text.split()], dtype=float)
+    except ValueError:
+        raise ModelError(f"{where} must be {count} number(s), got {text!r}") from None
+    if values.shape != (count,):
+        raise ModelError(f"{where} must be {count} number(s), got {text!r}")
+    if not np.all(np.isfinite(values)):
+        raise ModelError(f"{where} must be finite, got {text!r}")
+    return values
+
+
+def _check_origin(where: str, element: ET.Element) -> None:
+    origin = element.find("origin")
+    if origin is not None:
+        for key in ("xyz", "rpy"):
+            _numbers(f'{where} <origin {key}="...">', origin.get(key), 3, "0 0 0")
+
+
+def _check_inertial(link: str, inertial: ET.Element) -> None:
+    """A link's mass and inertia: what a rigid body can have."""
+    where = f"link {link!r} <inertial>"
+    _check_origin(where, inertial)
+    mass_element = inertial.find("mass")
+    if mass_element is None:
+        raise ModelError(f'{where} has no <mass value="..."/> [kg]')
+    (mass,) = _numbers(f'{where} <mass value="...">', mass_element.get("value"), 1)
+    if not 0.0 <= mass <= MAX_LINK_MASS_KG:
+        raise ModelError(
+            f'{where} <mass value="{mass_element.get("value")}">: a link\'s mass [kg] must be in '
+            f"[0, {MAX_LINK_MASS_KG:g}]"
+        )
+    inertia = inertial.find("inertia")
+    if inertia is None:
+        return
+    keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+    ixx, ixy, ixz, iyy, iyz, izz = (
+        _numbers(f'{where} <inertia {k}="...">', inertia.get(k), 1, "0")[0] for k in keys
+    )
+    matrix = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    moments = np.linalg.eigvalsh(matrix)  # the principal moments, ascending
+    tol = 1e-9 * max(float(np.max(np.abs(moments))), 1e-300)
+    if moments[0] < -tol:
+        raise ModelError(
+            f"{where} <inertia>: not positive semi-definite (principal moments "
+            f"{', '.join(f'{m:.4g}' for m in moments)} kg m^2); a rigid body's are >= 0"
+        )
+    if moments[0] + moments[1] < moments[2] - 1e-6 * moments[2]:
+        raise ModelError(
+            f"{where} <inertia>: principal moments {', '.join(f'{m:.4g}' for m in moments)} "
+            "kg m^2 break the triangle inequality (the smaller two must add up to at least the "
+            "largest): no rigid body has this inertia; check the values (and their units)"
+        )
+
+
+def check_values(urdf: str) -> None:
+    """Refuse a URDF that no rigid-body model can be built from, naming the element: its
+    root not ``<robot>``, a link or joint name twice, a joint's parent or child link missing,
+    a mass (beyond [0, :data:`MAX_LINK_MASS_KG`] kg) or inertia (not positive semi-definite,
+    or breaking the triangle inequality) no body has, and an origin, axis, limit or mesh scale
+    that is not finite numbers (a zero axis included). A :class:`ModelError`."""
+    root = _parse(urdf)
+    if root.tag != "robot":
+        raise ModelError(f"the root element is <{root.tag}>, not <robot>: not a URDF")
+    links = [lk.get("name") for lk in root.findall("link")]
+    for kind, names in (("link", links), ("joint", [j.get("name") for j in root.findall("joint")])):
+        if any(not name for name in names):
+            raise ModelError(f"a <{kind}> has no name")
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise ModelError(f"<{kind} name={twice[0]!r}> is given more than once")
+    for link in root.findall("link"):
+        inertial = link.find("inertial")
+        if inertial is not None:
+            _check_inertial(link.get("name"), inertial)
+        for mesh in link.iter("mesh"):
+            where = f"link {link.get('name')!r} <mesh filename={mesh.get('filename', '')!r}>"
+            scale = _numbers(f'{where} scale="..."', mesh.get("scale"), 3, "1 1 1")
+            if np.any(scale == 0.0):
+                raise ModelError(f'{where} scale="{mesh.get("scale")}": a zero scale flattens it')
+    children = [j.find("child").get("link") for j in root.findall("joint")
+                if j.find("child") is not None]  # fmt: skip
+    for joint in root.findall("joint"):
+        where = f"joint {joint.get('name')!r}"
+        if joint.get("type") not in JOINT_TYPES:
+            raise ModelError(
+                f"{where} type={joint.get('type')!r}: a URDF joint's type is one of "
+                f"{', '.join(JOINT_TYPES)}"
+            )
+        for tag in ("parent", "child"):
+            element = joint.find(tag)
+            name = None if element is None else element.get("link")
+            if name is None:
+                raise ModelError(f'{where} has no <{tag} link="..."/>')
+            if name not in links:
+                raise ModelError(f"{where} <{tag} link={name!r}>: no such link")
+        _check_origin(where, joint)
+        axis = joint.find("axis")
+        if axis is not None:
+            xyz = _numbers(f'{where} <axis xyz="...">', axis.get("xyz"), 3, "1 0 0")
+            if joint.get("type") != "fixed" and not np.linalg.norm(xyz) > 0.0:
+                raise ModelError(f'{where} <axis xyz="{axis.get("xyz")}">: a zero axis')
+        limit = joint.find("limit")
+        if limit is not None:
+            values = {
+                key: _numbers(f'{where} <limit {key}="...">', limit.get(key), 1)[0]
+                for key in ("lower", "upper", "effort", "velocity")
+                if limit.get(key) is not None
+            }
+            if values.get("lower", -np.inf) > values.get("upper", np.inf):
+                raise ModelError(
+                    f'{where} <limit lower="{limit.get("lower")}" upper="{limit.get("upper")}">: '
+                    "lower is above upper"
+                )
+            for key in ("effort", "velocity"):
+                if values.get(key, 0.0) < 0.0:
+                    raise ModelError(f'{where} <limit {key}="{limit.get(key)}">: must be >= 0')
+    twice = sorted({c for c in children if children.count(c) > 1})
+    if twice:
+        raise ModelError(f"link {twice[0]!r} is the child of more than one joint: a URDF is a tree")
+    if not links:
+        raise ModelError("the URDF has no <link> (a <robot> holds its links and joints)")
+    roots = [name for name in links if name not in children]
+    if len(roots) != 1:
+        shape = (
+            "no tree (every link is a joint's child: a cycle)"
+            if not roots
+            else f"{len(roots)} trees, rooted at {', '.join(map(repr, roots))}"
+        )
+        raise ModelError(
+            f"the URDF's links form {shape}; a URDF is one tree of links joined by joints (one "
+            "root link)"
+        )

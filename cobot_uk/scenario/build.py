@@ -29,7 +29,7 @@ from cobot_uk.errors import InvalidParameterError, ScenarioError
 from cobot_uk.imports import load_object, user_code
 from cobot_uk.robots import RobotDescription, check_within_limits, load_robot
 from cobot_uk.robots import urdf as urdf_tools
-from cobot_uk.robots.custom import urdf_robot
+from cobot_uk.robots.custom import naming_urdf, urdf_robot
 from cobot_uk.robots.description import check_frame
 from cobot_uk.scenario.schema import Scenario, TaskSpec
 from cobot_uk.scenario.tasks import make_task_constraint, task_ik
@@ -310,22 +310,31 @@ def build_simulation(
     check_log_bytes(log_bytes(steps, robot.n), duration, sim.dt, sim.max_log_gb * 1e9, origin,
                     LOG_FIELDS)  # fmt: skip
     true_base, drive_modules = module_data(scenario, robot)
-    true_modules = [
-        m.with_deviation(
-            k_t_scale=plant_spec.k_t_scale,
-            inertia_scale=plant_spec.rotor_inertia_scale,
-            friction_scale=plant_spec.friction_scale,
+    true_modules = []
+    for joint, m in zip(robot.joint_names, true_base, strict=True):
+        try:
+            true_modules.append(
+                m.with_deviation(
+                    k_t_scale=plant_spec.k_t_scale,
+                    inertia_scale=plant_spec.rotor_inertia_scale,
+                    friction_scale=plant_spec.friction_scale,
+                )
+            )
+        except InvalidParameterError as exc:  # a field beyond its range once scaled
+            raise InvalidParameterError(
+                f"plant.k_t_scale = {plant_spec.k_t_scale:g}, plant.rotor_inertia_scale = "
+                f"{plant_spec.rotor_inertia_scale:g}, plant.friction_scale = "
+                f"{plant_spec.friction_scale:g} on joint {joint!r} (module {m.name!r}): {exc}"
+            ) from exc
+    with _naming_source(robot):  # MuJoCo's refusal of a user's URDF names the file
+        mj_model = build_mujoco(
+            truth_urdf(scenario, robot),
+            robot.joint_names,
+            [m.reflected_inertia for m in true_modules],
+            [m.reflected_damping for m in true_modules],
+            sim.dt / sim.plant_substeps,
+            mesh_dir=robot.mesh_dirs[0] if robot.mesh_dirs else None,
         )
-        for m in true_base
-    ]
-    mj_model = build_mujoco(
-        truth_urdf(scenario, robot),
-        robot.joint_names,
-        [m.reflected_inertia for m in true_modules],
-        [m.reflected_damping for m in true_modules],
-        sim.dt / sim.plant_substeps,
-        mesh_dir=robot.mesh_dirs[0] if robot.mesh_dirs else None,
-    )
     kwargs = (
         {"velocity_reversal": plant_spec.velocity_reversal}
         if plant_spec.friction == "stribeck"
@@ -382,14 +391,15 @@ def build_simulation(
         traj = make_trajectory(scenario.task, robot)
         task = JointTrajectoryConstraint(traj, kappa)
         q0 = initial_state(scenario.task, robot, traj)
-    model = NominalModel(
-        nominal_urdf(scenario, robot),
-        robot.joint_names,
-        np.array([m.reflected_inertia for m in nominal_modules]),
-        np.array([m.reflected_damping for m in nominal_modules]),
-        make_friction(nominal_spec.friction, [m.friction for m in nominal_modules]),
-        frames=task.frames,
-    )
+    with _naming_source(robot):  # and Pinocchio's
+        model = NominalModel(
+            nominal_urdf(scenario, robot),
+            robot.joint_names,
+            np.array([m.reflected_inertia for m in nominal_modules]),
+            np.array([m.reflected_damping for m in nominal_modules]),
+            make_friction(nominal_spec.friction, [m.friction for m in nominal_modules]),
+            frames=task.frames,
+        )
     check_holding_torque(plant, robot, actuator.torque_limit, q0, plant_spec.payload_kg,
                          scenario)  # fmt: skip
     check_model_holding(model, robot, np.array([m.torque_limit for m in nominal_modules]), q0,
@@ -445,6 +455,11 @@ def build_simulation(
         task_owner=owner,
         log_fields=LOG_FIELDS,
     )
+
+
+def _naming_source(robot: RobotDescription):
+    """Errors within naming the URDF file of a user's arm (none for a registered robot)."""
+    return naming_urdf(robot.source) if robot.source else contextlib.nullcontext()
 
 
 def _reference_start(task: Constraint, n: int) -> np.ndarray | None:

@@ -85,6 +85,10 @@ def parse_value(text: str) -> Any:
             data = tomllib.loads(f"v = {text}")
         except tomllib.TOMLDecodeError:
             pass
+        except RecursionError:
+            raise ScenarioError(
+                f"--set value {text[:40]!r}...: tables or arrays nested too deeply to read"
+            ) from None
         else:
             if list(data) == ["v"]:
                 return data["v"]

@@ -58,6 +58,9 @@ FRICTION_KINDS = ("coulomb_viscous", "stribeck")
 NOMINAL_FRICTION_KINDS = ("viscous", *FRICTION_KINDS)
 
 Number = float | tuple[float, ...]
+# the largest factor of truth over model (mass, friction, motor constant, rotor inertia): a
+# deviation study's are tenths to a few; beyond 100 a value is a typo
+MAX_SCALE = 100.0
 
 
 def _number_or_list(name: str, value: Any, *, positive: bool = False) -> Number:
@@ -145,6 +148,8 @@ class RobotSpec:
                 not isinstance(value, (list, tuple)) or not all(isinstance(x, str) for x in value)
             ):
                 raise InvalidParameterError(f"robot.{key} must be a list of names, got {value!r}")
+            if value is not None:
+                v.distinct(f"robot.{key}", value)
         for key in ("modules_file", "flange"):
             value = getattr(self, key)
             if value is not None and not isinstance(value, str):
@@ -338,21 +343,23 @@ class PlantSpec:
     def __post_init__(self) -> None:
         object.__setattr__(self, "modules", check_module_overrides("plant.modules", self.modules))
         v.nonnegative("plant.payload_kg", self.payload_kg)
-        v.positive("plant.mass_scale", self.mass_scale)
+        v.in_range("plant.mass_scale", self.mass_scale, 0.0, MAX_SCALE, low_open=True)
         v.in_range("plant.mass_spread", self.mass_spread, 0.0, 0.9)
         v.seed("plant.seed", self.seed)
         if self.friction not in FRICTION_KINDS:
             raise InvalidParameterError(
                 f"plant.friction must be one of {', '.join(FRICTION_KINDS)}, got {self.friction!r}"
             )
-        v.positive("plant.friction_scale", self.friction_scale)
+        v.in_range("plant.friction_scale", self.friction_scale, 0.0, MAX_SCALE, low_open=True)
         for name in ("velocity_reversal", "ideal_sensors", "encoder_quantisation",
                      "velocity_filter"):  # fmt: skip
             value = getattr(self, name)
             if not isinstance(value, bool):
                 raise InvalidParameterError(f"plant.{name} must be true or false, got {value!r}")
-        v.positive("plant.k_t_scale", self.k_t_scale)
-        v.positive("plant.rotor_inertia_scale", self.rotor_inertia_scale)
+        v.in_range("plant.k_t_scale", self.k_t_scale, 0.0, MAX_SCALE, low_open=True)
+        v.in_range(
+            "plant.rotor_inertia_scale", self.rotor_inertia_scale, 0.0, MAX_SCALE, low_open=True
+        )
 
 
 @dataclass(frozen=True)
@@ -377,7 +384,7 @@ class NominalSpec:
                 f"nominal.friction must be one of {', '.join(NOMINAL_FRICTION_KINDS)}, "
                 f"got {self.friction!r}"
             )
-        v.positive("nominal.friction_scale", self.friction_scale)
+        v.in_range("nominal.friction_scale", self.friction_scale, 0.0, MAX_SCALE, low_open=True)
         if self.friction_smoothing is not None:
             v.nonnegative("nominal.friction_smoothing", self.friction_smoothing)
 
@@ -487,14 +494,24 @@ class Scenario:
                     f"played at task.time_scale {task.time_scale:g} the recorded samples span "
                     f"{played:.6g} s, {played / dt:.3g} control periods simulation.dt = {dt:g} "
                     f"s, more than any run can log (at most {v.MAX_CONTROL_STEPS:.0e}); give a "
-                    "smaller time scale",
+                    "smaller time scale (--time-scale, task.time_scale)",
                 )
             steps = math.floor(played / dt + 1e-9)
-            if steps < 1:  # the file's fault: named as its other errors are
+            if steps < 1:  # the file's fault (or its time scale's): named as its other errors are
+                scaled = (
+                    f"played at task.time_scale {task.time_scale:g} the recorded samples span "
+                    f"{played:.3g} s, "
+                    if task.time_scale != 1.0
+                    else "the recorded samples span "
+                )
                 raise ReferenceFileError(
                     task.reference,
-                    f"the recorded samples span less than one control period simulation.dt = "
-                    f"{dt:g} s",
+                    f"{scaled}less than one control period simulation.dt = {dt:g} s"
+                    + (
+                        "; give a larger time scale (--time-scale, task.time_scale)"
+                        if task.time_scale < 1.0
+                        else ""
+                    ),
                 )
             return replace(task, duration_s=steps * dt)
         if task.duration_s > played + 1e-9 * max(1.0, played) and not task.hold_last:
@@ -574,6 +591,7 @@ def scenario_from_mapping(
         plant = dict(data.get("plant", {}))
         if "disturbance" in plant:
             plant["disturbance"] = _section(Disturbance, plant["disturbance"], "plant.disturbance")
+        _one_robot(data.get("robot", {}))
         controllers = data.get("controllers", {})
         if not isinstance(controllers, dict):
             raise ScenarioError("[controllers] must be a table of tables")
@@ -607,6 +625,28 @@ def scenario_from_mapping(
         raise ScenarioError(f"{where}: {exc}") from exc
     except TypeError as exc:
         raise ScenarioError(f"{where}: {exc}") from exc
+
+
+def _one_robot(robot: dict[str, Any]) -> None:
+    """Refuse a [robot] table that gives both a registered robot's ``name`` and a ``urdf``:
+    which arm runs would be ambiguous (the URDF's, labelled and tuned as the registered one).
+    A URDF arm's ``name`` is its label: one of a registered robot is refused unless it is the
+    URDF file's own stem (the default label, as a scenario written for it holds)."""
+    from cobot_uk.robots import ROBOTS
+
+    name, urdf = robot.get("name"), robot.get("urdf")
+    if (
+        isinstance(name, str)
+        and isinstance(urdf, str)
+        and name in ROBOTS
+        and name != Path(urdf).stem
+    ):
+        raise ScenarioError(
+            f"robot.name = {name!r} is a registered robot and robot.urdf = {urdf!r} an arm "
+            "of one's own: give one of them (robot.name alone runs the registered robot; "
+            "with robot.urdf, robot.name is the arm's label and must not be a registered "
+            f"robot's: {', '.join(sorted(ROBOTS))})"
+        )
 
 
 def scenario_data(path: str | Path, required: tuple[str, ...] = ("robot", "task")) -> dict:
