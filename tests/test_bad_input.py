@@ -1263,7 +1263,7 @@ FLAG_CASES = [
     (["--plane", "0,0"], "--plane"),
     (["--modules", "a,,b"], "--modules"),
     (["--fixed-joints", "j1,j1"], "--fixed-joints names j1 more than once"),
-    (["--fixed-joints", "j1,,j2"], "--fixed-joints 'j1,,j2': an empty joint name"),
+    (["--fixed-joints", "j1,,j2"], "--fixed-joints takes joint names J1,J2,... or none"),
     (["--modules", "j1=a=b"], "--modules"),
     (["--robot", "kuka"], "--robot"),
     (["--task", "spiral"], "--task"),

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, reject, settings
+from hypothesis import HealthCheck, example, given, reject, settings
 from hypothesis import strategies as st
 
 from cobot_uk.actuators.params import MODULE_FIELDS
@@ -909,6 +909,8 @@ def test_a_users_gains_are_finite_numbers_of_their_annotation_or_refused_naming_
 
 @settings(max_examples=200, deadline=None)
 @given(key=st.sampled_from(sorted(MODULE_FIELDS)), value=floats | ints)
+@example(key="ratio", value=1e308)  # the fuzz's: N^2 J overflowed (OverflowError)
+@example(key="k_t", value=1e308)
 def test_a_module_field_is_refused_naming_it_or_gives_finite_derived_quantities(key, value):
     """Every [plant.modules] field is bounded by its physical range: a value either is refused
     naming the field, or the module's reflected inertia and damping, joint torque constant and

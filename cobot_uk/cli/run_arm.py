@@ -160,10 +160,14 @@ def _modules(text: str):
 def _fixed_joints(text: str) -> tuple[str, ...]:
     if text.strip() == "none":
         return ()
+    if not all(p.strip() for p in text.split(",")):
+        raise argparse.ArgumentTypeError(
+            f"--fixed-joints takes joint names J1,J2,... or none, got {text!r}"
+        )
     try:
         return name_list("--fixed-joints", text, "joint name")
-    except ScenarioError as exc:
-        raise argparse.ArgumentTypeError(f"{exc} (J1,J2,... or none)") from None
+    except ScenarioError as exc:  # a joint named twice
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def build_parser() -> argparse.ArgumentParser:
