@@ -1054,7 +1054,7 @@ CASES = [
     Case(
         "user-gains-default-nan",
         [*JM, "--controller", "bad_gains:NanDefault"],
-        ("controllers.bad_gains:NanDefault", "kp must be finite"),
+        ("controllers.bad-gains-pd", "kp must be finite"),
         setup=_user_modules,
     ),
     *(
@@ -1087,17 +1087,17 @@ CASES = [
     Case(
         "module-ratio-1e308",
         [*JM, "--set", "plant.modules.ratio=1e308"],
-        ("plant.modules", "reducer.ratio must be in (0.0, 10000.0]"),
+        ("plant.modules", "reducer.ratio must be at most 10000"),
     ),
     Case(
         "module-k_t-1e308-nominal",
         [*JM, "--set", "nominal.modules.k_t=1e308"],
-        ("nominal.modules", "motor.k_t must be in (0.0, 100.0]"),
+        ("nominal.modules", "motor.k_t must be at most 100"),
     ),
     Case(
         "module-k_t-scaled-beyond-its-range",
         [*JM, "--set", "plant.modules.k_t=50", "--set", "plant.k_t_scale=10"],
-        ("plant.k_t_scale = 10", "joint 'joint1'", "motor.k_t must be in (0.0, 100.0]"),
+        ("plant.k_t_scale = 10", "joint 'joint1'", "motor.k_t must be at most 100"),
     ),
     Case(
         "plant-scale-1e308",

@@ -35,6 +35,14 @@ MAX_STRIBECK_SPEED = 100.0  # Stribeck velocity [rad/s] (typically 0.001 to 0.1)
 MAX_POLE_PAIRS = 100
 
 
+def _at_most(name: str, value: float, high: float) -> float:
+    """``value`` (already checked finite and of its sign) if at most ``high``, else an error
+    naming ``name`` and the range."""
+    if value > high:
+        raise InvalidParameterError(f"{name} must be at most {high:g}, got {value!r}")
+    return value
+
+
 @dataclass(frozen=True)
 class MotorParams:
     """Surface-mounted PMSM, dq frame (paper eqs. 1-4 with L_d = L_q = L)."""
@@ -63,11 +71,11 @@ class MotorParams:
             raise InvalidParameterError(
                 f"motor.pole_pairs must be at most {MAX_POLE_PAIRS}, got {self.pole_pairs}"
             )
-        v.in_range("motor.k_t", self.k_t, 0.0, MAX_K_T, low_open=True)
-        v.in_range("motor.J_rotor", self.J_rotor, 0.0, MAX_INERTIA, low_open=True)
-        v.in_range("motor.B_rotor", self.B_rotor, 0.0, MAX_MOTOR_DAMPING)
-        v.in_range("motor.V_bus", self.V_bus, 0.0, MAX_V_BUS, low_open=True)
-        v.in_range("motor.i_max", self.i_max, 0.0, MAX_CURRENT, low_open=True)
+        _at_most("motor.k_t", v.positive("motor.k_t", self.k_t), MAX_K_T)
+        _at_most("motor.J_rotor", v.positive("motor.J_rotor", self.J_rotor), MAX_INERTIA)
+        _at_most("motor.B_rotor", v.nonnegative("motor.B_rotor", self.B_rotor), MAX_MOTOR_DAMPING)
+        _at_most("motor.V_bus", v.positive("motor.V_bus", self.V_bus), MAX_V_BUS)
+        _at_most("motor.i_max", v.positive("motor.i_max", self.i_max), MAX_CURRENT)
 
     @property
     def psi_f(self) -> float:
@@ -90,10 +98,14 @@ class ReducerParams:
     peak_torque: float  # repeated peak output torque [N m]
 
     def __post_init__(self) -> None:
-        v.in_range("reducer.ratio", self.ratio, 0.0, MAX_RATIO, low_open=True)
+        _at_most("reducer.ratio", v.positive("reducer.ratio", self.ratio), MAX_RATIO)
         v.in_range("reducer.efficiency", self.efficiency, 0.0, 1.0, low_open=True)
-        v.in_range("reducer.J_input", self.J_input, 0.0, MAX_INERTIA)
-        v.in_range("reducer.peak_torque", self.peak_torque, 0.0, MAX_JOINT_TORQUE, low_open=True)
+        _at_most("reducer.J_input", v.nonnegative("reducer.J_input", self.J_input), MAX_INERTIA)
+        _at_most(
+            "reducer.peak_torque",
+            v.positive("reducer.peak_torque", self.peak_torque),
+            MAX_JOINT_TORQUE,
+        )
 
 
 @dataclass(frozen=True)
@@ -110,10 +122,10 @@ class FrictionParams:
     smoothing: float = 1e-3  # velocity below which sgn(qdot) is replaced by tanh [rad / s]
 
     def __post_init__(self) -> None:
-        v.in_range("friction.f_c", self.f_c, 0.0, MAX_JOINT_TORQUE)
-        v.in_range("friction.f_s", self.f_s, 0.0, MAX_JOINT_TORQUE)
-        v.in_range("friction.f_v", self.f_v, 0.0, MAX_JOINT_TORQUE)
-        v.in_range("friction.qdot_s", self.qdot_s, 0.0, MAX_STRIBECK_SPEED, low_open=True)
+        _at_most("friction.f_c", v.nonnegative("friction.f_c", self.f_c), MAX_JOINT_TORQUE)
+        _at_most("friction.f_s", v.nonnegative("friction.f_s", self.f_s), MAX_JOINT_TORQUE)
+        _at_most("friction.f_v", v.nonnegative("friction.f_v", self.f_v), MAX_JOINT_TORQUE)
+        _at_most("friction.qdot_s", v.positive("friction.qdot_s", self.qdot_s), MAX_STRIBECK_SPEED)
         v.real("friction.l", self.l)
         v.real("friction.k", self.k)
         v.real("friction.b", self.b)

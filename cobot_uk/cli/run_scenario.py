@@ -339,7 +339,7 @@ def controller_names(
         chosen, flag = alias, "--controllers"
     if chosen is None:
         chosen = ",".join(default or scenario.controllers) or DEFAULT_CONTROLLERS
-    if not chosen.strip():
+    if not chosen.replace(",", "").strip():
         raise ScenarioError(f"{flag} needs at least one controller name")
     names = list(name_list(flag, chosen, "controller name"))
     for name in names:

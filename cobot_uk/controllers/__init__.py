@@ -75,15 +75,7 @@ def make_controller(
     try:
         if name in CONTROLLERS:
             return cls(context, gains)
-        # a user's class: its gains checked under the name it was given (its __init__ builds
-        # them again), then its own code failing is bad input, named with its line
-        if isinstance(gains, Gains):
-            try:
-                gains.check_values()
-            except InvalidParameterError as exc:
-                raise ScenarioError(f"controllers.{name}: {exc}") from exc
-        else:
-            cls.Gains.from_mapping(gains, where=f"controllers.{name}")
+        # a user's class: its own code failing is bad input, named with its line
         with user_code(f"controller {name!r}", f"{cls.__qualname__}(context, gains)"):
             ctrl = cls(context, gains)
         if not isinstance(getattr(ctrl, "gains", None), Gains) or not hasattr(ctrl, "context"):
