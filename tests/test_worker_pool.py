@@ -110,9 +110,9 @@ if __name__ == "__main__":
 
 def test_a_worker_ignores_ctrl_c_from_its_start_and_the_parent_keeps_its_own():
     """Fuzz class O: SIGINT to the whole group while spawn workers start printed "Process
-    SpawnProcess-1: Traceback ..." (the workers got KeyboardInterrupt before their
-    initializer made them ignore it: the mask they were started with does not survive a
-    spawn)."""
+    SpawnProcess-1: Traceback ..." (a worker started as multiprocessing's resource tracker
+    was launched got Ctrl-C unblocked: the tracker's launch unblocks SIGINT, and the worker
+    raised KeyboardInterrupt before its initializer made it ignore it)."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     out = subprocess.run([sys.executable, "-c", CTRL_C_WHILE_A_WORKER_STARTS], env=env,
                          capture_output=True, text=True, timeout=120)  # fmt: skip
