@@ -124,11 +124,39 @@ class SingularityWarning(UserWarning):
 ONE_LINE_CHARS = 300
 
 
+def short_repr(obj: object, limit: int = 60) -> str:
+    """``repr(obj)``, cut to ``limit`` characters ending "..." where longer; empty where the
+    object's ``__repr__`` fails (a user's object)."""
+    try:
+        text = repr(obj)
+    except Exception:
+        return ""
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def described(obj: object) -> str:
+    """``obj`` in a message: its :func:`short_repr`, else its type ("a Thing")."""
+    return short_repr(obj) or f"a {type(obj).__qualname__}"
+
+
+def message_of(exc: BaseException) -> str:
+    """``str(exc)``, or, where that raises (a user's exception whose ``__str__`` fails, or
+    returns something other than a string), a stand-in that says so: a message about a
+    failure is made without calling anything that can fail again."""
+    try:
+        text = str(exc)
+    except KeyboardInterrupt:
+        raise
+    except BaseException:  # the user's __str__, whatever it raises (SystemExit too)
+        return f"(its message could not be made: {type(exc).__name__}.__str__ failed)"
+    return text
+
+
 def one_line(exc: BaseException, limit: int = ONE_LINE_CHARS) -> str:
     """``exc`` in one line, "Type: message": its message's whitespace (newlines included)
     collapsed, cut to ``limit`` characters ending "..." where longer, "(no message)" where it
     has none. The one form every message that quotes an exception uses."""
-    text = " ".join(str(exc).split()) or "(no message)"
+    text = " ".join(message_of(exc).split()) or "(no message)"
     if len(text) > limit:
         text = text[: limit - 3] + "..."
     return f"{type(exc).__name__}: {text}"

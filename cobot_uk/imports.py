@@ -34,7 +34,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from cobot_uk.errors import CobotUKError, ScenarioError
+from cobot_uk.errors import CobotUKError, ScenarioError, message_of
 
 # a string that names an object by import path: dotted identifiers, a colon, dotted identifiers
 _IMPORT_PATH = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*(\.[A-Za-z_]\w*)*$")
@@ -314,7 +314,7 @@ def user_error(what: str, exc: BaseException, doing: str) -> ScenarioError:
     else:
         frame = _user_frame(exc)
         where = f"{frame.filename}, line {frame.lineno}, in {frame.name}" if frame else None
-        message = str(exc) if not isinstance(exc, SystemExit) else f"exit status {exc.code}"
+        message = message_of(exc) if not isinstance(exc, SystemExit) else f"exit status {exc.code}"
     text = f"{name}: {_one_line(message)}" if message else name
     error = ScenarioError(f"{what}: {doing} raised {text}" + (f" ({where})" if where else ""))
     error.users_code = True  # named already: an enclosing user_code leaves it as it is

@@ -187,3 +187,29 @@ def read_toml(path: str | Path, what: str) -> dict[str, Any]:
     if not data:
         raise ScenarioError(f"{path}: the {what} file is empty")
     return data
+
+
+def json_problem(x: Any, path: str = "") -> tuple[str, str] | None:
+    """The first part of ``x`` that JSON does not hold faithfully (an Enum, a path, a
+    callable, NaN, infinity), as (its path, what it is: "is a PosixPath ('/tmp')"), or None
+    where JSON holds all of it. NumPy arrays and scalars and tuples are taken as the lists
+    and numbers they are written as."""
+    if isinstance(x, np.ndarray):
+        x = x.tolist()
+    elif isinstance(x, np.generic):
+        x = x.item()
+    if x is None or isinstance(x, (bool, int, str)):
+        return None
+    if isinstance(x, float):
+        return None if math.isfinite(x) else (path, f"is {x!r}, not a finite number")
+    if isinstance(x, (list, tuple)):
+        return next((p for i, y in enumerate(x) if (p := json_problem(y, f"{path}[{i}]"))), None)
+    if isinstance(x, dict):
+        return next((p for k, y in x.items()
+                     if (p := json_problem(y, f"{path}.{k}" if path else str(k)))),
+                    None)  # fmt: skip
+    try:
+        text = repr(x)
+    except Exception:  # a user's object whose repr fails
+        text = "?"
+    return path, f"is a {type(x).__qualname__} ({text[:60]}{'...' if len(text) > 60 else ''})"

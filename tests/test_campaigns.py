@@ -1215,7 +1215,7 @@ def test_gains_json_cannot_hold_are_refused_naming_the_gain_before_any_run(
     monkeypatch.syspath_prepend(str(tmp_path))
     (tmp_path / "userlab_odd.py").write_text(ODD_GAINS)
     spec = _spec(controllers=("pid", f"userlab_odd:{name}"), samples=2, duration_s=0.2)
-    with pytest.raises(ScenarioError, match="a campaign records the gains") as err:
+    with pytest.raises(ScenarioError, match="a run records the gains it ran with as JSON") as err:
         run_robustness(spec, tmp_path / "c", engine="serial")
     assert str(err.value).startswith(f"controller 'userlab_odd:{name}': {expected}")
     assert not (tmp_path / "c").exists()  # refused before the folder, not after the runs

@@ -1072,3 +1072,305 @@ def test_a_users_controller_that_skips_the_base_init_is_bad_input(tmp_path, monk
             "controllers.nosuper_ctl:NoSuper: its __init__ did not call super().__init__(context, "
             "gains)")):  # fmt: skip
         build_simulation(sc, "nosuper_ctl:NoSuper")
+
+
+# ------------------------------- a user's controller failing in a run: a failed run, named once
+
+_IN_A_RUN = """
+import enum
+import pathlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from cobot_uk.controllers.pid import PIDController, PIDGains
+from cobot_uk.errors import ControllerError, InvalidParameterError, ScenarioError
+
+
+class NoStr(Exception):
+    def __str__(self):
+        return 1 / 0
+
+
+class Late(PIDController):  # fails from t = 0.1 s (step 100) on, where FAILS says
+    name = "late"
+    RAISE = None  # what compute / reset / diagnostics raises
+    FAILS = "compute"
+
+    def reset(self):
+        super().reset()
+        self._t = 0.0
+        if self.FAILS == "reset":
+            raise self.RAISE
+
+    def compute(self, state, t, task):
+        self._t = t
+        if self.FAILS == "compute" and t >= 0.1 - 1e-9:
+            raise self.RAISE
+        return super().compute(state, t, task)
+
+    def diagnostics(self):
+        if self.FAILS == "diagnostics" and self._t >= 0.1 - 1e-9:
+            raise self.RAISE
+        return {}
+
+
+class ComputeScenarioError(Late):
+    RAISE = ScenarioError("my table has no row for this arm")
+
+
+class ComputeInvalidParameter(Late):
+    RAISE = InvalidParameterError("my gain schedule ran out")
+
+
+class ComputeControllerError(Late):
+    RAISE = ControllerError("my own controller error")
+
+
+class ResetScenarioError(Late):
+    RAISE, FAILS = ScenarioError("no calibration"), "reset"
+
+
+class DiagnosticsInvalidParameter(Late):
+    RAISE, FAILS = InvalidParameterError("no estimate"), "diagnostics"
+
+
+class ComputeNoStr(Late):
+    RAISE = NoStr()
+
+
+class InitNoStr(PIDController):
+    name = "initnostr"
+
+    def __init__(self, context, gains=None):
+        raise NoStr()
+
+
+class Declares(PIDController):  # declares one diagnostic 'x' of 1 component
+    name = "declares"
+    SIZES, UNITS, RETURNS = {"x": 1}, {}, None
+
+    def diagnostic_sizes(self, task):
+        if isinstance(self.SIZES, Exception):
+            raise self.SIZES
+        return self.SIZES
+
+    def diagnostic_units(self, task):
+        return self.UNITS
+
+    def compute(self, state, t, task):
+        self._t = t
+        return super().compute(state, t, task)
+
+    def diagnostics(self):
+        if self.RETURNS is not None and self._t >= 0.1 - 1e-9:
+            return self.RETURNS
+        return {"x": np.zeros(1)}
+
+
+class SizesRaise(Declares):
+    SIZES = ValueError("no sizes")
+
+
+class SizesNegative(Declares):
+    SIZES = {"x": -1}
+
+
+class SizesBool(Declares):
+    SIZES = {"x": True}
+
+
+class SizesList(Declares):
+    SIZES = [("x", 1)]
+
+
+class UnitsNumber(Declares):
+    UNITS = {"x": 5}
+
+
+class UnitsUndeclared(Declares):
+    UNITS = {"y": "m"}
+
+
+class UnitsTooMany(Declares):
+    UNITS = {"x": ["m", "m"]}
+
+
+class ReturnsText(Declares):
+    RETURNS = "nope"
+
+
+class ReturnsUndeclared(Declares):
+    RETURNS = {"y": np.zeros(1)}
+
+
+class ReturnsTooLong(Declares):
+    RETURNS = {"x": np.zeros(5)}
+
+
+class ReturnsText2(Declares):
+    RETURNS = {"x": np.array(["a"])}
+
+
+class Mode(enum.Enum):
+    FAST = "fast"
+
+
+@dataclass(frozen=True)
+class PathGains(PIDGains):
+    table: object = pathlib.Path("/tmp/table.csv")
+
+
+@dataclass(frozen=True)
+class EnumGains(PIDGains):
+    mode: object = Mode.FAST
+
+
+@dataclass(frozen=True)
+class CallableGains(PIDGains):
+    schedule: object = abs
+
+
+class PathDefault(PIDController):
+    name = "pathdefault"
+    Gains = PathGains
+
+
+class EnumDefault(PIDController):
+    name = "enumdefault"
+    Gains = EnumGains
+
+
+class CallableDefault(PIDController):
+    name = "callabledefault"
+    Gains = CallableGains
+"""
+
+
+def _run_users(tmp_path, monkeypatch, capsys, module, controllers, *extra):
+    from cobot_uk.cli.run_arm import main
+
+    mods = tmp_path / "mods"
+    mods.mkdir(exist_ok=True)
+    _write_modules(mods, monkeypatch, **{module: _IN_A_RUN})
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("COBOT_UK_COMPILED", "0")  # pid's run too: no kernels compiled
+    code = main(["--robot", "joint_module", "--duration", "0.2", "--no-plots", "--no-animation",
+                 "--controller", controllers, *extra, "--out", "out"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert "Traceback" not in err, err
+    lines = [ln for ln in err.splitlines() if ln.startswith("error:")]
+    assert len(lines) == 1, err
+    return code, lines[0]
+
+
+@pytest.mark.parametrize(
+    ("name", "method", "raised", "t"),
+    [
+        ("ComputeScenarioError", "compute", "ScenarioError: my table has no row", "0.1000"),
+        ("ComputeInvalidParameter", "compute", "InvalidParameterError: my gain schedule", "0.1000"),
+        ("ComputeControllerError", "compute", "ControllerError: my own controller error",
+         "0.1000"),
+        ("ResetScenarioError", "reset", "ScenarioError: no calibration", "0.0000"),
+        ("DiagnosticsInvalidParameter", "diagnostics", "InvalidParameterError: no estimate",
+         "0.1000"),
+        ("ComputeNoStr", "compute", "NoStr: (its message could not be made", "0.1000"),
+    ],
+)  # fmt: skip
+def test_a_users_code_raising_anything_in_a_run_is_a_failed_run_with_the_results_kept(
+    name, method, raised, t, tmp_path, monkeypatch, capsys
+):
+    """The package's own error classes included, when the user's code raised them (not bad
+    input: exit 1, not 2), and an exception whose __str__ raises (named by its type): one line
+    naming the controller, the time and the exception; pid's finished run and the partial log
+    kept."""
+    module = f"userrun_{name.lower()}"
+    code, line = _run_users(tmp_path, monkeypatch, capsys, module, f"{module}:{name},pid")
+    assert code == 1, line
+    assert f"{module}:{name}: controller 'late' on 'joint_module' failed at t = {t} s" in line
+    assert f"its {method} raised {raised}" in line and f"{module}.py:" in line, line
+    out = tmp_path / "out"
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["controllers"]["pid"]["completed"] and doc["controllers"]["pid"]["steps"] == 200
+    mine = doc["controllers"][f"{module}:{name}"]
+    assert mine["completed"] is False and mine["steps"] == round(float(t) * 1000)
+    assert (out / "logs" / "pid.csv").exists() and (out / "INCOMPLETE").exists()
+
+
+def test_a_users_init_raising_an_exception_whose_str_raises_is_bad_input(
+    tmp_path, monkeypatch, capsys
+):
+    code, line = _run_users(tmp_path, monkeypatch, capsys, "userrun_init", "userrun_init:InitNoStr")
+    assert code == 2, line
+    assert "controller 'userrun_init:InitNoStr': InitNoStr(context, gains) raised NoStr" in line
+    assert "(its message could not be made" in line and "userrun_init.py, line" in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mods"]  # nothing written
+
+
+@pytest.mark.parametrize(
+    ("name", "expected"),
+    [
+        ("SizesRaise", "its diagnostic_sizes(task) raised ValueError: no sizes ("),
+        ("SizesNegative", "its diagnostic_sizes(task) gives 'x' = -1; a diagnostic's size is"),
+        ("SizesBool", "its diagnostic_sizes(task) gives 'x' = True; a diagnostic's size is"),
+        ("SizesList", "its diagnostic_sizes(task) returned [('x', 1)]; it returns a dict"),
+        ("UnitsNumber", "its diagnostic_units(task) gives 'x' = 5; a diagnostic's unit is"),
+        ("UnitsUndeclared", "its diagnostic_units(task) names 'y', which its "
+         "diagnostic_sizes(task) does not declare (declared: 'x')"),
+        ("UnitsTooMany", "gives 'x' = ['m', 'm']; a diagnostic's unit is a string, or a list "
+         "of 1 strings"),
+    ],
+)  # fmt: skip
+def test_diagnostic_sizes_and_units_are_checked_at_build_naming_the_controller(
+    name, expected, tmp_path, monkeypatch, capsys
+):
+    module = f"userdiag_{name.lower()}"
+    code, line = _run_users(tmp_path, monkeypatch, capsys, module, f"pid,{module}:{name}")
+    assert code == 2, line
+    assert f"controller '{module}:{name}': " in line and expected in line, line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mods"]  # before any output
+
+
+@pytest.mark.parametrize(
+    ("name", "expected"),
+    [
+        ("ReturnsText", "its diagnostics returned 'nope', not a dict"),
+        ("ReturnsUndeclared", "its diagnostics returned 'y', which its diagnostic_sizes does "
+         "not declare"),
+        ("ReturnsTooLong", "its diagnostics returned 'x' = array([0., 0., 0., 0., 0.]), not 1 "
+         "real number"),
+        ("ReturnsText2", "its diagnostics returned 'x' = array(['a'], dtype='<U1'), not 1 real"),
+    ],
+)  # fmt: skip
+def test_diagnostics_returning_what_cannot_be_logged_is_a_failed_run_saying_what_was_expected(
+    name, expected, tmp_path, monkeypatch, capsys
+):
+    module = f"userdiagrun_{name.lower()}"
+    code, line = _run_users(tmp_path, monkeypatch, capsys, module, f"{module}:{name},pid")
+    assert code == 1, line
+    assert "controller 'declares' on 'joint_module' failed at t = 0.1000 s (step 100)" in line
+    assert expected in line and "(declared: 'x' (1))" in line, line
+    doc = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert doc["controllers"]["pid"]["completed"]
+    assert doc["controllers"][f"{module}:{name}"]["steps"] == 100
+
+
+@pytest.mark.parametrize(
+    ("name", "expected"),
+    [
+        ("PathDefault", "its gain table is a PosixPath (PosixPath('/tmp/table.csv'))"),
+        ("EnumDefault", "its gain mode is a Mode (<Mode.FAST: 'fast'>)"),
+        ("CallableDefault", "its gain schedule is a builtin_function_or_method (<built-in"),
+    ],
+)  # fmt: skip
+def test_a_users_gain_json_cannot_hold_is_refused_at_build_naming_it(
+    name, expected, tmp_path, monkeypatch, capsys
+):
+    """metrics.json records the gains each run ran with: refused before any run (it was
+    written after them, and failed: exit 1, no metrics.json)."""
+    module = f"usergain_{name.lower()}"
+    code, line = _run_users(tmp_path, monkeypatch, capsys, module, f"pid,{module}:{name}")
+    assert code == 2, line
+    assert f"controller '{module}:{name}': {expected}" in line, line
+    assert "a run records the gains it ran with as JSON" in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mods"]

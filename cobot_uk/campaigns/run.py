@@ -33,6 +33,7 @@ from cobot_uk.campaigns.size import check as check_size
 from cobot_uk.campaigns.spec import CampaignSpec
 from cobot_uk.campaigns.store import RunStore, code_version, plain, run_key
 from cobot_uk.controllers import controller_class
+from cobot_uk.controllers.base import check_recordable
 from cobot_uk.errors import InvalidParameterError, ScenarioError
 from cobot_uk.experiments.campaign import Job, JobResult, run_campaign
 from cobot_uk.imports import import_paths_in, is_import_path, sources_digest
@@ -144,35 +145,6 @@ def plan(spec: CampaignSpec) -> tuple[CampaignSpec, list[PlantSample], list[Plan
             key = run_key(sc, c, effective[c], duration, code[c])
             runs.append(PlannedRun(key, p, c, given[c], duration, effective[c], code[c], cost[c]))
     return spec, plants, runs
-
-
-def check_recordable(controller: str, gains: dict) -> None:
-    """Refuse ``gains`` (a controller's effective gains, :func:`plain`) that a run's record
-    cannot hold as JSON (an Enum, a path, a callable, NaN, infinity), naming the gain: every
-    record of a campaign stores the gains its run ran with."""
-    problem = _not_json(gains, "")
-    if problem is not None:
-        path, what = problem
-        raise ScenarioError(
-            f"controller {controller!r}: its gain {path} {what}; a campaign records the gains "
-            "each run ran with as JSON: give it as a finite number, a string, a boolean, a "
-            "list or a table of those"
-        )
-
-
-def _not_json(x: Any, path: str) -> tuple[str, str] | None:
-    """The first part of ``x`` JSON does not hold faithfully, as (its path, what it is)."""
-    if x is None or isinstance(x, (bool, int, str)):
-        return None
-    if isinstance(x, float):
-        return None if math.isfinite(x) else (path, f"is {x!r}, not a finite number")
-    if isinstance(x, list):
-        return next((p for i, y in enumerate(x) if (p := _not_json(y, f"{path}[{i}]"))), None)
-    if isinstance(x, dict):
-        return next((p for k, y in x.items()
-                     if (p := _not_json(y, f"{path}.{k}" if path else k))), None)  # fmt: skip
-    text = repr(x)
-    return path, f"is a {type(x).__qualname__} ({text[:60]}{'...' if len(text) > 60 else ''})"
 
 
 def _duration_field(spec: CampaignSpec, base: Scenario) -> str:

@@ -23,7 +23,7 @@ from cobot_uk.analysis.metrics import (
 )
 from cobot_uk.cli.common import RunFailedError
 from cobot_uk.errors import ControllerError
-from cobot_uk.outputs import INCOMPLETE_FILE, OutputFolder
+from cobot_uk.outputs import INCOMPLETE_FILE, OutputFolder, write_text_atomic
 from cobot_uk.outputs.folder import deferred_interrupt, why_stopped
 from cobot_uk.scenario import Scenario
 
@@ -145,8 +145,9 @@ def write_results(out: Path, scenario: Scenario, robot, runs: list, gains: dict,
         entry["steps"] = result.steps
         if not result.completed:
             entry["message"] = result.message
-    (out / "metrics.json").write_text(json_text(doc))
-    (out / "scenario.json").write_text(json_text(scenario.to_dict()))
+    # each whole or absent (a full disk, a Ctrl-C): never a 0-byte or a cut file
+    write_text_atomic(out / "metrics.json", json_text(doc))
+    write_text_atomic(out / "scenario.json", json_text(scenario.to_dict()))
     return doc
 
 

@@ -7,7 +7,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from cobot_uk.controllers.adaptive_sliding_mode import AdaptiveSlidingModeController
-from cobot_uk.controllers.base import Controller, ControllerContext, Gains
+from cobot_uk.controllers.base import Controller, ControllerContext, Gains, check_recordable
 from cobot_uk.controllers.compiled import CompiledLaw, LoopBuffers
 from cobot_uk.controllers.computed_torque import ComputedTorqueController
 from cobot_uk.controllers.operational_space import OperationalSpaceController
@@ -83,6 +83,7 @@ def make_controller(
                 f"controllers.{name}: its __init__ did not call super().__init__(context, "
                 "gains) (the controller has no gains, context or joint count); call it first"
             )
+        check_recordable(name, ctrl.gains.as_dict())  # what a run records, checked now
         return ctrl
     except InvalidParameterError as exc:
         if str(exc).startswith(f"controllers.{name}"):

@@ -19,7 +19,7 @@ import numpy as np
 from cobot_uk import validation as v
 from cobot_uk.constraints.base import Constraint
 from cobot_uk.dynamics.model import RobotState
-from cobot_uk.errors import InvalidParameterError, ScenarioError
+from cobot_uk.errors import InvalidParameterError, ScenarioError, described
 from cobot_uk.imports import user_code
 from cobot_uk.trajectories.base import TrajectoryPoint
 
@@ -117,6 +117,21 @@ class Gains:
 
     def as_dict(self) -> dict[str, Any]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def check_recordable(controller: str, gains: Mapping[str, Any]) -> None:
+    """Refuse ``gains`` (a controller's, by name) that a run's record cannot hold as JSON (an
+    Enum, a path, a callable, NaN, infinity: :func:`~cobot_uk.validation.json_problem`),
+    naming the controller and the gain: every run records the gains it ran with
+    (``metrics.json``, a campaign's records)."""
+    problem = v.json_problem(dict(gains))
+    if problem is not None:
+        path, what = problem
+        raise ScenarioError(
+            f"controller {controller!r}: its gain {path} {what}; a run records the gains it "
+            "ran with as JSON (metrics.json, a campaign's records): give it as a finite "
+            "number, a string, a boolean, a list or a table of those"
+        )
 
 
 def _numeric_annotation(hint: Any) -> tuple[bool, bool]:
@@ -272,6 +287,58 @@ class Controller(ABC):
         """The unit of each diagnostic for ``task`` (one for all its components, or one each),
         named in the log's headers; a diagnostic not named here is logged as ``[-]``."""
         return {}
+
+
+def diagnostic_layout(sizes: Any, units: Any) -> tuple[dict[str, int], dict[str, Any]]:
+    """What a controller's ``diagnostic_sizes(task)`` and ``diagnostic_units(task)`` returned,
+    checked: a dict of name -> number of components (an integer >= 0), and a dict of some of
+    those names -> one unit (a string) or one per component (a list of strings). Returned as
+    plain dicts; else an :class:`InvalidParameterError` naming the method, the entry and what
+    it takes."""
+    if not isinstance(sizes, Mapping):
+        raise InvalidParameterError(
+            f"its diagnostic_sizes(task) returned {described(sizes)}; it returns a dict of "
+            "diagnostic name -> number of components (an integer >= 0), {} for none"
+        )
+    checked: dict[str, int] = {}
+    for name, size in sizes.items():
+        if not isinstance(name, str) or not name:
+            raise InvalidParameterError(
+                f"its diagnostic_sizes(task) has the name {described(name)}; a diagnostic's "
+                "name is a non-empty string"
+            )
+        if isinstance(size, (bool, np.bool_)) or not isinstance(size, (int, np.integer)) or (
+                size < 0):  # fmt: skip
+            raise InvalidParameterError(
+                f"its diagnostic_sizes(task) gives {name!r} = {described(size)}; a diagnostic's "
+                "size is its number of components, an integer >= 0"
+            )
+        checked[name] = int(size)
+    if not isinstance(units, Mapping):
+        raise InvalidParameterError(
+            f"its diagnostic_units(task) returned {described(units)}; it returns a dict of "
+            "diagnostic name -> unit (a string, or a list of one per component), {} for none"
+        )
+    unit_of: dict[str, Any] = {}
+    for name, unit in units.items():
+        if name not in checked:
+            raise InvalidParameterError(
+                f"its diagnostic_units(task) names {described(name)}, which its "
+                f"diagnostic_sizes(task) does not declare (declared: "
+                f"{', '.join(map(repr, checked)) or 'none'})"
+            )
+        size = checked[name]
+        if isinstance(unit, str):
+            unit_of[name] = unit
+        elif isinstance(unit, (list, tuple)) and len(unit) == size and all(
+                isinstance(u, str) for u in unit):  # fmt: skip
+            unit_of[name] = tuple(unit)
+        else:
+            raise InvalidParameterError(
+                f"its diagnostic_units(task) gives {name!r} = {described(unit)}; a diagnostic's "
+                f"unit is a string, or a list of {size} strings (one per component)"
+            )
+    return checked, unit_of
 
 
 def joint_reference(controller: Controller, task: Constraint, t: float) -> TrajectoryPoint:

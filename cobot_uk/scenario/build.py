@@ -24,8 +24,10 @@ from cobot_uk.constraints.base import (
 )
 from cobot_uk.constraints.joint_trajectory import JointTrajectoryConstraint
 from cobot_uk.controllers import ControllerContext, controller_class, make_controller
+from cobot_uk.controllers.base import diagnostic_layout
 from cobot_uk.dynamics.model import KinematicModel, NominalModel
 from cobot_uk.errors import InvalidParameterError, ScenarioError
+from cobot_uk.errors import short_repr as _short
 from cobot_uk.imports import load_object, user_code
 from cobot_uk.robots import RobotDescription, check_within_limits, load_robot
 from cobot_uk.robots import urdf as urdf_tools
@@ -423,6 +425,7 @@ def build_simulation(
     limit = np.array([m.torque_limit for m in nominal_modules])
     context = ControllerContext(robot.n, sim.dt, limit, inertia)
     ctrl = make_controller(controller, context, chosen)
+    _check_diagnostic_layout(controller, ctrl, task)
     # a constraint of a scenario's task.constraint: its faults in a run are a failed run naming
     # it (one given to this function as an object is the caller's: its errors are raised)
     owner = own if constraint is not None and own != "task" else None
@@ -455,6 +458,21 @@ def build_simulation(
         task_owner=owner,
         log_fields=LOG_FIELDS,
     )
+
+
+def _check_diagnostic_layout(name: str, ctrl, task: Constraint) -> None:
+    """The controller's ``diagnostic_sizes(task)`` and ``diagnostic_units(task)``, checked
+    before any run (:func:`~cobot_uk.controllers.base.diagnostic_layout`): a user's method
+    raising, or returning what the log cannot be laid out by, is bad input naming it."""
+    own = f"controller {name!r}"
+    with user_code(own, "its diagnostic_sizes(task)"):
+        sizes = ctrl.diagnostic_sizes(task)
+    with user_code(own, "its diagnostic_units(task)"):
+        units = ctrl.diagnostic_units(task)
+    try:
+        diagnostic_layout(sizes, units)
+    except InvalidParameterError as exc:
+        raise InvalidParameterError(f"{own}: {exc}") from None
 
 
 def _naming_source(robot: RobotDescription):
@@ -494,15 +512,6 @@ def _checking(own: str, doing: str):
         if own == "task" or str(exc).startswith(own):
             raise
         raise InvalidParameterError(f"{own}: {exc}") from exc
-
-
-def _short(obj) -> str:
-    """``repr(obj)``, cut to 60 characters (empty where the user's ``__repr__`` fails)."""
-    try:
-        text = repr(obj)
-    except Exception:
-        return ""
-    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _factory(obj, options: dict, own: str):

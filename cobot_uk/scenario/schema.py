@@ -343,7 +343,9 @@ class PlantSpec:
     def __post_init__(self) -> None:
         object.__setattr__(self, "modules", check_module_overrides("plant.modules", self.modules))
         v.nonnegative("plant.payload_kg", self.payload_kg)
-        v.in_range("plant.mass_scale", self.mass_scale, 0.0, MAX_SCALE, low_open=True)
+        # as far below 1 as MAX_SCALE above: a link's mass and inertia scaled to nothing (1e-300)
+        # is not a robot (MuJoCo refuses its inertia), refused naming the key
+        v.in_range("plant.mass_scale", self.mass_scale, 1.0 / MAX_SCALE, MAX_SCALE)
         v.in_range("plant.mass_spread", self.mass_spread, 0.0, 0.9)
         v.seed("plant.seed", self.seed)
         if self.friction not in FRICTION_KINDS:

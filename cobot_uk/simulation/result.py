@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from cobot_uk.outputs.folder import replaced_atomically
+
 # the unit of each joint series of a run (the table's column "NAME[JOINT][UNIT]")
 UNITS = {
     "q_ref": "rad",
@@ -249,10 +251,14 @@ class RunResult:
         return pd.DataFrame(self.table())
 
     def save(self, path: str | Path, fmt: str = "csv") -> Path:
-        """The log written as ``fmt`` ("csv" or "parquet") to ``path``."""
+        """The log written as ``fmt`` ("csv" or "parquet") to ``path``, whole or not at all
+        (written beside it and renamed into place: a full disk leaves no cut log)."""
         if fmt not in LOG_FORMATS:
             raise ValueError(f"fmt must be one of {', '.join(LOG_FORMATS)}, got {fmt!r}")
-        return self.save_csv(path) if fmt == "csv" else self.save_parquet(path)
+        path = Path(path)
+        with replaced_atomically(path) as tmp:
+            self.save_csv(tmp) if fmt == "csv" else self.save_parquet(tmp)
+        return path
 
     def save_csv(self, path: str | Path) -> Path:
         """The table (:meth:`table`) as CSV: a header of the columns' names with their units,

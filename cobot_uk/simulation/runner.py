@@ -13,14 +13,17 @@ import numpy as np
 from cobot_uk import validation as v
 from cobot_uk.actuators.joint_module import JointModuleActuator
 from cobot_uk.constraints.base import Constraint, check_constraint, check_dimensions
-from cobot_uk.controllers.base import Controller
+from cobot_uk.controllers.base import Controller, diagnostic_layout
 from cobot_uk.dynamics.model import NominalModel
 from cobot_uk.errors import (
     CobotUKError,
     ControllerError,
+    InvalidParameterError,
     SimulationDivergedError,
+    described,
     one_line,
     raised_at,
+    raised_in_users_code,
 )
 from cobot_uk.kernel_cache import compile_note
 from cobot_uk.sensors.encoder import Encoders
@@ -161,16 +164,19 @@ class Simulation:
         """The number of control steps of ``duration`` [s]: a whole number of periods."""
         return v.control_steps(v.positive("duration", duration), self.dt)
 
-    def log_bytes(self, duration: float) -> int:
-        """The memory the log of a run of ``duration`` [s] takes [bytes]."""
-        extra = sum(self.controller.diagnostic_sizes(self.task).values())
+    def log_bytes(self, duration: float, sizes: dict[str, int] | None = None) -> int:
+        """The memory the log of a run of ``duration`` [s] takes [bytes] (``sizes``: the
+        controller's diagnostic sizes, asked of it where not given)."""
+        if sizes is None:
+            sizes = self.controller.diagnostic_sizes(self.task)
+        extra = sum(sizes.values())
         if self.measurement is not None:
             extra += 5 + 2 * self.task.m
         return log_bytes(self.steps_for(duration), len(self.joint_names), extra)
 
-    def check_memory(self, duration: float) -> None:
+    def check_memory(self, duration: float, sizes: dict[str, int] | None = None) -> None:
         """Refuse a run of ``duration`` [s] whose log would need more than ``max_log_bytes``."""
-        check_log_bytes(self.log_bytes(duration), duration, self.dt, self.max_log_bytes,
+        check_log_bytes(self.log_bytes(duration, sizes), duration, self.dt, self.max_log_bytes,
                         fields=self.log_fields)  # fmt: skip
 
     def run(self, duration: float, progress: Callable[[float], None] | None = None) -> RunResult:
@@ -193,7 +199,8 @@ class Simulation:
 
     def _run(self, duration: float, progress: Callable[[float], None] | None) -> RunResult:
         steps = self.steps_for(duration)
-        self.check_memory(duration)
+        sizes, units = self._layout()
+        self.check_memory(duration, sizes)
         ctrl, task, plant, actuator, model = (
             self.controller,
             self.task,
@@ -211,9 +218,9 @@ class Simulation:
                 self.joint_names,
                 self.dt,
                 steps,
-                ctrl.diagnostic_sizes(task),
+                sizes,
                 has_reference=has_ref,
-                diagnostic_units=ctrl.diagnostic_units(task),
+                diagnostic_units=units,
             )
             if measure is not None:
                 log.task = measure.allocate(steps)
@@ -232,12 +239,17 @@ class Simulation:
         actuator.reset()
         try:
             ctrl.reset()
-        except (CobotUKError, KeyboardInterrupt):
+        except KeyboardInterrupt:
             raise
         except BaseException as exc:  # a controller's own code (SystemExit too): a failed run
+            if not self._own_fault(exc):
+                raise
             raise self._failed(log, 0, "reset", exc) from exc
         every = max(1, steps // 100)
         diag = log.diagnostics
+        # asked every step where it declares diagnostics or has a diagnostics of its own (what
+        # it returns is checked: a wrong type or an undeclared name is a failed run)
+        ask = bool(diag) or type(ctrl).diagnostics is not Controller.diagnostics
         max_speed = self.max_speed
         over_limit = self.max_torque_ratio * actuator.torque_limit
         fault_steps = max(1, round(self.torque_fault_s / self.dt))
@@ -310,7 +322,7 @@ class Simulation:
                     fault = self._task_fault(log, k, state, t, shape0)
                     if fault is not None:
                         raise fault from exc
-                    if isinstance(exc, CobotUKError):
+                    if not self._own_fault(exc):
                         raise
                     raise self._failed(log, k, "compute", exc) from exc
                 # (ndim and shape[0], not shape == (n,): no tuple made a step)
@@ -344,14 +356,22 @@ class Simulation:
                 log.voltage[k] = out.u_q
                 log.voltage_saturated[k] = out.voltage_saturated
                 log.friction[k] = plant.friction_torque
-                if diag:
+                if ask:
                     try:
-                        for name, value in ctrl.diagnostics().items():
-                            diag[name][k] = value
-                    except (CobotUKError, KeyboardInterrupt):
+                        values = ctrl.diagnostics()
+                    except KeyboardInterrupt:
                         raise
                     except BaseException as exc:
+                        if not self._own_fault(exc):
+                            raise
                         raise self._failed(log, k, "diagnostics", exc) from exc
+                    try:
+                        for name, value in values.items():
+                            diag[name][k] = value
+                    except KeyboardInterrupt:
+                        raise
+                    except BaseException as exc:
+                        raise self._bad_diagnostics(log, k, values, exc) from exc
                 if progress is not None and k % every == 0:
                     progress(k / steps)
         except KeyboardInterrupt:
@@ -393,6 +413,64 @@ class Simulation:
                    f"command is a NumPy array of {n} real number{'s' * (n != 1)} [N m], shape "
                    f"({n},)")  # fmt: skip
         raise ControllerError(message, result=log.truncated(k, message))
+
+    def _own_fault(self, exc: BaseException) -> bool:
+        """Whether ``exc``, raised by a controller's method during a run, is its own code
+        failing (a failed run): any exception but one of the package's own errors raised by
+        the library alone; one of those raised by (or through) a user's controller's code is
+        its failure too (told by where it was raised, not by its type)."""
+        return not isinstance(exc, CobotUKError) or raised_in_users_code(exc, type(self.controller))
+
+    def _empty(self) -> RunResult:
+        return RunResult.allocate(self.controller.name, self.robot_name, self.joint_names,
+                                  self.dt, 0, {}, has_reference=False)  # fmt: skip
+
+    def _layout(self) -> tuple[dict[str, int], dict]:
+        """The controller's diagnostic sizes and units for the run's task, checked
+        (:func:`~cobot_uk.controllers.base.diagnostic_layout`); its method raising, or
+        returning what is not one, is a failed run (a :class:`ControllerError`, no step)."""
+        ctrl, method = self.controller, "diagnostic_sizes"
+        try:
+            sizes = ctrl.diagnostic_sizes(self.task)
+            method = "diagnostic_units"
+            units = ctrl.diagnostic_units(self.task)
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:
+            if not self._own_fault(exc):
+                raise
+            raise self._failed(self._empty(), 0, method, exc) from exc
+        try:
+            return diagnostic_layout(sizes, units)
+        except InvalidParameterError as exc:
+            message = f"{self._stopped_at(0)}: {exc}"
+            raise ControllerError(message, result=self._empty().truncated(0, message)) from None
+
+    def _bad_diagnostics(self, log: RunResult, k: int, values, exc: BaseException):
+        """The error of a run whose controller's ``diagnostics()`` at step ``k`` returned
+        ``values``, which could not be logged (``exc``): what was expected."""
+        diag = log.diagnostics
+        declared = ", ".join(f"{n!r} ({a.shape[1]})" for n, a in diag.items()) or "none"
+        if not hasattr(values, "items"):
+            what = f"returned {described(values)}, not a dict"
+        else:
+            what = f"returned a value it could not log ({one_line(exc)})"
+            with contextlib.suppress(Exception):
+                for name, value in values.items():
+                    if name not in diag:
+                        what = (f"returned {described(name)}, which its diagnostic_sizes "
+                                "does not declare")  # fmt: skip
+                        break
+                    size = diag[name].shape[1]
+                    arr = np.asarray(value)
+                    if arr.dtype.kind not in "biuf" or arr.size != size:
+                        what = (f"returned {name!r} = {described(value)}, not {size} real "
+                                f"number{'s' * (size != 1)}")  # fmt: skip
+                        break
+        message = (f"{self._stopped_at(k)}: its diagnostics {what}; diagnostics() returns a dict "
+                   "of the names its diagnostic_sizes(task) declares (declared: "
+                   f"{declared}) -> that many real numbers")  # fmt: skip
+        return ControllerError(message, result=log.truncated(k, message))
 
     def _failed(self, log: RunResult, k: int, method: str, exc: BaseException) -> ControllerError:
         """The error of a run whose controller's ``method`` raised ``exc`` at step ``k``; its
