@@ -1296,6 +1296,11 @@ FLAG_CASES = [
     (["--modules", "j1=a=b"], "--modules"),
     (["--robot", "kuka"], "--robot"),
     (["--task", "spiral"], "--task"),
+    # a link's mass scaled to nothing: MuJoCo's "inertia must have positive eigenvalues" was
+    # all it said; now the key and its range
+    (["--set", "plant.mass_scale=1e-300"], "plant.mass_scale must be in [0.01, 100.0], got"),
+    (["--set", "plant.mass_scale=0.001"], "plant.mass_scale must be in [0.01, 100.0], got"),
+    (["--controller", "pid,"], "--controller 'pid,': an empty controller name between commas"),
 ]
 
 

@@ -424,6 +424,46 @@ def _in_a_ctypes_callback():
     ctypes.CFUNCTYPE(None)(callback)()
 
 
+@pytest.mark.parametrize("cut", ["metrics.json", "pid.csv"])
+def test_a_full_disk_leaves_no_cut_metrics_json_or_log(cut, tmp_path, monkeypatch, capsys):
+    """The disk fills as the file is written (half of it written): metrics.json and the logs
+    are written beside and renamed into place, so none is left 0-byte or cut short; the
+    error names the file asked for, not the temporary one."""
+    write_text, open_ = Path.write_text, Path.open
+
+    def full(path, written):
+        written.write("half a line")  # what the disk took before it filled
+        written.flush()
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+
+    def text(self, data, *args, **kwargs):
+        if cut in self.name:
+            with open_(self, "w") as fh:
+                full(self, fh)
+        return write_text(self, data, *args, **kwargs)
+
+    def opened(self, mode="r", *args, **kwargs):
+        fh = open_(self, mode, *args, **kwargs)
+        if cut in self.name and "w" in mode:
+            with fh:
+                full(self, fh)
+        return fh
+
+    monkeypatch.setattr(Path, "write_text", text)
+    monkeypatch.setattr(Path, "open", opened)
+    monkeypatch.setenv("COBOT_UK_COMPILED", "0")
+    out = tmp_path / "out"
+    assert main([*PLOTTED[:3], "pid", *PLOTTED[4:], "--no-plots", "--no-animation",
+                 "--out", str(out)]) == 1  # fmt: skip
+    err = capsys.readouterr().err
+    (line,) = error_lines(err)
+    named = out / ("logs/pid.csv" if cut == "pid.csv" else cut)
+    assert line.startswith(f"error: {named}: No space left on device"), line
+    assert ".tmp-" not in err and "Traceback" not in err
+    assert not [p for p in tmp_path.rglob("*") if cut in p.name]  # neither cut nor temporary
+    assert "No space left" in (out / INCOMPLETE).read_text()
+
+
 @pytest.mark.parametrize("where", [_in_a_finalizer, _in_a_ctypes_callback],
                          ids=["finalizer", "ctypes-callback"])  # fmt: skip
 def test_a_ctrl_c_python_would_ignore_still_stops_a_command(where, sigint_raises, capsys):

@@ -403,12 +403,17 @@ def check_file_target(path: Path | str, flag: str = "--out") -> Path:
 def replaced_atomically(path: Path | str) -> Iterator[Path]:
     """A temporary path beside ``path`` for the block to write, renamed to ``path`` when the
     block ends without error and removed otherwise (an error, Ctrl-C): ``path`` is the old
-    file or the new one, whole, or absent, never half-written."""
+    file or the new one, whole, or absent, never half-written. An ``OSError`` of the
+    temporary file (a full disk) names ``path``, the file the user asked for."""
     path = Path(path)
     tmp = path.parent / f".{path.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}"
     try:
         yield tmp
         os.replace(tmp, path)
+    except OSError as exc:
+        if exc.filename in (tmp, str(tmp)):
+            exc.filename = str(path)
+        raise
     finally:
         tmp.unlink(missing_ok=True)
 
