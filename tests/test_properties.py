@@ -27,6 +27,12 @@ from hypothesis import strategies as st
 from cobot_uk.actuators.params import MODULE_FIELDS
 from cobot_uk.cli.run_arm import main
 from cobot_uk.controllers import CONTROLLERS
+from cobot_uk.errors import (
+    ControllerError,
+    InvalidParameterError,
+    ScenarioError,
+    SimulationDivergedError,
+)
 from cobot_uk.robots import ROBOTS
 from cobot_uk.scenario.schema import (
     NOMINAL_FRICTION_KINDS,
@@ -785,11 +791,13 @@ class Drawn(ComputedTorqueController):
 
     def reset(self):
         super().reset()
+        self._t = 0.0
         what, when, value = BEHAVIOUR
         if what == "reset":
             raise value
 
     def compute(self, state, t, task):
+        self._t = t
         tau = super().compute(state, t, task)
         what, when, value = BEHAVIOUR
         if t + 1e-9 < when:
@@ -797,13 +805,32 @@ class Drawn(ComputedTorqueController):
         if what == "raise":
             raise value
         return value if what == "return" else tau
+
+    def diagnostics(self):
+        what, when, value = BEHAVIOUR
+        if what.startswith("diagnostics") and self._t + 1e-9 >= when:
+            if what == "diagnostics-raise":
+                raise value
+            return value
+        return {}
 """
+
+
+class NoStrError(Exception):
+    """A user's exception whose message cannot be made."""
+
+    def __str__(self):
+        return 1 / 0
+
 
 errors = st.sampled_from([
     ValueError("bad"), RuntimeError("x\ny"), ZeroDivisionError(), MemoryError("Unable"),
     IndexError(3), KeyError("k"), AssertionError(), StopIteration(), RecursionError(),
     SystemExit(0), SystemExit(3), SystemExit(None), GeneratorExit(), NotImplementedError(),
     TypeError("t"), OSError(28, "No space left on device"), ImportError("late import"),
+    # the package's own error classes, raised by the user's code: its failure all the same
+    ScenarioError("mine"), InvalidParameterError("mine"), ControllerError("mine"),
+    SimulationDivergedError("mine"), NoStrError(),
 ])  # fmt: skip
 returned = st.one_of(
     st.none(), floats, ints, st.booleans(), strings, st.lists(floats, max_size=3),
@@ -822,9 +849,17 @@ returned = st.one_of(
         st.tuples(st.just("raise"), st.sampled_from([0.0, 0.02]), errors),
         st.tuples(st.just("reset"), st.just(0.0), errors),
         st.tuples(st.just("return"), st.sampled_from([0.0, 0.02]), returned),
+        st.tuples(st.just("diagnostics-raise"), st.sampled_from([0.0, 0.02]), errors),
+        st.tuples(st.just("diagnostics"), st.sampled_from([0.0, 0.02]), returned),
     ),
     compiled=st.booleans(),
 )
+# the refuzz's: the package's own errors raised by the user's code were taken as bad input
+# (exit 2), an exception whose __str__ raises as a bug, a diagnostics() of text passed
+@example(behaviour=("raise", 0.02, ScenarioError("mine")), compiled=False)
+@example(behaviour=("reset", 0.0, InvalidParameterError("mine")), compiled=True)
+@example(behaviour=("raise", 0.02, NoStrError()), compiled=False)
+@example(behaviour=("diagnostics", 0.02, "nope"), compiled=False)
 def test_a_controller_of_ones_own_that_misbehaves_is_a_failed_run_with_its_results(
     behaviour, compiled, tmp_path_factory, in_tmp, monkeypatch
 ):
@@ -854,8 +889,11 @@ def test_a_controller_of_ones_own_that_misbehaves_is_a_failed_run_with_its_resul
     )
     _check(code, err, out)  # fmt: skip
     what, _, value = behaviour
-    # a failed run, but where its compute returns a finite torque command of the arm's 1 joint
-    valid = what == "return" and command_problem(value, 1) is None and np.isfinite(value).all()
+    # a failed run, but where its compute returns a finite torque command of the arm's 1 joint,
+    # or its diagnostics {} (it declares none: {} is all it may give)
+    valid = (what == "return" and command_problem(value, 1) is None
+             and np.isfinite(value).all()) or (
+        what == "diagnostics" and isinstance(value, dict) and not value)  # fmt: skip
     assert code == (0 if valid else 1), err  # never bad input: the input was good
     doc = json.loads((out / "metrics.json").read_text())
     assert list(doc["controllers"]) == ["pid", "drawn_controller:Drawn"]  # both kept
@@ -865,8 +903,13 @@ def test_a_controller_of_ones_own_that_misbehaves_is_a_failed_run_with_its_resul
         (line,) = [x for x in err.splitlines() if x.startswith("error:")]
         assert "drawn_controller:Drawn" in line
         assert drawn["completed"] is False and drawn["steps"] in (0, 20)
-        if behaviour[0] in ("raise", "reset"):
-            assert "failed at t = " in line and f"raised {type(behaviour[2]).__name__}" in line
+        if what in ("raise", "reset", "diagnostics-raise"):
+            method = {"raise": "compute", "diagnostics-raise": "diagnostics"}.get(what, what)
+            assert "failed at t = " in line and (
+                f"its {method} raised {type(behaviour[2]).__name__}: ") in line  # fmt: skip
+        elif what == "diagnostics":  # what was expected said
+            assert "failed at t = " in line and "its diagnostics returned" in line
+            assert "diagnostics() returns a dict of the names" in line
         else:  # not a torque vector (what was expected said), or a non-finite one
             assert ("failed at t = " in line and "its compute returned" in line
                     and "shape (1,)" in line) or "diverged" in line  # fmt: skip
