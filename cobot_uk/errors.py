@@ -15,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import inspect
 import os
+import sys
 import traceback
 from typing import Any
 
@@ -137,42 +138,83 @@ def one_line(exc: BaseException, limit: int = ONE_LINE_CHARS) -> str:
 _PACKAGE_DIR = os.path.dirname(os.path.realpath(__file__))
 
 
-def _source(owner: type | None) -> str | None:
-    if owner is None:
-        return None
-    with contextlib.suppress(TypeError, OSError):
-        return os.path.realpath(inspect.getfile(owner))
-    return None
+def _in_package(path: str) -> bool:
+    return os.path.realpath(path).startswith(_PACKAGE_DIR + os.sep)
+
+
+def _is_packages(cls: type) -> bool:
+    """Whether ``cls`` is a class of the package's own: its module is one of cobot_uk's and
+    holds it by its name (a class made by ``type()`` takes the module of the code that made it,
+    ``abc`` under ``ABCMeta``: a user's factory's class is not taken for the package's)."""
+    module_name = getattr(cls, "__module__", "") or ""
+    if module_name.partition(".")[0] != "cobot_uk":
+        return False
+    found: Any = sys.modules.get(module_name)
+    for part in getattr(cls, "__qualname__", "").split("."):
+        found = getattr(found, part, None)
+    return found is cls
+
+
+def _functions(cls: type) -> list[Any]:
+    """The functions ``cls`` defines itself (methods, static and class methods, properties'
+    accessors), unwrapped."""
+    out = []
+    for value in vars(cls).values():
+        if isinstance(value, (staticmethod, classmethod)):
+            value = value.__func__
+        items = (value.fget, value.fset, value.fdel) if isinstance(value, property) else (value,)
+        out.extend(inspect.unwrap(f) for f in items if inspect.isfunction(f))
+    return out
+
+
+def users_files(owner: type | None) -> frozenset[str]:
+    """The files of a user's class ``owner`` (:func:`is_users`) and of the user's classes it
+    derives from (those before the first of the package's in its MRO): the modules that hold
+    them and those of the functions they define (a closure made in a factory included); none
+    for the package's own."""
+    if owner is None or not is_users(owner):
+        return frozenset()
+    files = set()
+    for cls in owner.__mro__:
+        if _is_packages(cls):  # the user's classes come first; the package's bases then
+            break
+        with contextlib.suppress(TypeError, OSError):
+            module = sys.modules.get(cls.__module__)
+            if module is not None and getattr(module, cls.__qualname__, None) is cls:
+                files.add(os.path.realpath(inspect.getfile(cls)))
+        files.update(os.path.realpath(f.__code__.co_filename) for f in _functions(cls))
+    return frozenset(f for f in files if not _in_package(f) and not f.startswith("<"))
 
 
 def is_users(owner: type | None) -> bool:
-    """Whether ``owner`` (a controller's or a constraint's class) is a user's: defined in a
-    file outside the cobot_uk package."""
-    source = _source(owner)
-    return source is not None and not source.startswith(_PACKAGE_DIR + os.sep)
+    """Whether ``owner`` (a controller's or a constraint's class) is a user's: any class not
+    of the package's own (:func:`_is_packages`), wherever and however it was made (by
+    ``type()`` in a factory too). A user's controller that fails in any of its methods is the
+    user's run failing; only a built-in controller's failure is a bug of the package."""
+    return owner is not None and not _is_packages(owner)
 
 
 def raised_in_users_code(exc: BaseException, owner: type | None) -> bool:
-    """Whether ``exc`` was raised in, or passed through, the file that defines ``owner`` where
-    that is a user's (:func:`is_users`): the user's code failed, not the package's."""
-    if not is_users(owner):
+    """Whether ``exc`` was raised in, or passed through, a file of a user's class ``owner``
+    (:func:`users_files`): the user's code failed, not the package's."""
+    files = users_files(owner)
+    if not files:
         return False
-    source = _source(owner)
     frames = traceback.extract_tb(exc.__traceback__)
-    return any(os.path.realpath(f.filename) == source for f in frames)
+    return any(os.path.realpath(f.filename) in files for f in frames)
 
 
 def raised_at(exc: BaseException, owner: type | None = None) -> str:
-    """Where ``exc`` was raised, "file:line in function": the innermost frame in the file
-    that defines ``owner`` (a controller's class) where it passed through one, else the
-    innermost frame; empty without a traceback."""
+    """Where ``exc`` was raised, "file:line in function": the innermost frame in a file of
+    ``owner`` (a controller's class: :func:`users_files` for a user's) where it passed through
+    one, else the innermost frame; empty without a traceback."""
     frames = traceback.extract_tb(exc.__traceback__)
     if not frames:
         return ""
-    source = None
-    if owner is not None:
+    files = users_files(owner)
+    if owner is not None and not files:  # the package's own class: the file that defines it
         with contextlib.suppress(TypeError, OSError):
-            source = os.path.realpath(inspect.getfile(owner))
-    mine = [f for f in frames if source and os.path.realpath(f.filename) == source]
+            files = frozenset({os.path.realpath(inspect.getfile(owner))})
+    mine = [f for f in frames if os.path.realpath(f.filename) in files]
     frame = (mine or frames)[-1]
     return f"{frame.filename}:{frame.lineno} in {frame.name}"

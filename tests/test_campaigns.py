@@ -1039,6 +1039,51 @@ def test_the_command_exits_0_past_a_controller_that_raises_or_exits(tmp_path, mo
         raises: 2, exits: 2, "pid": 0}  # fmt: skip
 
 
+FACTORY_LAWS = '''"""A user's controllers made by type() in a factory (written by the test)."""
+from cobot_uk.controllers.pid import PIDController as PID
+
+
+def _make(name, t0):
+    def compute(self, state, t, task):  # a closure: the class's module is abc's (ABCMeta)
+        if t >= t0:
+            raise ValueError(f"{name} broke")
+        return PID.compute(self, state, t, task)
+
+    return type(name, (PID,), {"name": name.lower(), "compute": compute})
+
+
+for _name, _t0 in (("Late", 0.1), ("Early", 0.0)):
+    globals()[_name] = _make(_name, _t0)
+'''
+
+
+@pytest.mark.parametrize("engine", ["serial", "process"])
+def test_a_controller_made_by_type_in_a_factory_is_the_users_a_failed_run(
+    engine, tmp_path, monkeypatch
+):
+    import importlib
+
+    from cobot_uk.errors import is_users, users_files
+
+    module = f"userlab_factory_{engine}"  # (one module a test: no other test's file imported)
+    (tmp_path / f"{module}.py").write_text(FACTORY_LAWS)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    made = importlib.import_module(module).Late
+    assert made.__module__ == "abc"  # not its own module's: type() under ABCMeta
+    assert is_users(made)
+    assert users_files(made) == {str((tmp_path / f"{module}.py").resolve())}
+    late, early = f"{module}:Late", f"{module}:Early"
+    spec = _spec(controllers=(late, early, "pid"), samples=1, duration_s=0.2)
+    run = run_robustness(spec, tmp_path / "c", engine=engine, workers=2)
+    assert run.complete and run.ran_now == 3
+    by = {r["controller"]: r for r in run.records}
+    assert by["pid"]["completed"]
+    for name, steps in ((late, 100), (early, 0)):
+        assert not by[name]["completed"] and by[name]["raised"] == "ValueError"
+        assert by[name]["steps"] == steps
+        assert f"{module}.py:8 in compute" in by[name]["message"], by[name]["message"]
+
+
 SYSTEM_FAULTS = '''"""A user's controller that meets the system failing (written by the test)."""
 import errno
 import os

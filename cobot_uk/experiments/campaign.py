@@ -138,7 +138,9 @@ def _check_whose(job: Job, sim, exc: BaseException) -> None:
         owners = [type(sim.controller), type(sim.task)]
     else:  # failed while built: the controller named by the job, where it is a user's
         owners = [_users_class(job.controller)]
-    if isinstance(exc, ControllerError) and (cause is None or isinstance(cause, CobotUKError)):
+    if isinstance(exc, ControllerError) and is_users(owners[0]):
+        users = True  # a user's controller failing in any of its methods (whatever it calls)
+    elif isinstance(exc, ControllerError) and (cause is None or isinstance(cause, CobotUKError)):
         users = any(is_users(o) for o in owners)  # a wrong command, or its terms refused
     else:
         users = any(raised_in_users_code(raised, o) for o in owners)
