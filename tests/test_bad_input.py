@@ -1553,6 +1553,42 @@ FRONTS_CASES = [
     pytest.param(
         lambda: "[" * 200_000 + "]" * 200_000, ("its JSON nests too deep",), id="200k-deep"
     ),
+    # what the claims cannot be judged on: a search that cannot be told, values no run gives
+    pytest.param(
+        _edit(lambda d: d.pop("meta") and None), ("meta: missing", "tuned_on"), id="no-meta"
+    ),
+    pytest.param(
+        _edit(lambda d: d["meta"].pop("budget") and None), ("meta.budget: missing",), id="no-budget"
+    ),
+    pytest.param(
+        _edit(lambda d: d["meta"].update(tuned_on="paper_circle")),
+        ("meta.tuned_on: must be one of paper_step", 'a string ("paper_circle")'),
+        id="tuned-on-unknown",
+    ),
+    pytest.param(
+        _edit(lambda d: d["meta"].update(controllers=["pid"])),
+        ("meta.controllers: does not list uk-arc, uk-arc-bl, smc, asmc",),
+        id="meta-controllers-subset",
+    ),
+    pytest.param(
+        _edit(lambda d: d["fronts"]["paper_sine"].update(zz=d["fronts"]["paper_sine"]["pid"])),
+        ("fronts.paper_sine.zz: 'zz' is not in meta.controllers",),
+        id="front-not-listed",
+    ),
+    pytest.param(
+        _edit(lambda d: d["fronts"]["paper_step"]["smc"]["meta"].update(budget=10)),
+        ("fronts.paper_step.smc.meta.budget", "not meta.budget 192"),
+        id="budget-differs",
+    ),
+    pytest.param(
+        _edit(
+            lambda d: d["fronts"]["paper_step"]["pid"]["evaluations"][2].update(
+                values=[0.1, -2.0, 30.0]
+            )
+        ),
+        ("fronts.paper_step.pid.evaluations[2].values", "never negative"),
+        id="values-negative",
+    ),
 ]
 
 
@@ -1580,6 +1616,7 @@ def test_reproduce_refuses_a_bad_fronts_file_naming_the_key_before_its_first_job
 
 def test_the_shipped_fronts_file_covers_the_claims_and_a_diverged_run_may_be_nan(tmp_path):
     import json
+    import math
 
     from cobot_uk.paper.fronts import FRONTS_FILE, FrontSet
     from cobot_uk.paper.reproduce import PAPER_SCENARIOS
@@ -1589,8 +1626,16 @@ def test_the_shipped_fronts_file_covers_the_claims_and_a_diverged_run_may_be_nan
     doc["fronts"]["paper_step"]["pid"]["evaluations"][0].update(values=[float("nan")] * 3,
                                                                 completed=False)  # fmt: skip
     path = tmp_path / "f.json"
-    path.write_text(json.dumps(doc))  # NaN, as FrontSet.save writes a diverged run
-    FrontSet.load(path).check_covers(PAPER_SCENARIOS, path)
+    path.write_text(json.dumps(doc))  # NaN, as FrontSet.save wrote a diverged run before
+    loaded = FrontSet.load(path)
+    loaded.check_covers(PAPER_SCENARIOS, path)
+    saved = loaded.save(tmp_path / "again.json")  # strict JSON now: the diverged run's null
+    written = json.loads(saved.read_text(), parse_constant=lambda c: pytest.fail(f"{c} written"))
+    assert written["fronts"]["paper_step"]["pid"]["evaluations"][0]["values"] == [None] * 3
+    again = FrontSet.load(saved)
+    again.check_covers(PAPER_SCENARIOS, saved)
+    diverged = again.fronts["paper_step"]["pid"].evaluations[0]
+    assert not diverged.completed and all(math.isnan(x) for x in diverged.values)
 
 
 def run_with(entry, argv: list[str]) -> int:

@@ -226,6 +226,31 @@ def test_claims_report_lists_every_claim_with_its_numbers():
 
 
 @pytest.mark.slow
+def _strict(text: str):
+    """``text`` parsed as strict JSON: ``NaN``, ``Infinity`` fail the test."""
+    import json
+
+    return json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in strict JSON"))
+
+
+def test_a_step_time_never_reached_is_null_listed_in_not_reached_in_strict_json():
+    import math
+
+    from cobot_uk.analysis.metrics import json_text, metrics_document
+
+    never = _metrics(0.01, 5.0, rise=math.inf, settle=math.inf)  # it never rose nor settled
+    d = never.to_dict()
+    assert d["rise_time_s"] is None and d["settling_time_s"] is None
+    assert d["not_reached"] == ["rise_time_s", "settling_time_s"] and d["overshoot_pct"] == 1.0
+    assert "not_reached" not in _metrics(0.01, 5.0).to_dict()  # reached: its numbers, no list
+    missing = replace(never, rms_error=float("nan"), extra={"sigma_min": -math.inf})
+    doc = _strict(json_text(metrics_document("joint_module", "step", {"uk-p1": missing})))
+    m = doc["controllers"]["uk-p1"]
+    assert m["rms_error"] is None and m["sigma_min"] is None  # a missing number: null
+    assert m["rise_time_s"] is None and m["not_reached"] == ["rise_time_s", "settling_time_s"]
+    assert never.step.rise_time_s == math.inf  # (the typed value keeps inf: the claims' worst)
+
+
 def test_reproduce_writes_everything(tmp_path):
     from cobot_uk.paper.ablation import ABLATIONS
     from cobot_uk.paper.reproduce import reproduce, write_outputs
@@ -236,16 +261,16 @@ def test_reproduce_writes_everything(tmp_path):
             "ablation.png",
             "fig3_step.png", "fig4_sine.png", "fig6_comparison.png",
             "fig7_loads.png"} <= written  # fmt: skip
-    import json
 
-    doc = json.loads((tmp_path / "metrics.json").read_text())
+    doc = _strict((tmp_path / "metrics.json").read_text())  # strict JSON: no Infinity, NaN
     assert set(doc["scenarios"]) == set(PAPER_SCENARIOS) and doc["seeds"] == [0, 1]
     step = doc["scenarios"]["paper_step"]["controllers"]["uk-arc"]
     assert {"rise_time_s", "settling_time_s", "overshoot_pct", "gains"} <= set(step)
     assert len(step["seeds"]) == 2 and step["seeds"][0]["steady_error"] == step["steady_error"]
     ablated = doc["scenarios"]["paper_step"]["controllers"]["uk-p1p2@uk-arc"]["gains"]
     assert ablated["kappa"] == step["gains"]["kappa"] and ablated["eta"] == step["gains"]["eta"]
-    claims = json.loads((tmp_path / "claims.json").read_text())
+    claims = _strict((tmp_path / "claims.json").read_text())
+    assert _strict((tmp_path / "claims_uk-arc-bl.json").read_text())
     assert all(c["verdict"] in VERDICTS and c["comparisons"] for c in claims)
     assert rep.skipped == ()  # every shipped controller has tuned gains there
     names = len(CONTROLLERS) + len(ABLATIONS)

@@ -10,7 +10,11 @@ Definitions (joint tasks, errors in degrees, over all joints and control steps):
   per second of run, averaged over joints (a chattering measure);
 * step tasks also get ``rise_time_s`` (10 % to 90 % of the step, slowest joint),
   ``settling_time_s`` (last time the error leaves a 2 % band, slowest joint) and
-  ``overshoot_pct`` (largest overshoot beyond the target, % of the step).
+  ``overshoot_pct`` (largest overshoot beyond the target, % of the step). A time never
+  reached (a joint that never rises to 90 % of its step, or is still outside the band at the
+  end of the run) is infinite in :class:`StepMetrics`; in ``metrics.json`` (and every other
+  JSON file, strict JSON has no ``Infinity``) it is ``null`` and its key is listed in
+  ``not_reached``: ``"rise_time_s": null, "not_reached": ["rise_time_s"]``.
 
 End-effector tasks (a run with a :class:`~cobot_uk.simulation.result.TaskLog`) are measured on
 their rows instead: ``rms_error`` / ``max_error`` / ``steady_error`` of the position error's
@@ -24,6 +28,7 @@ value of ``A Mbar^-1/2`` over the run (``sigma_min``).
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import asdict, dataclass, field
 
@@ -57,7 +62,10 @@ class TrackingMetrics:
         d = asdict(self)
         step = d.pop("step")
         if step is not None:
-            d.update(step)
+            never = [k for k, v in step.items() if v == math.inf]  # not reached: null, listed
+            d.update({k: None if k in never else v for k, v in step.items()})
+            if never:
+                d["not_reached"] = never
         d.update(d.pop("extra"))
         return d
 
@@ -216,6 +224,25 @@ def metrics_document(
     doc.update(extra)
     doc["controllers"] = {name: m.to_dict() for name, m in metrics.items()}
     return doc
+
+
+def json_text(doc, indent: int | None = 2) -> str:
+    """``doc`` as strict JSON text (never ``NaN`` nor ``Infinity``, which JSON has not):
+    numpy values and dataclasses by :func:`json_default`, a missing number (a non-finite
+    float: a metric of a run with no step) as ``null``, never a stand-in zero. The one form in
+    which the package writes a JSON file (``indent=None``: one line, a ``.jsonl`` record)."""
+
+    def clean(x):
+        if isinstance(x, dict):
+            return {k: clean(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            return [clean(v) for v in x]
+        if isinstance(x, float) and not math.isfinite(x):
+            return None
+        return x
+
+    plain = json.loads(json.dumps(doc, default=json_default))  # (numpy and tuples as JSON's)
+    return json.dumps(clean(plain), indent=indent, allow_nan=False)
 
 
 def json_default(obj):

@@ -18,12 +18,12 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 
+from cobot_uk.analysis.metrics import json_text
 from cobot_uk.campaigns.run import METRICS, CampaignRun
 from cobot_uk.outputs import write_text_atomic
 
@@ -313,7 +313,7 @@ def write_report(run: CampaignRun, folder: Path, unit: str = "deg", plots: bool 
     stats = summary(run)
     pairs = paired(run)
     doc = {"controllers": stats, "paired": pairs}
-    written.append(write_text_atomic(folder / "summary.json", json.dumps(doc, indent=2)))
+    written.append(write_text_atomic(folder / "summary.json", json_text(doc)))
     text = summary_markdown(run, stats, unit) + "\n" + paired_markdown(pairs)
     written.append(write_text_atomic(folder / "summary.md", text))
     if plots and rows:

@@ -27,6 +27,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from cobot_uk.analysis.metrics import json_text
 from cobot_uk.cli.common import InterruptSaid, description, guarded, name_list, positive_int
 from cobot_uk.errors import ScenarioError
 from cobot_uk.outputs import FolderLock, check_target, resolved, write_text_atomic
@@ -259,7 +260,7 @@ def main(argv: list[str] | None = None) -> int:
             spec, plants, planned = _plan_folder(a.out, spec, grown_spec)  # all reported
         for note in notes:
             print(f"note: {note}", file=sys.stderr, flush=True)
-        write_text_atomic(a.out / "campaign.json", json.dumps(spec_doc(spec), indent=2))
+        write_text_atomic(a.out / "campaign.json", json_text(spec_doc(spec)))
         stored = RunStore(a.out).done()
         done = sum(p.key in stored for p in planned if (p.plant.index, p.controller) in asked)
         total = len(asked)

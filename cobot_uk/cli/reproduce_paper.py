@@ -9,7 +9,6 @@ claims.json, claims.md, ablation.md and ablation.png.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -41,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
                    help="the fronts the claims are judged on (default: the stored ones, "
                    f"{data.fronts_file()}; the fronts command makes others)")  # fmt: skip
     a = p.parse_args(argv)
-    from cobot_uk.analysis.metrics import json_default, tracking_metrics
+    from cobot_uk.analysis.metrics import json_text, tracking_metrics
     from cobot_uk.paper.fronts import FRONTS_FILE, FrontSet
     from cobot_uk.paper.reproduce import PAPER_SCENARIOS, reproduce, write_outputs
     from cobot_uk.paper.verdict import DEPENDS, NO, TIE, YES
@@ -72,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
                      "seed": jr.job.scenario.plant.seed, "completed": jr.result.completed,
                      "error": jr.error, "gains": jr.gains,
                      "metrics": tracking_metrics(jr.result).to_dict()}  # fmt: skip
-            finished.write(json.dumps(entry, default=json_default) + "\n")
+            finished.write(json_text(entry, indent=None) + "\n")
             finished.flush()  # a kill loses at most the jobs in flight
             count[:] = [done, total]
 

@@ -5,8 +5,6 @@ and the names of the logs and of a fresh output folder.
 
 from __future__ import annotations
 
-import json
-import math
 import re
 import sys
 import time
@@ -16,7 +14,7 @@ from pathlib import Path
 from cobot_uk.analysis import PLOT_FILES
 from cobot_uk.analysis.metrics import (
     joint_limit_margin,
-    json_default,
+    json_text,
     metrics_document,
     metrics_unit,
     tracking_metrics,
@@ -91,22 +89,6 @@ def print_table(doc: dict, stream=None) -> None:
         vals = " ".join(f"{m.get(key, float('nan')):14.4g}" for key, _ in cols)
         flag = "" if m["completed"] else f"  STOPPED after {m.get('steps', '?')} steps"
         print(f"{name:{width}s} {vals}{flag}", file=stream)
-
-
-def json_text(doc) -> str:
-    """JSON text in which a missing number is ``null``, never ``NaN`` or a stand-in zero."""
-
-    def clean(x):
-        if isinstance(x, dict):
-            return {k: clean(v) for k, v in x.items()}
-        if isinstance(x, (list, tuple)):
-            return [clean(v) for v in x]
-        if isinstance(x, float) and not math.isfinite(x):
-            return None
-        return x
-
-    return json.dumps(clean(json.loads(json.dumps(doc, default=json_default))), indent=2,
-                      allow_nan=False)  # fmt: skip
 
 
 def write_results(out: Path, scenario: Scenario, robot, runs: list, gains: dict,

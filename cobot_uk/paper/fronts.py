@@ -19,6 +19,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from cobot_uk.analysis.metrics import json_text
 from cobot_uk.analysis.pareto import best_at
 from cobot_uk.data import fronts_file
 from cobot_uk.errors import ScenarioError
@@ -69,7 +70,8 @@ def _number(x) -> bool:
 
 def _check_evaluation(path, key: str, e) -> None:
     """One evaluation: ``gains`` (names to finite numbers), ``values`` (3 numbers: steady,
-    rms [deg], TV [A/s], finite where ``completed``; a diverged run's are NaN), ``completed``."""
+    rms [deg], TV [A/s], finite and not negative where ``completed``; a diverged run's are
+    null, or NaN in a file written before the writer was strict), ``completed``."""
     _table(path, key, e)
     _known(path, key, e, _EVALUATION_KEYS, _EVALUATION_KEYS)
     gains = _table(path, f"{key}.gains", e["gains"])
@@ -81,12 +83,17 @@ def _check_evaluation(path, key: str, e) -> None:
         raise _fault(path, f"{key}.completed", f"must be true or false, got "
                      f"{_json_kind(e['completed'])}")  # fmt: skip
     values = e["values"]
+    if isinstance(values, list) and e["completed"] is False:  # a diverged run's: null
+        values = [math.nan if x is None else x for x in values]
     if not isinstance(values, list) or len(values) != 3 or not all(map(_number, values)):
         raise _fault(path, f"{key}.values", "must be 3 numbers (steady error, rms error [deg], "
                      f"current TV [A/s]), got {json.dumps(values)[:80]}")  # fmt: skip
     if e["completed"] and not all(math.isfinite(x) for x in values):
         raise _fault(path, f"{key}.values", f"{json.dumps(values)} of a completed run: every "
                      "value must be finite (a diverged run has completed = false)")  # fmt: skip
+    if e["completed"] and any(x < 0 for x in values):
+        raise _fault(path, f"{key}.values", f"{json.dumps(values)}: an error and a current "
+                     "variation are never negative")  # fmt: skip
 
 
 def check_fronts_doc(doc, path) -> None:
@@ -159,7 +166,9 @@ class FrontSet:
                      controllers: Sequence[str] = JUDGED_CONTROLLERS) -> None:  # fmt: skip
         """Refuse a set that lacks a front (of at least one completed run) or a tuned point
         of one of ``controllers`` on one of ``scenarios``, naming ``path`` and the key: the
-        claims are judged on those, and would fail only after every job had run."""
+        claims are judged on those, and would fail only after every job had run. And one
+        whose search cannot be told (:meth:`check_search`)."""
+        self.check_search(scenarios, path, controllers)
         for s in scenarios:
             for c in controllers:
                 front = self.fronts.get(s, {}).get(c)
@@ -175,6 +184,54 @@ class FrontSet:
                     raise _fault(path, f"tuned.{s}.{c}", "missing: the claims are judged at "
                                  "the tuned point of every controller they compare")  # fmt: skip
 
+    def check_search(self, scenarios: Sequence[str], path,
+                     controllers: Sequence[str] = JUDGED_CONTROLLERS) -> None:  # fmt: skip
+        """Refuse a set whose search the claims cannot be judged fair on, naming ``path`` and
+        the key: "at matched chattering" compares fronts searched alike, so ``meta`` (what the
+        fronts command writes) must say the scenario searched (``tuned_on``, one of
+        ``scenarios``), the controllers searched (``controllers``: every one of
+        ``controllers`` and every one with a front in the set) and the budget (``budget``,
+        runs per controller), and each judged front on ``tuned_on`` must be of that budget."""
+        meta = self.meta
+        hint = "the fronts command writes it"
+        if not meta:
+            raise _fault(path, "meta", "missing: the claims are judged on fronts searched alike, "
+                         f"which meta says (tuned_on, controllers, budget; {hint})")  # fmt: skip
+        for key in ("tuned_on", "controllers", "budget"):
+            if key not in meta:
+                raise _fault(path, f"meta.{key}", f"missing: the claims are judged on fronts "
+                             f"searched alike, which meta says ({hint})")  # fmt: skip
+        if meta["tuned_on"] not in scenarios:
+            raise _fault(path, "meta.tuned_on", f"must be one of {', '.join(scenarios)} (the "
+                         f"scenario the fronts were searched on), got "
+                         f"{_json_kind(meta['tuned_on'])}")  # fmt: skip
+        listed = meta["controllers"]
+        if not (isinstance(listed, list) and listed and all(isinstance(c, str) for c in listed)
+                and len(set(listed)) == len(listed)):  # fmt: skip
+            raise _fault(path, "meta.controllers", "must be a list of distinct controller "
+                         f"names, got {json.dumps(listed)[:80]}")  # fmt: skip
+        budget = meta["budget"]
+        if not (isinstance(budget, int) and not isinstance(budget, bool) and budget > 0):
+            raise _fault(path, "meta.budget", "must be a whole number of runs above 0, got "
+                         f"{_json_kind(budget)}")  # fmt: skip
+        unlisted = [c for c in controllers if c not in listed]
+        if unlisted:
+            raise _fault(path, "meta.controllers", f"does not list {', '.join(unlisted)}, "
+                         "whose fronts the claims are judged on: fronts of another search "
+                         "cannot be compared with these")  # fmt: skip
+        for s, per in self.fronts.items():
+            for c in per:
+                if c not in listed:
+                    raise _fault(path, f"fronts.{s}.{c}", f"{c!r} is not in meta.controllers "
+                                 f"({', '.join(listed)}): not of this search")  # fmt: skip
+        for c in controllers:
+            front = self.fronts.get(meta["tuned_on"], {}).get(c)
+            own = front.meta.get("budget", budget) if front is not None else budget
+            if own != budget:
+                raise _fault(path, f"fronts.{meta['tuned_on']}.{c}.meta.budget",
+                             f"{_json_kind(own)}, not meta.budget {budget}: the claims compare "
+                             "fronts of the same budget")  # fmt: skip
+
     @classmethod
     def from_dict(cls, d: dict) -> FrontSet:
         fronts = {
@@ -188,7 +245,7 @@ class FrontSet:
     def save(self, path: Path) -> Path:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(path.suffix + ".tmp")
-        tmp.write_text(json.dumps(self.to_dict(), indent=1))
+        tmp.write_text(json_text(self.to_dict(), indent=1))  # strict: a NaN value is null
         os.replace(tmp, path)
         return path
 

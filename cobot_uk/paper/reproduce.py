@@ -7,7 +7,6 @@ for a random phase), so the seeds show how much of a difference is the seed's.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -16,7 +15,7 @@ import numpy as np
 
 from cobot_uk.analysis.metrics import (
     TrackingMetrics,
-    json_default,
+    json_text,
     metrics_document,
     tracking_metrics,
 )
@@ -206,7 +205,7 @@ def write_outputs(rep: Reproduction, out: Path) -> list[Path]:
         for c, r in rep.results[name].items():
             r.save_npz(out / "logs" / f"{name}__{c}.npz")
     path = out / "metrics.json"
-    path.write_text(json.dumps(doc, indent=1, default=json_default))
+    path.write_text(json_text(doc, indent=1))
     written.append(path)
     for law, results, stem in (("uk-arc", rep.claims, "claims"),
                                ("uk-arc-bl", rep.variant_claims, "claims_uk-arc-bl")):  # fmt: skip
@@ -214,7 +213,7 @@ def write_outputs(rep: Reproduction, out: Path) -> list[Path]:
             continue
         path = out / f"{stem}.json"
         claims = [c.to_dict() for c in results]
-        path.write_text(json.dumps(claims, indent=2, default=json_default))
+        path.write_text(json_text(claims))
         written.append(path)
         path = out / f"{stem}.md"
         path.write_text(claims_markdown(results, law))

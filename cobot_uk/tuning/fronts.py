@@ -50,7 +50,8 @@ class Evaluation:
 
     @classmethod
     def from_dict(cls, d: dict) -> Evaluation:
-        return cls(dict(d["gains"]), tuple(float(x) for x in d["values"]), bool(d["completed"]))
+        values = tuple(math.nan if x is None else float(x) for x in d["values"])  # null: diverged
+        return cls(dict(d["gains"]), values, bool(d["completed"]))
 
 
 @dataclass(frozen=True)
