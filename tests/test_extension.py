@@ -1139,6 +1139,18 @@ class ComputeNoStr(Late):
     RAISE = NoStr()
 
 
+def _made(name, raised):  # a class made by type() in a factory: its module reads 'abc'
+    def compute(self, state, t, task):
+        if t >= 0.1 - 1e-9:
+            raise raised
+        return PIDController.compute(self, state, t, task)
+
+    return type(name, (PIDController,), {"compute": compute, "name": "late"})
+
+
+MadeScenarioError = _made("MadeScenarioError", ScenarioError("made in a factory"))
+
+
 class InitNoStr(PIDController):
     name = "initnostr"
 
@@ -1275,6 +1287,7 @@ def _run_users(tmp_path, monkeypatch, capsys, module, controllers, *extra):
         ("DiagnosticsInvalidParameter", "diagnostics", "InvalidParameterError: no estimate",
          "0.1000"),
         ("ComputeNoStr", "compute", "NoStr: (its message could not be made", "0.1000"),
+        ("MadeScenarioError", "compute", "ScenarioError: made in a factory", "0.1000"),
     ],
 )  # fmt: skip
 def test_a_users_code_raising_anything_in_a_run_is_a_failed_run_with_the_results_kept(
