@@ -96,6 +96,19 @@ def sigint_blocked() -> Iterator[None]:
 
     with contextlib.suppress(Exception):  # (it starts a process: a failure shows in the pool)
         resource_tracker.ensure_running()
+    with sigint_masked():
+        yield
+
+
+@contextlib.contextmanager
+def sigint_masked() -> Iterator[None]:
+    """Ctrl-C held back in this thread (not lost: it arrives on leaving, or meanwhile in
+    another thread of the process), and so in every process started within the block, which
+    inherits the mask: a Ctrl-C to the whole group never reaches those. (Only the main
+    thread's mask matters to Python's handler; elsewhere it does nothing.)"""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
     before = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield

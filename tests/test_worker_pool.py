@@ -139,3 +139,54 @@ def test_an_interrupted_campaign_says_interrupted_once(tmp_path, monkeypatch, ca
         f"interrupted: 0 of 1 runs are kept in {tmp_path / 'out'}/runs.jsonl; run the same "
         "command to resume"
     ], err
+
+
+# A command's first import of MuJoCo (fuzz class E): it imports glfw, which probes each libglfw
+# by running a child Python (`python -c`, glfw/library.py); the child exits 0 once imported.
+IMPORTS_MUJOCO = """
+import sys
+try:
+    from cobot_uk._mujoco import mujoco
+except KeyboardInterrupt:  # the group's Ctrl-C, held back during the import, arrives after
+    print("interrupted", file=sys.stderr)
+    sys.exit(130)
+sys.exit(0)
+"""
+
+
+def _glfw_probe(group: int) -> bool:
+    """Whether glfw's version probe (a child Python) runs in process group ``group``."""
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        with contextlib.suppress(OSError):
+            if (
+                os.getpgid(int(pid)) == group
+                and b"glfwGetVersion" in Path(f"/proc/{pid}/cmdline").read_bytes()
+            ):
+                return True
+    return False
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="finds glfw's probe in /proc")
+def test_ctrl_c_to_the_group_while_mujoco_is_imported_prints_no_childs_traceback():
+    pytest.importorskip("glfw")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    hits = 0
+    for delay in (0.02, 0.035, 0.05):  # into the probe's imports (ctypes, struct): a traceback
+        proc = subprocess.Popen([sys.executable, "-c", IMPORTS_MUJOCO], env=env, text=True,
+                                stderr=subprocess.PIPE, start_new_session=True)  # fmt: skip
+        try:
+            end = time.monotonic() + 30
+            while proc.poll() is None and time.monotonic() < end and not _glfw_probe(proc.pid):
+                time.sleep(0.002)
+            if proc.poll() is None and _glfw_probe(proc.pid):
+                hits += 1
+                time.sleep(delay)
+                os.killpg(proc.pid, signal.SIGINT)
+            err = proc.communicate(timeout=60)[1]
+        finally:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)
+        assert "Traceback" not in err and "Fatal Python error" not in err, err
+        assert proc.returncode in (0, 130), err
+    if not hits:
+        pytest.skip("glfw ran no probe (no libglfw found): nothing to interrupt")

@@ -173,8 +173,9 @@ def bench_robot(robot: str, controllers: list[str], steps: int) -> None:
 def floor_us(sim, steps: int) -> float:
     """The loop's floor per step: one ``mj_step`` and Pinocchio's ``computeAllTerms`` on the
     simulation's own models (what no controller can avoid), timed like the rest."""
-    import mujoco
     import pinocchio as pin
+
+    from cobot_uk._mujoco import mujoco
 
     m, d = sim.plant.model, sim.plant.data
     pm, pd = sim.model.pin_model, sim.model.pin_data

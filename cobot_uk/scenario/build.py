@@ -9,10 +9,10 @@ from collections.abc import Callable, Mapping
 from dataclasses import replace
 from typing import Any
 
-import mujoco
 import numpy as np
 
 from cobot_uk import validation as v
+from cobot_uk._mujoco import mujoco
 from cobot_uk.actuators.friction import make_friction
 from cobot_uk.actuators.joint_module import JointModuleActuator
 from cobot_uk.actuators.params import apply_module_overrides

@@ -29,11 +29,11 @@ from __future__ import annotations
 
 import math
 
-import mujoco
 import numba
 import numpy as np
 import pinocchio as pin
 
+from cobot_uk._mujoco import mujoco
 from cobot_uk.actuators.joint_module import JointModuleActuator, step_compiled
 from cobot_uk.constraints.base import check_constraint
 from cobot_uk.constraints.joint_trajectory import JointTrajectoryConstraint

@@ -17,11 +17,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-import mujoco
 import numba
 import numpy as np
 
 from cobot_uk import validation as v
+from cobot_uk._mujoco import mujoco
 from cobot_uk.actuators.friction import FrictionModel, evaluate_compiled
 from cobot_uk.errors import InvalidParameterError, ModelError
 from cobot_uk.robots import urdf as urdf_tools
