@@ -62,10 +62,15 @@ _WATCHING = False
 
 class _WorkerPool(ProcessPoolExecutor):
     """A :class:`ProcessPoolExecutor` whose workers (started as jobs are submitted) start with
-    Ctrl-C blocked."""
+    Ctrl-C blocked, and are never left half started: a Ctrl-C that reaches the parent while a
+    worker starts (through another of its threads, a BLAS thread: only the main thread's is
+    blocked) is raised once it has started, not between starting its process and sending it
+    what it is to run (it would die of an ``EOFError`` traceback of its own, or wait)."""
 
     def submit(self, fn, /, *args, **kwargs) -> Future:
-        with sigint_blocked():
+        from cobot_uk.outputs.folder import deferred_interrupt
+
+        with sigint_blocked(), deferred_interrupt():
             return super().submit(fn, *args, **kwargs)
 
 

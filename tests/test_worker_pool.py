@@ -190,3 +190,34 @@ def test_ctrl_c_to_the_group_while_mujoco_is_imported_prints_no_childs_traceback
         assert proc.returncode in (0, 130), err
     if not hits:
         pytest.skip("glfw ran no probe (no libglfw found): nothing to interrupt")
+
+
+def test_a_ctrl_c_while_a_worker_starts_is_raised_once_it_has_started(monkeypatch):
+    """Fuzz class E: a group Ctrl-C as the first worker appeared left it half started (its
+    process running, what it runs not sent: an ``EOFError`` traceback of the worker's own)."""
+    import threading
+    from multiprocessing import popen_spawn_posix
+
+    from cobot_uk.interrupts import worker_pool
+
+    other = threading.Thread(target=time.sleep, args=(2.0,), daemon=True)  # (a BLAS thread's)
+    other.start()
+    launch = popen_spawn_posix.Popen._launch
+    steps = []
+
+    def launch_hit_by_ctrl_c(self, process_obj):
+        signal.pthread_kill(other.ident, signal.SIGINT)  # it reaches a thread not blocking it
+        time.sleep(0.05)  # (the main thread's next bytecode would raise it)
+        steps.append("started")
+        launch(self, process_obj)
+        steps.append("sent")
+
+    monkeypatch.setattr(popen_spawn_posix.Popen, "_launch", launch_hit_by_ctrl_c)
+    pool = worker_pool(1)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            pool.submit(os.getpid)
+        assert steps == ["started", "sent"]  # the worker got what it runs, then Ctrl-C came
+        assert pool._processes and all(p.is_alive() for p in pool._processes.values())
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
