@@ -149,8 +149,11 @@ def _is_packages(cls: type) -> bool:
     module_name = getattr(cls, "__module__", "") or ""
     if module_name.partition(".")[0] != "cobot_uk":
         return False
+    qualname = getattr(cls, "__qualname__", "")
+    if "<locals>" in qualname:  # made in one of the package's functions: by its own code alone
+        return all(_in_package(f.__code__.co_filename) for f in _functions(cls))
     found: Any = sys.modules.get(module_name)
-    for part in getattr(cls, "__qualname__", "").split("."):
+    for part in qualname.split("."):
         found = getattr(found, part, None)
     return found is cls
 
