@@ -62,10 +62,15 @@ _WATCHING = False
 
 class _WorkerPool(ProcessPoolExecutor):
     """A :class:`ProcessPoolExecutor` whose workers (started as jobs are submitted) start with
-    Ctrl-C blocked."""
+    Ctrl-C blocked, and are never left half started: a Ctrl-C that reaches the parent while a
+    worker starts (through another of its threads, a BLAS thread: only the main thread's is
+    blocked) is raised once it has started, not between starting its process and sending it
+    what it is to run (it would die of an ``EOFError`` traceback of its own, or wait)."""
 
     def submit(self, fn, /, *args, **kwargs) -> Future:
-        with sigint_blocked():
+        from cobot_uk.outputs.folder import deferred_interrupt
+
+        with sigint_blocked(), deferred_interrupt():
             return super().submit(fn, *args, **kwargs)
 
 
@@ -96,6 +101,19 @@ def sigint_blocked() -> Iterator[None]:
 
     with contextlib.suppress(Exception):  # (it starts a process: a failure shows in the pool)
         resource_tracker.ensure_running()
+    with sigint_masked():
+        yield
+
+
+@contextlib.contextmanager
+def sigint_masked() -> Iterator[None]:
+    """Ctrl-C held back in this thread (not lost: it arrives on leaving, or meanwhile in
+    another thread of the process), and so in every process started within the block, which
+    inherits the mask: a Ctrl-C to the whole group never reaches those. (Only the main
+    thread's mask matters to Python's handler; elsewhere it does nothing.)"""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
     before = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield
