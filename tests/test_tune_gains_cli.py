@@ -355,11 +355,11 @@ class Fails(PIDController):
 
 
 @pytest.mark.parametrize(
-    ("error", "status"), [("InvalidParameterError", 2), ("ZeroDivisionError", 1)]
+    ("error", "status"), [("InvalidParameterError", 1), ("ZeroDivisionError", 1)]
 )
 def test_a_worker_error_reaches_the_user_as_itself(error, status, step, tmp_path, capsys,
                                                    monkeypatch):  # fmt: skip
-    module = f"failing_{status}"
+    module = f"failing_{error.lower()}"
     (tmp_path / f"{module}.py").write_text(WORKER_FAILS.format(error=error))
     monkeypatch.syspath_prepend(str(tmp_path))  # the spawned workers get the same path
     code = main(["--tune-on", str(step), "--controller", f"{module}:Fails", "--budget", "2",
