@@ -296,15 +296,6 @@ def _user_frame(exc: BaseException) -> traceback.FrameSummary | None:
     return (own or [f for f, _ in frames] or [None])[-1]
 
 
-def from_users_code(exc: BaseException) -> bool:
-    """Whether ``exc``'s traceback passes through a user's code (a frame outside the library,
-    the standard library and the import machinery): one of the package's own errors raised by
-    (or through) the user's code, not by the library alone. Told by the frames, not by the
-    class that owns the method (a class made by ``type()`` in a factory names ``abc`` as its
-    module)."""
-    return _user_frame(exc) is not None
-
-
 def _one_line(text: str) -> str:
     text = " ".join(str(text).split())
     return text if len(text) <= MAX_MESSAGE else text[: MAX_MESSAGE - 3] + "..."

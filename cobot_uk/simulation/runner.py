@@ -23,8 +23,8 @@ from cobot_uk.errors import (
     described,
     one_line,
     raised_at,
+    raised_in_users_code,
 )
-from cobot_uk.imports import from_users_code
 from cobot_uk.kernel_cache import compile_note
 from cobot_uk.sensors.encoder import Encoders
 from cobot_uk.simulation.compiled import (
@@ -419,7 +419,7 @@ class Simulation:
         failing (a failed run): any exception but one of the package's own errors raised by
         the library alone; one of those raised by (or through) a user's controller's code is
         its failure too (told by where it was raised, not by its type)."""
-        return not isinstance(exc, CobotUKError) or from_users_code(exc)
+        return not isinstance(exc, CobotUKError) or raised_in_users_code(exc, type(self.controller))
 
     def _empty(self) -> RunResult:
         return RunResult.allocate(self.controller.name, self.robot_name, self.joint_names,
