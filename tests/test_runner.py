@@ -125,10 +125,13 @@ def test_a_controller_that_raises_stops_the_run_as_a_divergence_does(method, err
     assert np.isfinite(log.q).all() and np.isfinite(log.tau_cmd).all()
 
 
-def test_the_package_s_own_errors_and_ctrl_c_in_compute_pass_through():
+def test_the_package_s_own_errors_raised_by_a_users_compute_fail_the_run_and_ctrl_c_passes():
+    # a user's code raising one of the package's errors is its run failing (exit 1), not bad
+    # input: told by where it was raised, the class here being made by type() in a function
     sim = _own(_Raises, False, error=InvalidParameterError("a gain of its own is wrong"))
-    with pytest.raises(InvalidParameterError, match="a gain of its own is wrong"):
+    with pytest.raises(ControllerError, match="InvalidParameterError: a gain of its own") as err:
         sim.run(0.2)
+    assert err.value.result.steps == 50
     sim = _own(_Raises, False, error=KeyboardInterrupt())
     with pytest.raises(SimulationInterruptedError) as info:
         sim.run(0.2)
