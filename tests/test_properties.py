@@ -975,6 +975,7 @@ def test_a_module_field_is_refused_naming_it_or_gives_finite_derived_quantities(
 
 @settings(max_examples=200, deadline=None)
 @given(mass=floats, moments=st.lists(floats, min_size=6, max_size=6))
+@example(mass=0.0, moments=[0.0, 0.0, 0.0, 0.0, 1.1110354586872596e308, 1.1110354586872598e308])
 def test_a_urdf_inertial_is_a_rigid_bodys_or_refused_naming_the_link(mass, moments):
     """check_values accepts a link's mass and inertia only where a rigid body has them: a
     finite mass in [0, 1e4] kg, a finite, positive semi-definite inertia whose principal
@@ -997,7 +998,7 @@ def test_a_urdf_inertial_is_a_rigid_bodys_or_refused_naming_the_link(mass, momen
         return
     assert math.isfinite(mass) and 0.0 <= mass <= 1e4
     matrix = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-    assert np.all(np.isfinite(matrix))
+    assert np.all(np.isfinite(matrix)) and np.all(np.abs(matrix) <= 1e4)  # (1e308 overflowed)
     low, mid, high = np.linalg.eigvalsh(matrix)
     scale = max(abs(high), abs(low), 1e-300)
     assert low >= -1e-8 * scale and low + mid >= high - 1e-5 * scale

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import kill_and_wait_for_children
+from tests.conftest import kill_and_wait_for_children, sigint_default
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -113,9 +113,10 @@ def test_a_worker_ignores_ctrl_c_from_its_start_and_the_parent_keeps_its_own():
     SpawnProcess-1: Traceback ..." (a worker started as multiprocessing's resource tracker
     was launched got Ctrl-C unblocked: the tracker's launch unblocks SIGINT, and the worker
     raised KeyboardInterrupt before its initializer made it ignore it)."""
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}  # the child: SIGINT at its default
     out = subprocess.run([sys.executable, "-c", CTRL_C_WHILE_A_WORKER_STARTS], env=env,
-                         capture_output=True, text=True, timeout=120)  # fmt: skip
+                         capture_output=True, text=True, timeout=120,
+                         preexec_fn=sigint_default)  # fmt: skip
     assert "Traceback" not in out.stderr and "KeyboardInterrupt" not in out.stderr, out.stderr
     assert out.stdout.splitlines() == ["the parent's Ctrl-C arrived", "worker exit 0"], out
 
@@ -192,10 +193,14 @@ def test_ctrl_c_to_the_group_while_mujoco_is_imported_prints_no_childs_traceback
         pytest.skip("glfw ran no probe (no libglfw found): nothing to interrupt")
 
 
-def test_a_ctrl_c_while_a_worker_starts_is_raised_once_it_has_started(monkeypatch):
+def test_a_ctrl_c_while_a_worker_starts_is_raised_once_it_has_started(monkeypatch, request):
     """Fuzz class E: a group Ctrl-C as the first worker appeared left it half started (its
     process running, what it runs not sent: an ``EOFError`` traceback of the worker's own)."""
     import threading
+
+    # Ctrl-C as Python's default, also where the suite runs with SIGINT ignored (a background job)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    request.addfinalizer(lambda: signal.signal(signal.SIGINT, previous))
     from multiprocessing import popen_spawn_posix
 
     from cobot_uk.interrupts import worker_pool

@@ -301,6 +301,8 @@ def decode_xml(raw: bytes, path: Path | str) -> str:
 # the heaviest link a URDF may give: a large industrial arm's links weigh hundreds of kg (a
 # KUKA KR 1000 titan, 4.7 t in all); beyond this a mass is a typo or a unit slip
 MAX_LINK_MASS_KG = 1e4
+# a link's inertia entries [kg m^2]: 1e4 kg (the mass bound) at 1 m, an engineering bound
+MAX_LINK_INERTIA_KGM2 = 1e4
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 
 
@@ -349,6 +351,12 @@ def _check_inertial(link: str, inertial: ET.Element) -> None:
     ixx, ixy, ixz, iyy, iyz, izz = (
         _numbers(f'{where} <inertia {k}="...">', inertia.get(k), 1, "0")[0] for k in keys
     )
+    for key, value in zip(keys, (ixx, ixy, ixz, iyy, iyz, izz), strict=True):
+        if abs(value) > MAX_LINK_INERTIA_KGM2:  # (1e308 overflowed in the eigenvalues)
+            raise ModelError(
+                f'{where} <inertia {key}="{inertia.get(key)}">: a link\'s inertia [kg m^2] must '
+                f"be within +-{MAX_LINK_INERTIA_KGM2:g}"
+            )
     matrix = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
     moments = np.linalg.eigvalsh(matrix)  # the principal moments, ascending
     tol = 1e-9 * max(float(np.max(np.abs(moments))), 1e-300)
